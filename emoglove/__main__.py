@@ -1,0 +1,5 @@
+import sys
+
+from emoglove.cli import main
+
+sys.exit(main())

@@ -1,0 +1,171 @@
+"""The one device interface, its live statistics, and opening a device by URL.
+
+URLs (the same in the CLI, the GUI and the library)::
+
+    sim://?action=crawling&emotion=neutral&rate=120&seed=0     built-in simulated glove
+    replay://path/to/file.mcap?speed=1                          a recording played as a device
+    serial:///dev/ttyUSB0?baud=921600&protocol=binary|senso
+    hid://VID:PID  or  hid://path/...                           64-byte HID input reports, binary protocol
+    senso-tcp://127.0.0.1:53450                                 Senso Data Provider network protocol
+
+Implementations live in ``glove_io.devices.<module>`` and are imported only when their scheme is
+used, so that a missing optional backend never breaks the others.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from abc import ABC, abstractmethod
+from dataclasses import asdict, dataclass, field
+from urllib.parse import parse_qsl, urlsplit
+
+from glove_io.errors import BadURL
+from glove_io.frame import Frame
+
+
+@dataclass
+class DeviceStats:
+    """Live statistics every device reports (copied out by :meth:`Device.stats`)."""
+
+    frames: int = 0  # frames delivered
+    frames_per_s: float = 0.0  # over the last second or so
+    dropped: int = 0  # sequence-number gaps (frames the device sent that never arrived)
+    errors: int = 0  # CRC failures, unparsable lines, oversize lines: rejected wire data
+    reconnects: int = 0
+    connected: bool = False
+    last_error: str = ""
+    detail: dict = field(default_factory=dict)  # decoder-specific counters (crc_errors, bad_json, ...)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+class RateMeter:
+    """Frames per second over a sliding window of about one second (no allocation per frame)."""
+
+    def __init__(self, window_s: float = 1.0) -> None:
+        self.window_s = window_s
+        self._t0 = time.monotonic()
+        self._count = 0
+        self.rate = 0.0
+
+    def add(self, n: int, now: float | None = None) -> float:
+        now = time.monotonic() if now is None else now
+        self._count += n
+        dt = now - self._t0
+        if dt >= self.window_s:
+            self.rate = self._count / dt
+            self._t0, self._count = now, 0
+        return self.rate
+
+
+class Device(ABC):
+    """A source of hand frames.
+
+    Life cycle: ``open()`` (raises :class:`~glove_io.errors.DeviceOpenError` if the device cannot be
+    opened at start), then ``read()`` repeatedly from one thread, then ``close()``. A device that
+    vanishes mid-session does not raise from ``read()``: it returns no frames while it reconnects with
+    backoff, and says so in :meth:`stats`.
+    """
+
+    url: str = ""
+
+    @abstractmethod
+    def open(self) -> None: ...
+
+    @abstractmethod
+    def read(self, timeout: float = 0.1) -> list[Frame]:
+        """Frames that arrived since the last call, waiting up to ``timeout`` seconds for the first."""
+
+    @abstractmethod
+    def close(self) -> None: ...
+
+    @abstractmethod
+    def stats(self) -> DeviceStats: ...
+
+    @property
+    def finished(self) -> bool:
+        """True once a finite source (a replay) has delivered everything; live devices never finish."""
+        return False
+
+    def __enter__(self) -> Device:
+        self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class DeviceURL:
+    scheme: str
+    netloc: str
+    path: str
+    params: dict[str, str]
+    text: str
+
+    @property
+    def target(self) -> str:
+        """Host:port, device path or file path, whichever the scheme names."""
+        return self.netloc + self.path
+
+    def get(self, key: str, default: str | None = None) -> str | None:
+        return self.params.get(key, default)
+
+    def get_float(self, key: str, default: float) -> float:
+        value = self.params.get(key)
+        if value is None:
+            return default
+        try:
+            return float(value)
+        except ValueError:
+            raise BadURL(f"{self.text}: option {key}={value!r} is not a number") from None
+
+    def get_int(self, key: str, default: int) -> int:
+        value = self.params.get(key)
+        if value is None:
+            return default
+        try:
+            return int(value, 0)
+        except ValueError:
+            raise BadURL(f"{self.text}: option {key}={value!r} is not an integer") from None
+
+
+# scheme -> "module:factory"; factory(DeviceURL) -> Device
+DEVICE_SCHEMES: dict[str, str] = {
+    "sim": "glove_io.devices.sim:open_sim_device",
+    "replay": "glove_io.devices.replay:open_replay_device",
+    "serial": "glove_io.devices.stream:open_serial_device",
+    "hid": "glove_io.devices.stream:open_hid_device",
+    "senso-tcp": "glove_io.devices.stream:open_senso_tcp_device",
+}
+
+
+def parse_device_url(text: str) -> DeviceURL:
+    """Split a device URL into scheme, location and options; raise :class:`BadURL` when it is not one."""
+    parts = urlsplit(text)
+    if not parts.scheme or parts.scheme not in DEVICE_SCHEMES:
+        raise BadURL(
+            f"{text!r}: unknown device scheme {parts.scheme!r}; expected one of: "
+            + ", ".join(f"{s}://" for s in DEVICE_SCHEMES)
+        )
+    params = dict(parse_qsl(parts.query, keep_blank_values=True))
+    return DeviceURL(parts.scheme, parts.netloc, parts.path, params, text)
+
+
+def make_device(text: str) -> Device:
+    """The device a URL names, not yet opened."""
+    url = parse_device_url(text)
+    module_name, factory_name = DEVICE_SCHEMES[url.scheme].split(":")
+    factory = getattr(importlib.import_module(module_name), factory_name)
+    device = factory(url)
+    device.url = text
+    return device
+
+
+def open_device(text: str) -> Device:
+    """The device a URL names, opened (raises DeviceOpenError naming the device and the system error)."""
+    device = make_device(text)
+    device.open()
+    return device

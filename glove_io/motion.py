@@ -1,0 +1,90 @@
+"""A hand motion in memory: times and 27x3 angles, the unit recordings, the corpus and the pipeline share."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from glove_io.frame import Frame
+from glove_io.skeleton import N_CHANNELS, N_JOINTS
+
+
+@dataclass
+class HandMotion:
+    """``times`` (N,) seconds, strictly increasing; ``angles`` (N, 27, 3) degrees, canonical order.
+
+    ``seq`` and ``device_time_us`` are kept when the motion came from a device (else None);
+    ``meta`` carries free-form labels (action, emotion, performer, seed, source file).
+    """
+
+    times: np.ndarray
+    angles: np.ndarray
+    left_hand: bool = False
+    seq: np.ndarray | None = None
+    device_time_us: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.times = np.asarray(self.times, dtype=np.float64)
+        self.angles = np.asarray(self.angles, dtype=np.float64)
+        if self.angles.ndim != 3 or self.angles.shape[1:] != (N_JOINTS, 3):
+            raise ValueError(f"HandMotion.angles must be (N, {N_JOINTS}, 3), got {self.angles.shape}")
+        if self.times.shape != (len(self.angles),):
+            raise ValueError(f"HandMotion.times must be ({len(self.angles)},), got {self.times.shape}")
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1] - self.times[0]) if len(self) > 1 else 0.0
+
+    @property
+    def rate(self) -> float:
+        """Mean frame rate in Hz (0 for fewer than two frames)."""
+        return (len(self) - 1) / self.duration if self.duration > 0 else 0.0
+
+    @property
+    def flat(self) -> np.ndarray:
+        """Angles as (N, 81): time then x, y, z per joint in canonical order, as in the CSV layout."""
+        return self.angles.reshape(len(self), N_CHANNELS)
+
+    def slice(self, start: int, stop: int) -> HandMotion:
+        return HandMotion(
+            self.times[start:stop].copy(),
+            self.angles[start:stop].copy(),
+            self.left_hand,
+            None if self.seq is None else self.seq[start:stop].copy(),
+            None if self.device_time_us is None else self.device_time_us[start:stop].copy(),
+            dict(self.meta),
+        )
+
+    @classmethod
+    def from_frames(cls, frames: Sequence[Frame], meta: dict | None = None) -> HandMotion:
+        """Times from the device clock when it advances, else from the host clock."""
+        if not frames:
+            return cls(np.zeros(0), np.zeros((0, N_JOINTS, 3)), meta=dict(meta or {}))
+        dev = np.array([f.device_time_us for f in frames], dtype=np.int64)
+        host = np.array([f.host_time_s for f in frames], dtype=np.float64)
+        times = (dev - dev[0]) * 1e-6 if np.all(np.diff(dev) > 0) else host - host[0]
+        return cls(
+            times,
+            np.stack([f.angles for f in frames]),
+            frames[0].left_hand,
+            np.array([f.seq for f in frames], dtype=np.int64),
+            dev,
+            dict(meta or {}),
+        )
+
+    def to_frames(self) -> Iterable[Frame]:
+        for i in range(len(self)):
+            yield Frame(
+                angles=self.angles[i].copy(),
+                seq=int(self.seq[i]) if self.seq is not None else i,
+                device_time_us=(int(self.device_time_us[i]) if self.device_time_us is not None
+                                else int(round(self.times[i] * 1e6))),
+                host_time_s=float(self.times[i]),
+                left_hand=self.left_hand,
+            )
