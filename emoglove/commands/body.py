@@ -1,13 +1,163 @@
-"""Not built yet (placeholder for the owning issue)."""
+"""Full-body emotion transfer on BVH (paper §3.1.2, §4.2.3): transfer, train, evaluate.
+
+  emoglove body transfer IN.bvh --to EMOTION --out OUT.bvh|.npz|.csv [--strength F] [--model M.onnx]
+  emoglove body train [--dataset DIR] [--out M.onnx] [--iterations N] [--seed S]
+  emoglove body evaluate [--dataset DIR] [--contents walk,bow] [--iterations N] [--json] [--out R.json]
+
+Emotions: angry, happy, neutral, sad. The shipped model was trained on the Bandai-Namco-Research-
+Motiondataset (CC BY-NC 4.0; see realtime/models/body_stargan_ATTRIBUTION.md): non-commercial use only.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    pass
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter  # keep the usage lines above as written
+    sub = parser.add_subparsers(dest="body_command", metavar="SUBCOMMAND", required=True)
+    t = sub.add_parser("transfer", help="re-perform a BVH clip with an emotion",
+                       description="Re-perform IN.bvh with EMOTION on its own skeleton; OUT by extension: "
+                                   ".bvh (rotations by IK), .npz or .csv (joint positions).")
+    t.add_argument("input", metavar="IN.bvh")
+    t.add_argument("--to", required=True, dest="emotion", metavar="EMOTION",
+                   help="angry, happy, neutral or sad")
+    t.add_argument("--out", required=True, metavar="OUT", help="output .bvh, .npz or .csv")
+    t.add_argument("--strength", type=float, default=1.0, metavar="F",
+                   help="emotion strength 0..1 (default 1)")
+    t.add_argument("--model", default=None, metavar="M.onnx", help="body model (default: the shipped one)")
+    t.set_defaults(_body=_transfer)
+
+    tr = sub.add_parser("train", help="train the body StarGAN and export it to ONNX",
+                        description="Train on the emotion-labelled contents of the Bandai-Namco data set "
+                                    "and export to ONNX (with its attribution note beside it).")
+    _data_arguments(tr)
+    tr.add_argument("--out", default=None, metavar="M.onnx",
+                    help="output model (default: the shipped realtime/models/body_stargan.onnx)")
+    tr.set_defaults(_body=_train)
+
+    ev = sub.add_parser("evaluate", help="leave-content-out evaluation (speeds, ordering, classifier)",
+                        description="For each labelled content, train without it and transfer its neutral "
+                                    "take to every emotion; report speeds and classifier judgements.")
+    _data_arguments(ev)
+    ev.add_argument("--contents", default=None, metavar="A,B", help="held-out contents (default: all seven)")
+    ev.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    ev.add_argument("--out", default=None, metavar="R.json", help="also write the report here")
+    ev.set_defaults(_body=_evaluate)
+
+
+def _data_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--dataset", default=None, metavar="DIR",
+                   help="the Bandai-Namco subset (default /work/shared/datasets/bandai-namco-1-emotion)")
+    p.add_argument("--iterations", type=int, default=None, metavar="N", help="critic steps (default 1200)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
 
 
 def run(args: argparse.Namespace) -> int:
-    raise SystemExit("emoglove: this subcommand is not built yet")
+    return int(args._body(args) or 0)
+
+
+def _config(args: argparse.Namespace):
+    from glove_io.errors import BadInput
+    from training.body import BodyTrainConfig
+
+    cfg = BodyTrainConfig(seed=args.seed)
+    if args.iterations is not None:
+        if args.iterations < 1:
+            raise BadInput(f"--iterations must be positive, got {args.iterations}")
+        cfg.iterations = args.iterations
+    return cfg
+
+
+def _dataset(args: argparse.Namespace) -> Path:
+    from glove_io.errors import BadInput
+
+    path = Path(args.dataset) if args.dataset else Path("/work/shared/datasets/bandai-namco-1-emotion")
+    if not path.is_dir():
+        raise BadInput(f"{path}: data set folder not found (give --dataset DIR)")
+    return path
+
+
+def _transfer(args: argparse.Namespace) -> int:
+    from glove_io.bvh import read_bvh
+    from glove_io.errors import BadInput
+    from glove_io.labels import check_emotion
+    from realtime.body.clips import BODY_EMOTIONS
+    from realtime.body.metrics import mean_joint_speed
+    from realtime.body.output import OUTPUT_SUFFIXES, write_result
+    from realtime.body.transfer import BodyTransfer
+
+    check_emotion(args.emotion, BODY_EMOTIONS)
+    if not 0.0 <= args.strength <= 1.0:
+        raise BadInput(f"--strength must be between 0 and 1, got {args.strength}")
+    out = Path(args.out)
+    if out.suffix.lower() not in OUTPUT_SUFFIXES:
+        raise BadInput(f"{out}: unknown output type; expected {', '.join(OUTPUT_SUFFIXES)}")
+    source = Path(args.input)
+    if not source.is_file():
+        raise BadInput(f"{source}: no such file")
+    motion = read_bvh(source)
+    model = BodyTransfer.from_onnx(args.model)
+    result = model.transfer(motion, args.emotion, args.strength, where=str(source))
+    write_result(out, result)
+    from glove_io.bvh import forward_kinematics
+
+    j = result.body_joints
+    v_in = mean_joint_speed(forward_kinematics(motion)[0][:, j], motion.frame_time)
+    v_out = mean_joint_speed(result.positions[:, j], motion.frame_time)
+    print(f"{source.name} -> {out} ({args.emotion}, strength {args.strength:g}): "
+          f"{motion.n_frames} -> {len(result.positions)} frames, {motion.duration:.2f} s -> "
+          f"{result.motion.duration:.2f} s, mean joint speed {v_in:.1f} -> {v_out:.1f} units/s, "
+          f"skeleton fit {result.skeleton_fit_error:.2f} units")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from training.body import train_and_export
+
+    cfg = _config(args)
+    kwargs = {"out": args.out} if args.out else {}
+    path, model = train_and_export(_dataset(args), config=cfg, **kwargs)
+    ks = ", ".join(f"{c} {v['k']}" for c, v in model.k_table.items())
+    print(f"wrote {path} ({model.n_samples} windows, k per content: {ks}; image {model.codec.image_shape}; "
+          f"{model.seconds:.0f} s)")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from glove_io.errors import BadInput
+    from realtime.body.clips import load_dataset
+    from training.body import evaluate_body, labelled_clips
+
+    cfg = _config(args)
+    clips = load_dataset(_dataset(args))
+    known = sorted({c.content for c in labelled_clips(clips)})
+    contents = args.contents.split(",") if args.contents else known
+    unknown = [c for c in contents if c not in known]
+    if unknown:
+        raise BadInput(f"--contents: unknown content(s) {', '.join(unknown)}; "
+                       f"expected some of {', '.join(known)}")
+    report = evaluate_body(clips, cfg, contents, progress=not args.json)
+    if args.out:
+        Path(args.out).write_text(json.dumps(report, indent=1))
+    if args.json:
+        json.dump(report, sys.stdout)
+        print()
+        return 0
+    d = report["direction_agreement"]
+    print(f"speed direction agrees with the real take: {d['agree']} of {d['of']} ({d['fraction']:.0%})")
+    for key in ("real", "transferred"):
+        s = report["speed_ordering"][key]
+        print(f"{key:11s} speed ordering angry>happy>neutral>sad: {s['full_order_matches']}/{s['of']}, "
+              f"angry fastest {s['angry_fastest']}/{s['of']}, sad slowest {s['sad_slowest']}/{s['of']}")
+    c = report["classifier"]
+    print(f"emotion classifier accuracy: real {c['real_accuracy']:.2f}, transferred "
+          f"{c['transferred_accuracy']:.2f}, unchanged input {c['identity_accuracy']:.2f}")
+    for content, r in report["per_content"].items():
+        speeds = " ".join(f"{e} {r['real_speed'][e]:.0f}/{r['transferred_speed'][e]:.0f}"
+                          for e in r["real_speed"])
+        print(f"  {content:11s} speed real/transferred: {speeds}")
+    return 0

@@ -1,4 +1,10 @@
-"""Not built yet (placeholder for the owning issue)."""
+"""Write a simulated glove performance to a file (.mcap, .csv or .bvh by extension).
+
+By default the file holds --seconds of the sim:// stream: gestures of --action (or every action in
+turn) performed with --emotion, with rests between them, as the glove reports them (noise, drift,
+centidegrees). --clip writes one gesture clip of the training corpus' kind instead (no rests;
+--seconds is ignored). In MCAP files the metadata lists each gesture's start, end and labels.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +12,36 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    pass
+    parser.add_argument("--action", default="all",
+                        help="crawling, gripping, patting, impatient, hand_on_mouse, pointing, pushing, "
+                             "or all (default: each in turn)")
+    parser.add_argument("--emotion", default="neutral", help="angry, happy, neutral, sad or fearful")
+    parser.add_argument("--seconds", type=float, default=30.0, help="length of the performance (default 30)")
+    parser.add_argument("--out", required=True, help="output file: .mcap, .csv or .bvh")
+    parser.add_argument("--seed", type=int, default=0, help="which performances (default 0)")
+    parser.add_argument("--performer", type=int, default=0, help="which performer (default 0)")
+    parser.add_argument("--rate", type=float, default=120.0, help="frames per second (default 120)")
+    parser.add_argument("--clip", action="store_true", help="one gesture clip instead of a session")
 
 
 def run(args: argparse.Namespace) -> int:
-    raise SystemExit("emoglove: this subcommand is not built yet")
+    from glove_io.errors import BadInput
+    from glove_io.labels import check_action, check_emotion
+    from glove_io.recording import save_motion
+    from glove_io.synth import generate_gesture
+    from glove_io.synth.stream import perform
+
+    emotion = check_emotion(args.emotion)
+    if args.clip:
+        if args.action == "all":
+            raise BadInput("--clip needs one --action (not all)")
+        motion = generate_gesture(check_action(args.action), emotion, args.performer, args.seed, args.rate)
+        gestures = 1
+    else:
+        action = None if args.action == "all" else check_action(args.action)
+        motion, truths = perform(args.seconds, action, emotion, args.performer, args.seed, args.rate)
+        gestures = len(truths)
+    save_motion(args.out, motion)
+    print(f"wrote {args.out}: {len(motion)} frames, {motion.duration:.2f} s at {args.rate:g} Hz, "
+          f"{gestures} gesture(s), emotion {emotion}, performer {args.performer}, seed {args.seed}")
+    return 0

@@ -1,0 +1,98 @@
+"""Run every benchmark and print a table of figures against the targets of BRIEF §10.
+
+    python benchmarks/run.py            # table
+    python benchmarks/run.py --json     # table, then one JSON object as the last line on stdout
+    xvfb-run -a python benchmarks/run.py --json   # also gui_fps (needs a display)
+
+Each ``benchmarks/bench_<area>.py`` exposes ``bench(...) -> dict`` of figures (medians after warm-up,
+with ``<name>_spread`` = interquartile range where repeated). Speed is measured here, never asserted in
+tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+# (module, figure, target, comparison) ; comparison ">=" or "<=" against target; None = informational
+TARGETS: list[tuple[str, str, object, str]] = [
+    ("bench_decode", "decode_frames_per_s", "100x link", ">="),
+    ("bench_decode", "senso_decode_packets_per_s", None, ""),
+    ("bench_decode", "link_frames_per_s", None, ""),
+    ("bench_transfer", "transfer_ms", 5.0, "<="),
+    ("bench_transfer", "torch_eager_ms", None, ""),
+    ("bench_transfer", "torch_over_onnx", 3.0, ">="),
+    ("bench_pipeline", "gesture_to_output_ms_p99", 10.0, "<="),
+    ("bench_pipeline", "replay_realtime_factor", 200.0, ">="),
+    ("bench_pipeline", "rss_growth_mb_per_hour", 20.0, "<="),
+    ("bench_keyframes", "keyframes_ms", 5.0, "<="),
+    ("bench_gui", "gui_fps", 60.0, ">="),
+]
+MODULES = ["bench_decode", "bench_keyframes", "bench_transfer", "bench_pipeline", "bench_gui"]
+
+
+def run_all(skip: set[str]) -> dict:
+    figures: dict = {"cores": os.cpu_count(), "machine": platform.machine(),
+                     "python": platform.python_version()}
+    for name in MODULES:
+        if name in skip:
+            continue
+        if name == "bench_gui" and not os.environ.get("DISPLAY"):
+            print(f"[{name}] skipped: no DISPLAY (run under xvfb-run)", file=sys.stderr)
+            continue
+        t0 = time.perf_counter()
+        try:
+            module = importlib.import_module(name)
+            figures.update(module.bench())
+        except Exception as exc:  # one broken benchmark must not hide the others
+            figures[f"{name}_error"] = f"{type(exc).__name__}: {exc}"
+        print(f"[{name}] {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    if "transfer_ms" in figures and "torch_eager_ms" in figures:
+        figures["torch_over_onnx"] = figures["torch_eager_ms"] / figures["transfer_ms"]
+    return figures
+
+
+def verdict(figures: dict, key: str, target: object, op: str) -> str:
+    if key not in figures or target is None:
+        return ""
+    value = figures[key]
+    if target == "100x link":
+        target = 100 * figures.get("link_frames_per_s", 529.0)
+    ok = value >= target if op == ">=" else value <= target
+    return f"{op} {target:g}  {'ok' if ok else 'MISSED'}"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object last on stdout")
+    parser.add_argument("--skip", action="append", default=[], help="module to skip, e.g. bench_gui")
+    args = parser.parse_args()
+    figures = run_all(set(args.skip))
+    print(f"{'figure':32} {'value':>14} {'spread':>10}  target")
+    for _, key, target, op in TARGETS:
+        if key not in figures:
+            continue
+        spread = figures.get(f"{key}_spread")
+        spread_text = f"{spread:10.3g}" if isinstance(spread, int | float) else " " * 10
+        print(f"{key:32} {figures[key]:14.4g} {spread_text}  {verdict(figures, key, target, op)}")
+    for key, value in figures.items():
+        if key.endswith("_error"):
+            print(f"{key}: {value}")
+    print(f"machine: {figures['cores']} cores, {figures['machine']}, Python {figures['python']}")
+    if args.json:
+        print(json.dumps(figures, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,98 @@
+"""What can be opened here: the simulator, serial ports (pyserial), HID devices (hidapi) and a Senso
+Data Provider on this machine. Backend failures (no hidapi, no permission) become warnings, never errors.
+"""
+
+from __future__ import annotations
+
+import socket
+from dataclasses import asdict, dataclass, field
+
+from glove_io.labels import ACTIONS, EMOTIONS
+from glove_io.protocols.senso import DEFAULT_PORT as SENSO_PORT
+
+SIM_URL = "sim://?action=crawling&emotion=neutral&rate=120"
+
+
+@dataclass
+class DeviceInfo:
+    url: str  # what to pass to --device / make_device
+    kind: str  # simulator | serial | hid | senso-tcp
+    name: str  # one human line
+    detail: dict = field(default_factory=dict)
+
+
+@dataclass
+class DeviceListing:
+    devices: list[DeviceInfo]
+    warnings: list[str]
+
+    def as_dict(self) -> dict:
+        return {"devices": [asdict(d) for d in self.devices], "warnings": list(self.warnings)}
+
+
+def list_simulators() -> list[DeviceInfo]:
+    name = "simulated glove (synthetic performer; set action, emotion, rate)"
+    return [DeviceInfo(SIM_URL, "simulator", name,
+                       {"actions": list(ACTIONS), "emotions": list(EMOTIONS)})]
+
+
+def list_serial_ports() -> list[DeviceInfo]:
+    from serial.tools import list_ports
+
+    found = []
+    for port in sorted(list_ports.comports(), key=lambda p: p.device):
+        name = port.description if port.description and port.description != "n/a" else port.device
+        detail = {"device": port.device, "description": port.description, "hwid": port.hwid,
+                  "vid": port.vid, "pid": port.pid, "serial_number": port.serial_number,
+                  "manufacturer": port.manufacturer, "product": port.product}
+        url = f"serial://{port.device}?baud=921600&protocol=binary"
+        found.append(DeviceInfo(url, "serial", name, detail))
+    return found
+
+
+def list_hid_devices(warnings: list[str]) -> list[DeviceInfo]:
+    from glove_io.transports.hid import load_hid
+
+    try:
+        hid = load_hid()
+        entries = hid.enumerate()
+    except Exception as exc:  # hidapi missing, its C library missing, or enumeration refused
+        warnings.append(f"HID devices not listed: {exc}")
+        return []
+    found = []
+    for entry in entries:
+        vid, pid = int(entry.get("vendor_id") or 0), int(entry.get("product_id") or 0)
+        path = entry.get("path") or b""
+        path = path.decode(errors="replace") if isinstance(path, bytes) else str(path)
+        name = " ".join(s for s in (entry.get("manufacturer_string"), entry.get("product_string")) if s)
+        detail = {"vendor_id": vid, "product_id": pid, "path": path,
+                  "serial_number": entry.get("serial_number") or "",
+                  "usage_page": entry.get("usage_page"), "usage": entry.get("usage"),
+                  "interface_number": entry.get("interface_number")}
+        url = f"hid://{vid:04x}:{pid:04x}"
+        found.append(DeviceInfo(url, "hid", name or f"HID {vid:04x}:{pid:04x}", detail))
+    return found
+
+
+def probe_senso_provider(host: str = "127.0.0.1", port: int = SENSO_PORT, timeout: float = 0.2) -> bool:
+    """True if something accepts TCP connections where a local Senso Data Provider would listen."""
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            return True
+    except OSError:
+        return False
+
+
+def list_devices(hid: bool = True, senso: bool = True) -> DeviceListing:
+    warnings: list[str] = []
+    devices = list_simulators()
+    try:
+        devices += list_serial_ports()
+    except Exception as exc:  # a platform where pyserial cannot enumerate
+        warnings.append(f"serial ports not listed: {exc}")
+    if hid:
+        devices += list_hid_devices(warnings)
+    if senso and probe_senso_provider():
+        devices.append(DeviceInfo(f"senso-tcp://127.0.0.1:{SENSO_PORT}", "senso-tcp",
+                                  "Senso Data Provider on this machine"))
+    return DeviceListing(devices, warnings)

@@ -1,0 +1,452 @@
+"""MCAP recordings: a writer that survives SIGKILL, and a reader that recovers truncated files.
+
+Crash safety: the ``mcap`` writer only puts a chunk on disk when it is full (``chunk_size`` bytes),
+so at 120 Hz a 1 MiB chunk would hold minutes. :class:`RecordingWriter` instead ends the chunk on a
+timer (``Writer.flush()``, every ``flush_interval_s`` = 0.25 s) and fsyncs, so a killed process
+loses at most the frames of the chunk in progress. A killed file has no summary or footer; the
+reader walks the records in order (``mcap.stream_reader.StreamReader``, which needs no footer)
+and keeps every chunk whose CRC checks, reporting where and why the file stops.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import struct
+import time
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from mcap.exceptions import McapError, RecordLengthLimitExceeded
+from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import CompressionType, Writer
+
+from glove_io.errors import BadRecording
+from glove_io.frame import Frame
+from glove_io.motion import HandMotion
+from glove_io.recording import mcap_schema as ms
+from glove_io.skeleton import N_CHANNELS, N_JOINTS
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+_U32 = 1 << 32
+
+
+def _jsonable(value: object) -> object:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+class RecordingWriter:
+    """Writes one session: raw frames, gesture segments, transferred frames, metadata.
+
+    ``log_time`` of every message is wall-clock nanoseconds: the writer maps the host monotonic
+    clock (``Frame.host_time_s``) to the wall clock at open, so Foxglove shows real times.
+    ``host_time_base_s``/``epoch_ns`` override that mapping (converting a file: times from 0).
+    Use from one thread; ``close()`` is idempotent; also a context manager.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        device_url: str = "",
+        meta: dict | None = None,
+        *,
+        flush_interval_s: float = 0.25,
+        time_origin_s: float = 0.0,
+        host_time_base_s: float | None = None,
+        epoch_ns: int | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self.device_url = device_url
+        self.flush_interval_s = flush_interval_s
+        self.frames_written = 0
+        self.segments_written = 0
+        self.transferred_written = 0
+        self._first_host_s: float | None = None
+        self._last_host_s: float | None = None
+        self._device_stats: dict | None = None
+        self._closed = False
+        self._epoch_ns = time.time_ns() if epoch_ns is None else int(epoch_ns)
+        self._host_base_s = time.monotonic() if host_time_base_s is None else float(host_time_base_s)
+        self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        # chunk_size is only a ceiling here: chunks end on the flush timer long before.
+        self._writer = Writer(self._file, chunk_size=4 << 20, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library=f"emoglove {ms.app_version()}")
+        self._channels: dict[str, int] = {}
+        for topic, (schema_name, schema) in ms.SCHEMAS.items():
+            schema_id = self._writer.register_schema(
+                schema_name, "jsonschema", json.dumps(schema).encode()
+            )
+            self._channels[topic] = self._writer.register_channel(topic, "json", schema_id)
+        # An explicit epoch (a converted file) has no wall-clock start to report.
+        started = "" if epoch_ns is not None else _dt.datetime.fromtimestamp(
+            self._epoch_ns / 1e9, _dt.UTC).isoformat()
+        self._writer.add_metadata(
+            ms.RECORDING_METADATA, ms.recording_metadata(device_url, started, time_origin_s)
+        )
+        self._writer.add_metadata(ms.SKELETON_METADATA, ms.skeleton_metadata())
+        if meta:
+            self._writer.add_metadata(ms.USER_METADATA, ms.to_metadata_values(meta))
+        self._pending = 0
+        self._last_flush = time.monotonic()
+        self._sync()
+
+    # -- messages ---------------------------------------------------------------------------
+    def write_frame(self, frame: Frame) -> None:
+        """One raw frame from the device."""
+        host = float(frame.host_time_s)
+        if self._first_host_s is None:
+            self._first_host_s = host
+        self._last_host_s = host
+        payload = {
+            "seq": int(frame.seq),
+            "device_time_us": int(frame.device_time_us),
+            "host_time_s": host,
+            "left_hand": bool(frame.left_hand),
+            "angles": _angles_list(frame.angles),
+        }
+        self._add(ms.FRAMES_TOPIC, host, payload, int(frame.seq))
+        self.frames_written += 1
+
+    def write_segment(self, segment: dict) -> None:
+        """One gesture segment: at least ``index``, ``start_s``, ``end_s`` (host clock seconds)."""
+        missing = [k for k in ("index", "start_s", "end_s") if k not in segment]
+        if missing:
+            raise ValueError(f"segment without {', '.join(missing)}: {segment!r}")
+        self._add(ms.SEGMENTS_TOPIC, float(segment["end_s"]), segment, int(segment["index"]))
+        self.segments_written += 1
+
+    def write_transferred(self, frame: Frame, gesture_index: int, emotion: str, strength: float) -> None:
+        """One frame of a transferred gesture (``frame.host_time_s`` = when it is shown)."""
+        payload = {
+            "gesture_index": int(gesture_index),
+            "emotion": str(emotion),
+            "strength": float(strength),
+            "seq": int(frame.seq),
+            "host_time_s": float(frame.host_time_s),
+            "left_hand": bool(frame.left_hand),
+            "angles": _angles_list(frame.angles),
+        }
+        self._add(ms.TRANSFERRED_TOPIC, float(frame.host_time_s), payload, int(frame.seq))
+        self.transferred_written += 1
+
+    def set_device_stats(self, stats: dict) -> None:
+        """The device's final stats (``DeviceStats.as_dict()``), written as metadata at close."""
+        self._device_stats = dict(stats)
+
+    @property
+    def duration_s(self) -> float:
+        """Host-clock span of the frames written so far."""
+        if self._first_host_s is None or self._last_host_s is None:
+            return 0.0
+        return self._last_host_s - self._first_host_s
+
+    # -- durability -------------------------------------------------------------------------
+    def flush_if_due(self) -> None:
+        """End the chunk in progress if it is older than ``flush_interval_s`` (call it when idle too)."""
+        if self._pending and time.monotonic() - self._last_flush >= self.flush_interval_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """End the chunk in progress and put it on disk (fsync)."""
+        self._writer.flush()
+        self._sync()
+        self._pending = 0
+        self._last_flush = time.monotonic()
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._device_stats is not None:
+            self._writer.add_metadata(ms.DEVICE_STATS_METADATA, ms.to_metadata_values(
+                {k: _jsonable(v) if isinstance(v, np.generic | np.ndarray) else v
+                 for k, v in self._device_stats.items()}))
+        self._writer.finish()
+        self._sync()
+        self._file.close()
+
+    def __enter__(self) -> RecordingWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _add(self, topic: str, host_time_s: float, payload: dict, sequence: int) -> None:
+        if self._closed:
+            raise ValueError(f"{self.path}: recording already closed")
+        data = json.dumps(payload, separators=(",", ":"), default=_jsonable).encode()
+        log_time = max(0, self._epoch_ns + round((host_time_s - self._host_base_s) * 1e9))
+        self._writer.add_message(self._channels[topic], log_time, data, log_time, sequence & 0xFFFFFFFF)
+        self._pending += 1
+        self.flush_if_due()
+
+    def _sync(self) -> None:
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+
+def _angles_list(angles: np.ndarray) -> list[float]:
+    return np.round(np.asarray(angles, dtype=np.float64).reshape(N_CHANNELS), 4).tolist()
+
+
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class Recovery:
+    """How much of the file was readable. ``complete`` files end with a footer and the magic."""
+
+    file_bytes: int
+    valid_bytes: int  # end of the last record that was read whole
+    complete: bool
+    fault: str = ""  # why reading stopped early ("" when complete)
+
+
+@dataclass
+class Recording:
+    path: Path
+    motion: HandMotion  # the raw frames
+    segments: list[dict]
+    transferred: dict[int, HandMotion]  # gesture index -> its transferred frames (meta: emotion, strength)
+    metadata: dict[str, dict[str, str]]
+    recovery: Recovery
+    device_url: str = ""
+    device_stats: dict = field(default_factory=dict)
+    app_version: str = ""
+
+    @property
+    def truncated(self) -> bool:
+        return not self.recovery.complete
+
+    def recovery_message(self) -> str:
+        """One line saying what was recovered from a damaged file ("" for a complete one)."""
+        if self.recovery.complete:
+            return ""
+        r = self.recovery
+        return (f"{self.path}: {r.fault}; recovered {len(self.motion)} frames, "
+                f"{self.motion.duration:.2f} s from the complete chunks (bytes 0-{r.valid_bytes} "
+                f"of {r.file_bytes})")
+
+
+_READ_FAULTS = (McapError, EOFError, struct.error, ValueError, zlib.error, MemoryError, KeyError, TypeError)
+
+
+def read_recording(path: str | os.PathLike, *, strict: bool = False) -> Recording:
+    """Read an emoglove MCAP recording, recovering a truncated one up to its last complete chunk.
+
+    Raises :class:`BadRecording` for a file that is not MCAP, an MCAP file that is not an emoglove
+    recording, a damaged file with no frames left to recover, or (``strict``) any damaged file.
+    """
+    path = Path(path)
+    try:
+        file_bytes = path.stat().st_size
+        f = open(path, "rb")  # noqa: SIM115
+    except OSError as exc:
+        raise BadRecording(f"{path}: cannot open: {exc.strerror or exc}") from None
+    with f:
+        head = f.read(len(MCAP_MAGIC))
+        if head != MCAP_MAGIC:
+            found = head.hex(" ") if head else "an empty file"
+            raise BadRecording(f"{path}: not an MCAP file: byte 0 should start the MCAP magic "
+                               f"{MCAP_MAGIC.hex(' ')}, found {found}")
+        f.seek(0)
+        scan = _scan(path, f, file_bytes)
+    if strict and not scan.recovery.complete:
+        raise BadRecording(f"{path}: {scan.recovery.fault}")
+    return scan.to_recording(path)
+
+
+@dataclass
+class _Scan:
+    recovery: Recovery
+    channels: dict[int, Channel] = field(default_factory=dict)
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    frames: list[dict] = field(default_factory=list)
+    segments: list[dict] = field(default_factory=list)
+    transferred: list[dict] = field(default_factory=list)
+    chunks: int = 0
+    footer: bool = False
+
+    def to_recording(self, path: Path) -> Recording:
+        topics = {c.topic: c for c in self.channels.values()}
+        frames_channel = topics.get(ms.FRAMES_TOPIC)
+        if frames_channel is None:
+            if not self.recovery.complete:
+                raise BadRecording(f"{path}: {self.recovery.fault}; no complete chunk of frames "
+                                   "before it, nothing to recover")
+            found = ", ".join(sorted(topics)) or "no channels"
+            raise BadRecording(f"{path}: not an emoglove recording: no {ms.FRAMES_TOPIC} channel "
+                               f"(found {found}); expected channels {', '.join(ms.TOPICS)}")
+        schema = self.schemas.get(frames_channel.schema_id)
+        if (frames_channel.message_encoding != "json" or schema is None
+                or schema.name != ms.FRAME_SCHEMA_NAME):
+            got = f"encoding {frames_channel.message_encoding!r}, schema {schema.name if schema else None!r}"
+            raise BadRecording(f"{path}: not an emoglove recording: {ms.FRAMES_TOPIC} has {got}; "
+                               f"expected json messages with schema {ms.FRAME_SCHEMA_NAME}")
+        if not self.frames and not self.recovery.complete:
+            raise BadRecording(f"{path}: {self.recovery.fault}; no complete chunk of frames before it, "
+                               "nothing to recover")
+        rec_meta = self.metadata.get(ms.RECORDING_METADATA, {})
+        origin = float(rec_meta.get("time_origin_s", "0") or 0.0)
+        motion = _frames_to_motion(path, self.frames, origin)
+        motion.meta.update({"source": str(path), "device_url": rec_meta.get("device_url", "")})
+        motion.meta.update(_decode_values(self.metadata.get(ms.USER_METADATA, {})))
+        host0 = self.frames[0]["host_time_s"] if self.frames else 0.0
+        recording = Recording(
+            path=path,
+            motion=motion,
+            segments=self.segments,
+            transferred=_transferred_by_gesture(path, self.transferred, host0, origin),
+            metadata=self.metadata,
+            recovery=self.recovery,
+            device_url=rec_meta.get("device_url", ""),
+            device_stats=_decode_values(self.metadata.get(ms.DEVICE_STATS_METADATA, {})),
+            app_version=rec_meta.get("app_version", ""),
+        )
+        if recording.truncated:
+            motion.meta["truncated"] = True
+            motion.meta["recovery"] = recording.recovery_message()
+        return recording
+
+
+def _scan(path: Path, f, file_bytes: int) -> _Scan:
+    scan = _Scan(Recovery(file_bytes=file_bytes, valid_bytes=0, complete=False))
+    reader = StreamReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=max(file_bytes, 1))
+    records = reader.records
+    start = len(MCAP_MAGIC)  # checked by the caller; the first record follows it
+    while True:
+        try:
+            record = next(records)
+        except StopIteration:
+            scan.recovery.complete = scan.footer
+            if not scan.footer:
+                scan.recovery.fault = f"ends at byte {file_bytes} without a footer"
+            break
+        except _READ_FAULTS as exc:
+            scan.recovery.fault = _describe_fault(exc, start, file_bytes, f.tell())
+            break
+        if isinstance(record, Chunk):
+            try:
+                inner = breakup_chunk(record, validate_crc=True)
+            except _READ_FAULTS as exc:
+                scan.recovery.fault = f"damaged chunk at byte {start} ({_short(exc)})"
+                break
+            for item in inner:
+                _take(path, scan, item, start)
+            scan.chunks += 1
+        else:
+            _take(path, scan, record, start)
+        start = f.tell()
+        scan.recovery.valid_bytes = start
+    if scan.recovery.complete:
+        scan.recovery.valid_bytes = file_bytes
+    return scan
+
+
+def _take(path: Path, scan: _Scan, record: object, offset: int) -> None:
+    if isinstance(record, Schema):
+        scan.schemas[record.id] = record
+    elif isinstance(record, Channel):
+        scan.channels[record.id] = record
+    elif isinstance(record, Metadata):
+        scan.metadata[record.name] = dict(record.metadata)
+    elif isinstance(record, Footer):
+        scan.footer = True
+    elif isinstance(record, Message):
+        channel = scan.channels.get(record.channel_id)
+        if channel is None or channel.topic not in ms.TOPICS:
+            return  # a foreign topic in our file: ignored
+        try:
+            payload = json.loads(record.data)
+        except (ValueError, UnicodeDecodeError):
+            raise BadRecording(f"{path}: a {channel.topic} message in the chunk at byte {offset} is not "
+                               "JSON; expected an emoglove recording") from None
+        if not isinstance(payload, dict):
+            raise BadRecording(f"{path}: a {channel.topic} message in the chunk at byte {offset} is not "
+                               "a JSON object")
+        if channel.topic == ms.FRAMES_TOPIC:
+            scan.frames.append(_checked_frame(path, payload, offset, channel.topic))
+        elif channel.topic == ms.SEGMENTS_TOPIC:
+            scan.segments.append(payload)
+        else:
+            scan.transferred.append(_checked_frame(path, payload, offset, channel.topic))
+
+
+def _checked_frame(path: Path, payload: dict, offset: int, topic: str) -> dict:
+    angles = payload.get("angles")
+    if not isinstance(angles, list) or len(angles) != N_CHANNELS or "host_time_s" not in payload:
+        raise BadRecording(f"{path}: a {topic} message in the chunk at byte {offset} lacks host_time_s "
+                           f"or {N_CHANNELS} angles; expected schema {ms.FRAME_SCHEMA_NAME}")
+    return payload
+
+
+def _describe_fault(exc: BaseException, start: int, file_bytes: int, position: int) -> str:
+    # A record whose length runs past the end of the file (the reader's size limit is the file
+    # size) is a truncation too, not damage.
+    if start >= file_bytes or position >= file_bytes or isinstance(exc, RecordLengthLimitExceeded):
+        where = "inside the record" if start < file_bytes else "before the footer"
+        return f"truncated at byte {file_bytes} ({where} that starts at byte {start}; no summary or footer)"
+    return f"damaged record at byte {start} ({_short(exc)})"
+
+
+def _short(exc: BaseException) -> str:
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _decode_values(values: dict[str, str]) -> dict:
+    out: dict = {}
+    for key, text in values.items():
+        try:
+            out[key] = json.loads(text)
+        except ValueError:
+            out[key] = text
+    return out
+
+
+def _recording_times(device_us: np.ndarray, host_s: np.ndarray) -> np.ndarray:
+    """Seconds from the first frame: the device clock (u32 wrap undone) when it advances, else host."""
+    if len(device_us) > 1:
+        steps = np.diff(device_us)
+        steps[steps < -(_U32 // 2)] += _U32  # a 32-bit microsecond clock wraps every 71.6 minutes
+        if np.all(steps > 0):
+            return np.concatenate([[0], np.cumsum(steps)]) * 1e-6
+    return host_s - host_s[0] if len(host_s) else host_s
+
+
+def _frames_to_motion(path: Path, frames: list[dict], origin: float) -> HandMotion:
+    if not frames:
+        return HandMotion(np.zeros(0), np.zeros((0, N_JOINTS, 3)))
+    try:
+        angles = np.array([f["angles"] for f in frames], dtype=np.float64).reshape(-1, N_JOINTS, 3)
+        seq = np.array([f.get("seq", i) for i, f in enumerate(frames)], dtype=np.int64)
+        dev = np.array([f.get("device_time_us", 0) for f in frames], dtype=np.int64)
+        host = np.array([f["host_time_s"] for f in frames], dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise BadRecording(f"{path}: {ms.FRAMES_TOPIC} holds a frame with non-numeric fields "
+                           f"({_short(exc)})") from None
+    left = bool(frames[0].get("left_hand", False))
+    return HandMotion(_recording_times(dev, host) + origin, angles, left, seq, dev, {})
+
+
+def _transferred_by_gesture(path: Path, frames: list[dict], host0: float,
+                            origin: float) -> dict[int, HandMotion]:
+    groups: dict[int, list[dict]] = {}
+    for f in frames:
+        groups.setdefault(int(f.get("gesture_index", -1)), []).append(f)
+    out = {}
+    for index, group in groups.items():
+        angles = np.array([g["angles"] for g in group], dtype=np.float64).reshape(-1, N_JOINTS, 3)
+        times = np.array([g["host_time_s"] for g in group], dtype=np.float64) - host0 + origin
+        seq = np.array([g.get("seq", i) for i, g in enumerate(group)], dtype=np.int64)
+        meta = {"gesture_index": index, "emotion": group[0].get("emotion", ""),
+                "strength": group[0].get("strength", 1.0), "source": str(path)}
+        out[index] = HandMotion(times, angles, bool(group[0].get("left_hand", False)), seq, None, meta)
+    return out

@@ -1,0 +1,426 @@
+"""The main window: a thin shell over :class:`realtime.session.LiveSession`.
+
+A 60 Hz QTimer polls ``session.snapshot()`` (non-blocking) and redraws; the device and pipeline threads
+live in the session and never wait on the GUI. Calls that may block (connect, disconnect, export) run on
+one worker thread and report back on a later tick, so a device that hangs never freezes the window.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from PySide6.QtCore import QByteArray, Qt, QTimer
+from PySide6.QtGui import QImage, QKeySequence, QShortcut
+from PySide6.QtWidgets import (
+    QApplication,
+    QGroupBox,
+    QHBoxLayout,
+    QLabel,
+    QMainWindow,
+    QSplitter,
+    QVBoxLayout,
+    QWidget,
+)
+
+from glove_io.device import RateMeter
+from glove_io.errors import BadInput
+from glove_io.labels import EMOTIONS
+from gui.device_picker import DevicePicker
+from gui.emotion_panel import EMOTION_COLOURS, EmotionPanel
+from gui.gl_support import opengl_support
+from gui.plots import AnglePlots
+from gui.recording_panel import RecordingPanel
+from gui.settings import APPLICATION, ORGANISATION, GuiSettings
+from gui.timeline import GestureTimeline
+
+FRAME_INTERVAL_MS = 16  # ~60 frames/s
+PANEL_EVERY_N_TICKS = 6  # stats, timeline and status text ~10 times a second: text layout is costly
+LIVE_COLOUR = (0.35, 0.80, 0.95, 1.0)
+DEFAULT_DEVICE = "sim://"
+
+
+class MainWindow(QMainWindow):
+    """``session`` is a started-or-not LiveSession (anything with its API); the window owns its life."""
+
+    def __init__(self, session, settings: GuiSettings | None = None, use_gl: bool | None = None,
+                 device_url: str | None = None) -> None:
+        super().__init__()
+        self.session = session
+        self.settings = settings or GuiSettings()
+        self.setWindowTitle("emoglove")
+        self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="gui-session")
+        self._pending: list[tuple[concurrent.futures.Future, Callable]] = []
+        self._ticks = 0
+        self._fps_meter = RateMeter(window_s=1.0)
+        self._frames_seen = 0
+        self._connected_url = ""
+        self._message = ""  # the window's own last message (errors from connect, record, export)
+        self._output_emotion = ""
+        self._gestures: list[dict] = []
+
+        support = opengl_support()
+        self.use_gl = support.available if use_gl is None else (use_gl and support.available)
+        if self.use_gl:
+            from gui.hand_view_3d import HandView3D as HandView
+            from gui.hand_view_3d import link_cameras
+            self.renderer_text = f"3D: {support.reason}"
+        else:
+            from gui.hand_view_2d import HandView2D as HandView
+            from gui.hand_view_2d import link_cameras
+            self.renderer_text = f"2D fallback view ({support.reason})"
+        self.live_view = HandView("live hand", LIVE_COLOUR)
+        self.output_view = HandView("transferred hand", EMOTION_COLOURS[self.settings.emotion])
+        link_cameras(self.live_view, self.output_view)
+
+        self.device_picker = DevicePicker()
+        self.emotion_panel = EmotionPanel(self.settings.emotion, self.settings.strength)
+        self.recording_panel = RecordingPanel(self.settings.recording_folder)
+        self.timeline = GestureTimeline()
+        self.plots = AnglePlots(self.settings.plot_channels or None or ())
+        self._build_layout()
+        self._build_status_bar()
+        self._build_shortcuts()
+
+        self.device_picker.connect_requested.connect(self.connect_device)
+        self.device_picker.disconnect_requested.connect(self.disconnect_device)
+        self.emotion_panel.emotion_changed.connect(self._on_emotion)
+        self.emotion_panel.strength_changed.connect(self._on_strength)
+        self.recording_panel.record_requested.connect(self.start_recording)
+        self.recording_panel.stop_requested.connect(self.stop_recording)
+        self.recording_panel.open_requested.connect(self.open_recording)
+        self.recording_panel.export_requested.connect(self.export_output)
+        self.timeline.replay_requested.connect(self.replay_gesture)
+        self.plots.channels_changed.connect(self._on_channels)
+
+        geometry = self.settings.window_geometry
+        if geometry:
+            self.restoreGeometry(QByteArray(geometry))
+        else:
+            self.resize(1400, 860)
+        url = device_url or self.settings.device_url or DEFAULT_DEVICE
+        self.device_picker.set_url(url)
+
+        self.session.set_emotion(self.emotion_panel.emotion)
+        self.session.set_strength(self.emotion_panel.strength)
+        self.timer = QTimer(self)
+        self.timer.setTimerType(Qt.TimerType.PreciseTimer)
+        self.timer.timeout.connect(self.tick)
+        self.timer.start(FRAME_INTERVAL_MS)
+        self.connect_device(url)
+
+    # --- layout ------------------------------------------------------------------------------
+    def _build_layout(self) -> None:
+        views = QHBoxLayout()
+        for view, caption in ((self.live_view, "Live hand"), (self.output_view, "Transferred hand")):
+            box = QGroupBox(caption)
+            inner = QVBoxLayout(box)
+            inner.setContentsMargins(2, 2, 2, 2)
+            inner.addWidget(view.widget)
+            views.addWidget(box, 1)
+        views_widget = QWidget()
+        views_widget.setLayout(views)
+        centre = QSplitter(Qt.Orientation.Vertical)
+        centre.addWidget(views_widget)
+        centre.addWidget(self.plots)
+        centre.setStretchFactor(0, 3)
+        centre.setStretchFactor(1, 2)
+
+        side = QVBoxLayout()
+        side.addWidget(self.device_picker)
+        side.addWidget(self.emotion_panel)
+        side.addWidget(self.recording_panel)
+        side.addWidget(QLabel("Gestures"))
+        side.addWidget(self.timeline, 1)
+        side_widget = QWidget()
+        side_widget.setLayout(side)
+        side_widget.setMaximumWidth(460)
+
+        main = QSplitter(Qt.Orientation.Horizontal)
+        main.addWidget(centre)
+        main.addWidget(side_widget)
+        main.setStretchFactor(0, 3)
+        main.setStretchFactor(1, 1)
+        self.setCentralWidget(main)
+
+    def _build_status_bar(self) -> None:
+        self.status_label = QLabel()
+        self.fps_label = QLabel("GUI - fps")
+        self.renderer_label = QLabel(self.renderer_text)
+        bar = self.statusBar()
+        bar.addWidget(self.status_label, 1)
+        bar.addPermanentWidget(self.fps_label)
+        bar.addPermanentWidget(self.renderer_label)
+
+    def _build_shortcuts(self) -> None:
+        def shortcut(keys: str, slot: Callable[[], None]) -> None:
+            QShortcut(QKeySequence(keys), self, activated=slot)
+
+        shortcut("R", self.recording_panel.toggle)
+        for number, name in enumerate(EMOTIONS, start=1):
+            shortcut(str(number), lambda n=name: self.emotion_panel.set_emotion(n))
+        shortcut("P", self.timeline.replay_selected_or_last)
+        shortcut("Ctrl+O", self.recording_panel.choose_recording_to_open)
+        shortcut("Ctrl+E", self.recording_panel.choose_export_target)
+        shortcut("Ctrl+Q", self.close)
+
+    # --- measurement -------------------------------------------------------------------------
+    @property
+    def gui_fps(self) -> float:
+        """Frames of the live hand view actually painted per second (over the last second or so)."""
+        return self._fps_meter.rate
+
+    @property
+    def message(self) -> str:
+        """The status line as shown (the session's status, or the last error)."""
+        return self.status_label.text()
+
+    # --- session calls -----------------------------------------------------------------------
+    def _in_background(self, call: Callable[[], object],
+                       done: Callable[[object, BaseException | None], None]) -> None:
+        self._pending.append((self._worker.submit(call), done))
+
+    def connect_device(self, url: str) -> None:
+        self._message = f"connecting to {url} ..."
+
+        def done(_result, error):
+            if error is None:
+                self._connected_url = url
+                self._message = ""
+                self.settings.device_url = url
+            else:
+                self._connected_url = ""
+                self._message = f"cannot connect: {_one_line(error)}"
+
+        self._in_background(lambda: self.session.connect(url), done)
+
+    def disconnect_device(self) -> None:
+        def done(_result, error):
+            self._connected_url = ""
+            self._message = f"disconnect failed: {_one_line(error)}" if error else "disconnected"
+
+        self._in_background(self.session.disconnect, done)
+
+    def open_recording(self, path: str) -> None:
+        url = f"replay://{path}?speed=1"
+        self.device_picker.set_url(url)
+        self.connect_device(url)
+
+    def start_recording(self, path: str) -> None:
+        try:
+            if not path:
+                raise BadInput("no file name to record to")
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            self.session.start_recording(path)
+            self._message = f"recording to {path}"
+            self.recording_panel.set_recording(True)
+        except (BadInput, OSError) as exc:
+            self._message = f"cannot record: {_one_line(exc)}"
+            self.recording_panel.set_recording(False)
+
+    def stop_recording(self) -> str | None:
+        try:
+            saved = str(self.session.stop_recording())
+        except (BadInput, OSError) as exc:
+            self._message = f"recording failed: {_one_line(exc)}"
+            self.recording_panel.set_recording(False)
+            return None
+        self._message = f"saved {saved}"
+        self.recording_panel.set_recording(False, path=saved)
+        self.recording_panel.next_file(saved)
+        self.settings.recording_folder = Path(saved).parent
+        return saved
+
+    def export_output(self, path: str) -> None:
+        def done(_result, error):
+            self._message = f"export failed: {_one_line(error)}" if error else f"exported {path}"
+
+        self._in_background(lambda: self.session.export_output(path), done)
+
+    def replay_gesture(self, row: int) -> None:
+        """Play the transferred version of the timeline's ``row`` again, beside the live hand."""
+        if not 0 <= row < len(self._gestures):
+            return
+        index = int(self._gestures[row]["index"])
+        try:
+            played = self.session.replay_gesture(index)
+        except BadInput as exc:
+            played, self._message = False, f"cannot replay gesture {row + 1}: {_one_line(exc)}"
+        if played:
+            self._message = f"replaying gesture {row + 1} as {self.emotion_panel.emotion}"
+        elif not self._message.startswith("cannot replay"):
+            self._message = f"gesture {row + 1} has no transferred version to replay"
+
+    def _on_emotion(self, name: str) -> None:
+        self.session.set_emotion(name)
+        self.settings.emotion = name
+
+    def _on_strength(self, value: float) -> None:
+        self.session.set_strength(value)
+        self.settings.strength = value
+
+    def _on_channels(self, channels: list[str]) -> None:
+        self.settings.plot_channels = channels
+
+    # --- the 60 Hz tick ----------------------------------------------------------------------
+    def tick(self) -> None:
+        self._finish_background_calls()
+        snap = self.session.snapshot()
+        self.live_view.set_pose(snap.live_pose, snap.left_hand)
+        self.output_view.set_pose(snap.output_pose, snap.left_hand)
+        self.plots.update_traces((snap.trace_times, snap.trace_input),
+                                 (snap.trace_output_times, snap.trace_output))
+        self.live_view.request_redraw()
+        self.output_view.request_redraw()
+        drawn = self.live_view.frames_drawn
+        self._fps_meter.add(drawn - self._frames_seen)
+        self._frames_seen = drawn
+        self._ticks += 1
+        if self._ticks % PANEL_EVERY_N_TICKS == 0:
+            self._update_panels(snap)
+
+    def _update_panels(self, snap) -> None:
+        self._gestures = snap.gestures
+        playing = playing_gesture(snap)
+        emotion = playing["emotion"] if playing else ""
+        if emotion != self._output_emotion:
+            self._output_emotion = emotion
+            self.output_view.set_colour(EMOTION_COLOURS.get(emotion, LIVE_COLOUR))
+        state = {"running": "connected", "reconnecting": "reconnecting (link lost)",
+                 "finished": "replay finished"}.get(snap.status, snap.status)
+        self.device_picker.show_stats(snap.device, state)
+        if snap.error:
+            self.device_picker.stats_labels["last_error"].setText(snap.error)
+        self.timeline.set_rows([gesture_row(i, g) for i, g in enumerate(snap.gestures)])
+        if self.recording_panel.recording != snap.recording or snap.recording:
+            self.recording_panel.set_recording(snap.recording, snap.recording_elapsed_s)
+        self.status_label.setText(self._status_text(snap, playing))
+        self.fps_label.setText(f"GUI {self.gui_fps:.0f} fps")
+
+    def _status_text(self, snap, playing: dict | None) -> str:
+        parts = [self._message] if self._message else []
+        if snap.error and snap.error not in self._message:
+            parts.append(snap.error)
+        if not parts:
+            parts.append(f"{snap.status}: {snap.device_url}")
+            if playing:
+                parts.append(f"playing gesture {playing['index'] + 1} as {playing['emotion']}")
+            elif snap.in_gesture:
+                parts.append("gesture in progress")
+        return "  |  ".join(parts)
+
+    def _finish_background_calls(self) -> None:
+        still = []
+        for future, done in self._pending:
+            if future.done():
+                done(future.result() if future.exception() is None else None, future.exception())
+            else:
+                still.append((future, done))
+        self._pending = still
+
+    # --- shutdown ----------------------------------------------------------------------------
+    def closeEvent(self, event) -> None:  # noqa: N802 (Qt name)
+        self.timer.stop()
+        self.settings.window_geometry = bytes(self.saveGeometry())
+        self.settings.sync()
+        if self.recording_panel.recording:
+            self.stop_recording()
+        self._worker.shutdown(wait=False, cancel_futures=True)
+        self.session.stop()
+        super().closeEvent(event)
+
+
+def gesture_row(row: int, gesture: dict) -> tuple[str, ...]:
+    """One timeline row from one gesture summary (``GestureResult.summary()``)."""
+    duration = gesture.get("output_duration_s")
+    output = f"{duration:.2f}" if duration else ("error" if gesture.get("error") else "-")
+    emotion = f"{gesture['emotion']} {round(gesture['strength'] * 100)}%"
+    length = f"{gesture['end_s'] - gesture['start_s']:.2f}"
+    return (str(row + 1), f"{gesture['start_s']:.2f}", length, emotion, output)
+
+
+def playing_gesture(snap) -> dict | None:
+    """The gesture whose transferred version the output hand is playing now (None between gestures)."""
+    if len(snap.trace_output_times) == 0:
+        return None
+    now = float(snap.trace_output_times[-1])
+    for gesture in reversed(snap.gestures):
+        start, duration = gesture.get("play_start_s"), gesture.get("output_duration_s")
+        if start is not None and duration and start <= now <= start + duration:
+            return gesture
+    return None
+
+
+def _one_line(error: BaseException | None) -> str:
+    text = str(error) or type(error).__name__
+    return text.splitlines()[0]
+
+
+def make_application() -> QApplication:
+    """The QApplication, made once, with GL contexts shared (pyqtgraph caches shaders per process)."""
+    app = QApplication.instance()
+    if app is None:
+        QApplication.setAttribute(Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
+        app = QApplication([])
+        app.setOrganizationName(ORGANISATION)
+        app.setApplicationName(APPLICATION)
+    return app
+
+
+def run_gui(device_url: str | None = None, screenshot: str | None = None, after_s: float = 6.0,
+            model_path: str | None = None) -> int:
+    """Open the window on ``device_url`` (default: the last one used, else the simulated glove) and run
+    until it is closed. With ``screenshot``, save the whole window as PNG after ``after_s`` s and quit.
+    """
+    from realtime.session import LiveSession
+
+    app = make_application()
+    settings = GuiSettings()
+    url = device_url or settings.device_url or DEFAULT_DEVICE
+    session = LiveSession(device_url=url, model_path=model_path, emotion=settings.emotion,
+                          strength=settings.strength)
+    window = MainWindow(session, settings, device_url=url)
+    window.show()
+    failure: list[str] = []
+    if screenshot:
+        def grab_and_quit() -> None:
+            try:
+                save_screenshot(window, screenshot)
+            except BadInput as exc:
+                failure.append(str(exc))
+            window.close()
+
+        QTimer.singleShot(int(after_s * 1000), grab_and_quit)
+    status = app.exec()
+    if failure:
+        raise BadInput(failure[0])
+    return status
+
+
+def grab_window(window: MainWindow) -> QImage:
+    """The whole window as shown, GL views included (they are native child windows, which
+    ``QWidget.grab`` cannot see, so with GL the screen is read back instead)."""
+    if window.use_gl:
+        screen = window.screen() or QApplication.primaryScreen()
+        return screen.grabWindow(window.winId()).toImage()
+    return window.grab().toImage()
+
+
+def save_screenshot(window: MainWindow, path: str) -> None:
+    """The whole window, GL views included, as a PNG."""
+    if not grab_window(window).save(path, "PNG"):
+        raise BadInput(f"{path}: cannot write the screenshot")
+
+
+def wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
+    """Process Qt events until ``condition()`` or the timeout (for scripts and benchmarks)."""
+    app = QApplication.instance()
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        app.processEvents()
+        if condition():
+            return True
+        time.sleep(0.005)
+    return condition()

@@ -1,0 +1,76 @@
+"""Emotion buttons (glove_io.labels.EMOTIONS) and a strength slider; both apply to the next gesture."""
+
+from __future__ import annotations
+
+from PySide6.QtCore import Qt, Signal
+from PySide6.QtWidgets import QButtonGroup, QGroupBox, QHBoxLayout, QLabel, QPushButton, QSlider, QVBoxLayout
+
+from glove_io.labels import EMOTIONS
+
+#: One colour per emotion (RGBA 0..1), used for the buttons and the transferred hand.
+EMOTION_COLOURS: dict[str, tuple[float, float, float, float]] = {
+    "angry": (0.93, 0.30, 0.25, 1.0),
+    "happy": (0.98, 0.78, 0.20, 1.0),
+    "neutral": (0.70, 0.72, 0.76, 1.0),
+    "sad": (0.35, 0.55, 0.95, 1.0),
+    "fearful": (0.65, 0.45, 0.90, 1.0),
+}
+
+
+class EmotionPanel(QGroupBox):
+    """``emotion_changed(name)`` and ``strength_changed(0..1)`` fire on user (or shortcut) changes."""
+
+    emotion_changed = Signal(str)
+    strength_changed = Signal(float)
+
+    def __init__(self, emotion: str = "angry", strength: float = 1.0, parent=None) -> None:
+        super().__init__("Emotion (applies to the next gesture)", parent)
+        self.buttons: dict[str, QPushButton] = {}
+        self._group = QButtonGroup(self)
+        self._group.setExclusive(True)
+        row = QHBoxLayout()
+        for number, name in enumerate(EMOTIONS, start=1):
+            button = QPushButton(f"{number} {name}")
+            button.setCheckable(True)
+            button.setToolTip(f"Transfer the next gesture as {name} (key {number})")
+            r, g, b, _ = (int(255 * c) for c in EMOTION_COLOURS[name])
+            button.setStyleSheet(f"QPushButton:checked {{ background: rgb({r},{g},{b}); color: black; }}")
+            button.clicked.connect(lambda _=False, n=name: self.set_emotion(n))
+            self._group.addButton(button)
+            self.buttons[name] = button
+            row.addWidget(button)
+        self.slider = QSlider(Qt.Orientation.Horizontal)
+        self.slider.setRange(0, 100)
+        self.slider.setToolTip("Emotion strength: 0 keeps the gesture as performed, 100 is the full emotion")
+        self.strength_label = QLabel()
+        self.slider.valueChanged.connect(self._on_slider)
+        strength_row = QHBoxLayout()
+        strength_row.addWidget(QLabel("Strength"))
+        strength_row.addWidget(self.slider, 1)
+        strength_row.addWidget(self.strength_label)
+        layout = QVBoxLayout(self)
+        layout.addLayout(row)
+        layout.addLayout(strength_row)
+        self.emotion = emotion
+        self.buttons[emotion].setChecked(True)
+        self.slider.setValue(round(strength * 100))
+        self._on_slider(self.slider.value())
+
+    @property
+    def strength(self) -> float:
+        return self.slider.value() / 100.0
+
+    def set_emotion(self, name: str) -> None:
+        if name not in self.buttons:
+            raise ValueError(f"unknown emotion {name!r}")
+        self.buttons[name].setChecked(True)
+        if name != self.emotion:
+            self.emotion = name
+            self.emotion_changed.emit(name)
+
+    def set_strength(self, value: float) -> None:
+        self.slider.setValue(round(max(0.0, min(1.0, value)) * 100))
+
+    def _on_slider(self, value: int) -> None:
+        self.strength_label.setText(f"{value:3d} %")
+        self.strength_changed.emit(value / 100.0)

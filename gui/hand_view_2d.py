@@ -1,0 +1,95 @@
+"""The 2D fallback hand view, for displays without OpenGL: the skeleton projected orthographically.
+
+Same interface as :class:`gui.hand_view_3d.HandView3D` (``widget``, ``set_pose``, ``set_colour``,
+``request_redraw``, ``grab_image``, ``frames_drawn``, ``camera_changed``); two views are linked by
+sharing their pan and zoom (:func:`link_cameras`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6.QtCore import Signal
+
+from gui.hand_geometry import HAND_CENTRE_MM, HandGeometry
+
+# A fixed three-quarter view (azimuth, elevation in degrees) so that finger flexion, which moves
+# the tips towards the palm (-Y), stays visible in a flat picture.
+_AZIMUTH_DEG, _ELEVATION_DEG = -30.0, 15.0
+
+
+def _projection(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
+    """(3, 2) matrix: model mm (x, y, z) -> screen (right, up), orthographic, z up."""
+    az, el = np.deg2rad(azimuth_deg), np.deg2rad(elevation_deg)
+    right = np.array([np.cos(az), np.sin(az), 0.0])
+    towards_viewer = np.array([np.sin(az) * np.cos(el), -np.cos(az) * np.cos(el), np.sin(el)])
+    up = np.cross(towards_viewer, right)  # right x up = towards the viewer (right-handed)
+    return np.stack([right, up], axis=1)
+
+
+class HandView2D(pg.PlotWidget):
+    camera_changed = Signal()
+
+    def __init__(self, title: str, colour: tuple[float, float, float, float], parent=None) -> None:
+        super().__init__(parent, background=(20, 22, 28))
+        self.title = title
+        self.widget = self  # what layouts hold (the 3D view's is a window container)
+        self.frames_drawn = 0
+        self.hand = HandGeometry()
+        self._project = _projection(_AZIMUTH_DEG, _ELEVATION_DEG).astype(np.float32)
+        self._segments_2d = np.zeros((len(self.hand.segments), 2), dtype=np.float32)
+        self._joints_2d = np.zeros((len(self.hand.joints), 2), dtype=np.float32)
+        self._colour = colour
+        self.setAspectLocked(True)
+        self.hideAxis("left")
+        self.hideAxis("bottom")
+        self.setMenuEnabled(False)
+        cx, cy = (HAND_CENTRE_MM @ self._project).tolist()
+        self.setRange(xRange=(cx - 160, cx + 160), yRange=(cy - 150, cy + 150), padding=0)
+        self.bones = pg.PlotDataItem(connect="pairs", pen=pg.mkPen(self._qcolour(colour), width=3))
+        self.joints = pg.ScatterPlotItem(size=7, brush=pg.mkBrush("w"), pen=None)
+        self.addItem(self.bones)
+        self.addItem(self.joints)
+        self.has_pose = False
+        self.getViewBox().sigRangeChangedManually.connect(lambda *_: self.camera_changed.emit())
+        self.set_pose(np.zeros((len(self.hand.joints), 3)))
+
+    @staticmethod
+    def _qcolour(colour: tuple[float, float, float, float]) -> tuple[int, ...]:
+        return tuple(int(round(255 * c)) for c in colour)
+
+    def set_colour(self, colour: tuple[float, float, float, float]) -> None:
+        self._colour = colour
+        self.bones.setPen(pg.mkPen(self._qcolour(colour), width=3))
+
+    def set_pose(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
+        """Show one pose (27, 3) degrees; None leaves the last pose on screen, dimmed."""
+        if angles_deg is None:
+            if self.has_pose:
+                self.bones.setPen(pg.mkPen((115, 115, 115), width=3))
+                self.has_pose = False
+            return
+        if not self.has_pose:
+            self.set_colour(self._colour)
+        self.hand.update(angles_deg, left_hand)
+        np.matmul(self.hand.segments, self._project, out=self._segments_2d)
+        np.matmul(self.hand.joints, self._project, out=self._joints_2d)
+        self.bones.setData(self._segments_2d[:, 0], self._segments_2d[:, 1])
+        self.joints.setData(pos=self._joints_2d)
+        self.has_pose = True
+
+    def request_redraw(self) -> None:
+        self.viewport().update()
+
+    def grab_image(self):
+        return self.grab().toImage()
+
+    def paintEvent(self, ev) -> None:  # noqa: N802 (Qt name)
+        super().paintEvent(ev)
+        self.frames_drawn += 1
+
+
+def link_cameras(a: HandView2D, b: HandView2D) -> None:
+    """Pan and zoom either view and the other follows."""
+    b.setXLink(a)
+    b.setYLink(a)

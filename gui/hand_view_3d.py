@@ -1,0 +1,141 @@
+"""The 3D hand view: pyqtgraph.opengl drawing the skeleton as lines (bones) and points (joints).
+
+Items are made once; each frame only their vertex data is replaced (no new items per frame). Two
+views can share one camera with :func:`link_cameras`.
+
+Why a QOpenGLWindow in a window container and not ``GLViewWidget`` (a QOpenGLWidget): once a
+QOpenGLWidget is in a window, Qt composes the *whole* window through OpenGL on every repaint; under
+a software renderer (Mesa llvmpipe, Xvfb) that cost grows with the window and held a 1400x860 window
+to 20-40 frames/s. A native GL child window (pyqtgraph's ``GLViewMixin``, the same camera and items
+as ``GLViewWidget``) redraws only itself, and measured about three times faster. Put
+:attr:`HandView3D.widget` in layouts. pyqtgraph caches shader programs per process, so all GL views
+must share contexts: set ``Qt.AA_ShareOpenGLContexts`` before the QApplication is made
+(``gui.app.make_application`` does).
+"""
+
+from __future__ import annotations
+
+import atexit
+
+import numpy as np
+import pyqtgraph.opengl as gl
+import shiboken6
+from pyqtgraph.opengl.GLViewWidget import GLViewMixin
+from PySide6.QtCore import Signal
+from PySide6.QtGui import QImage, QVector3D
+from PySide6.QtOpenGL import QOpenGLWindow
+from PySide6.QtWidgets import QWidget
+
+from gui.hand_geometry import HAND_CENTRE_MM, HandGeometry
+
+_JOINT_COLOUR = (1.0, 1.0, 1.0, 1.0)
+_GRID_COLOUR = (90, 90, 90, 160)
+_IDLE_COLOUR = (0.45, 0.45, 0.45, 1.0)
+
+# Lifetime: the container must be deleted before its window and before the QApplication. Left to
+# Python, the window's wrapper can be collected first (deleting the window under a live container),
+# and QApplication's destructor then crashes in QWindowContainer (SIGSEGV, seen under pytest-qt).
+# So every view and its container stay referenced here until the container is deleted (by its
+# parent, or by us at exit, before PySide destroys the QApplication).
+_LIVE: list[tuple[HandView3D, QWidget]] = []
+
+
+def _keep_alive(view: HandView3D, container: QWidget) -> None:
+    _LIVE[:] = [(v, c) for v, c in _LIVE if shiboken6.isValid(c)]
+    _LIVE.append((view, container))
+
+
+@atexit.register
+def _delete_live_containers() -> None:
+    for _, container in _LIVE:
+        if shiboken6.isValid(container):
+            shiboken6.delete(container)
+    _LIVE.clear()
+
+
+class HandView3D(GLViewMixin, QOpenGLWindow):
+    """One hand. ``camera_changed`` fires on orbit, pan or zoom; ``frames_drawn`` counts paints."""
+
+    camera_changed = Signal()
+
+    def __init__(self, title: str, colour: tuple[float, float, float, float]) -> None:
+        super().__init__()
+        self.title = title
+        self.frames_drawn = 0
+        self.hand = HandGeometry()
+        self.widget = QWidget.createWindowContainer(self)
+        _keep_alive(self, self.widget)
+        self.widget.setMinimumSize(200, 200)
+        self.widget.setAccessibleName(title)
+        self.setBackgroundColor((20, 22, 28))
+        self.setCameraPosition(
+            pos=QVector3D(*HAND_CENTRE_MM), distance=420.0, elevation=16.0, azimuth=-65.0
+        )
+        grid = gl.GLGridItem(color=_GRID_COLOUR)
+        grid.setSize(500, 500)
+        grid.setSpacing(25, 25)  # a floor at the elbow, for depth
+        self.addItem(grid)
+        self.bones = gl.GLLinePlotItem(
+            pos=self.hand.segments, mode="lines", width=3.0, color=colour, antialias=True
+        )
+        self.joints = gl.GLScatterPlotItem(pos=self.hand.joints, size=7.0, color=_JOINT_COLOUR)
+        self.addItem(self.bones)
+        self.addItem(self.joints)
+        self.has_pose = False
+        self._colour = colour
+
+    def devicePixelRatioF(self) -> float:  # noqa: N802 (the QWidget name GLViewMixin calls)
+        return self.devicePixelRatio()
+
+    def set_colour(self, colour: tuple[float, float, float, float]) -> None:
+        self._colour = colour
+        self.bones.setData(color=colour)
+
+    def set_pose(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
+        """Show one pose (27, 3) degrees; None leaves the last pose on screen, greyed."""
+        if angles_deg is None:
+            if self.has_pose:
+                self.bones.setData(color=_IDLE_COLOUR)
+                self.has_pose = False
+            return
+        self.hand.update(angles_deg, left_hand)
+        if not self.has_pose:
+            self.bones.setData(color=self._colour)
+        self.bones.setData(pos=self.hand.segments)
+        self.joints.setData(pos=self.hand.joints)
+        self.has_pose = True
+
+    def request_redraw(self) -> None:
+        self.update()
+
+    def grab_image(self) -> QImage:
+        return self.grabFramebuffer()
+
+    # Camera moves by the user: let a linked view follow.
+    def orbit(self, azim: float, elev: float) -> None:
+        super().orbit(azim, elev)
+        self.camera_changed.emit()
+
+    def pan(self, dx: float, dy: float, dz: float, relative: str = "global") -> None:
+        super().pan(dx, dy, dz, relative)
+        self.camera_changed.emit()
+
+    def wheelEvent(self, ev) -> None:  # noqa: N802 (Qt name)
+        super().wheelEvent(ev)
+        self.camera_changed.emit()
+
+    def paintGL(self) -> None:  # noqa: N802 (Qt name)
+        super().paintGL()
+        self.frames_drawn += 1
+
+
+def link_cameras(a: HandView3D, b: HandView3D) -> None:
+    """Moving either view's camera moves the other's the same way."""
+
+    def follow(src: HandView3D, dst: HandView3D) -> None:
+        params = src.cameraParams()
+        if params != dst.cameraParams():
+            dst.setCameraParams(**params)
+
+    a.camera_changed.connect(lambda: follow(a, b))
+    b.camera_changed.connect(lambda: follow(b, a))

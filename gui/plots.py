@@ -1,0 +1,126 @@
+"""Live scrolling plots of chosen joint angles: the input (bright) and the transferred output (pale).
+
+Curves are made once per chosen channel; each tick only their data is replaced. Drawing at 60 Hz is
+kept cheap: time runs relative to "now", so the x axis never changes (pyqtgraph re-lays-out an axis
+whenever its range moves); the y range follows the data a few times a second, not every frame; pens
+are solid and one pixel wide (Qt's fast path for lines).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6.QtCore import Signal
+from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QVBoxLayout, QWidget
+
+from glove_io.skeleton import CHANNEL_NAMES
+
+DEFAULT_CHANNELS: tuple[str, ...] = ("index_proximal_x", "middle_intermediate_x", "wrist_x")
+_CURVE_COLOURS = ((90, 200, 250), (250, 170, 60), (140, 220, 120))
+N_CURVES = len(_CURVE_COLOURS)
+Y_RANGE_EVERY_N_UPDATES = 15  # ~4 times a second at 60 Hz
+
+
+def _pale(colour: tuple[int, int, int]) -> tuple[int, int, int]:
+    return tuple((c + 2 * 255) // 3 for c in colour)
+
+
+class AnglePlots(QWidget):
+    """``channels_changed(list)`` fires when the user picks other channels (the window remembers them)."""
+
+    channels_changed = Signal(list)
+
+    def __init__(self, channels: tuple[str, ...] | list[str] = DEFAULT_CHANNELS, window_s: float = 8.0,
+                 parent=None) -> None:
+        super().__init__(parent)
+        self.window_s = window_s
+        self.frames_drawn = 0
+        self.plot = pg.PlotWidget(background=(20, 22, 28))
+        self.plot.setLabel("left", "angle", units="deg")
+        self.plot.setLabel("bottom", "time before now", units="s")
+        self.plot.showGrid(x=True, y=True, alpha=0.25)
+        self.plot.addLegend(offset=(8, 4), labelTextSize="8pt")
+        self.plot.setMouseEnabled(x=False, y=False)
+        self.plot.setClipToView(True)
+        self.plot.disableAutoRange()
+        self.plot.setXRange(-window_s, 0.0, padding=0)
+        self.plot.setYRange(-10.0, 60.0, padding=0)
+        self._y_range = (-10.0, 60.0)
+        self._relative_times = np.zeros(0)
+        self.choosers: list[QComboBox] = []
+        self.input_curves: list[pg.PlotDataItem] = []
+        self.output_curves: list[pg.PlotDataItem] = []
+        chooser_row = QHBoxLayout()
+        chooser_row.addWidget(QLabel("Plot"))
+        channels = list(channels)[:N_CURVES] + list(DEFAULT_CHANNELS[len(channels):])
+        for i, colour in enumerate(_CURVE_COLOURS):
+            chooser = QComboBox()
+            chooser.addItems(CHANNEL_NAMES)
+            chooser.setCurrentText(channels[i] if channels[i] in CHANNEL_NAMES else DEFAULT_CHANNELS[i])
+            chooser.currentTextChanged.connect(self._on_chosen)
+            self.choosers.append(chooser)
+            chooser_row.addWidget(chooser)
+            self.input_curves.append(self.plot.plot(pen=pg.mkPen(colour, width=1), name="in"))
+            self.output_curves.append(self.plot.plot(pen=pg.mkPen(_pale(colour), width=1), name="out"))
+        chooser_row.addStretch(1)
+        self._legend_names()
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.addLayout(chooser_row)
+        layout.addWidget(self.plot, 1)
+        self._indices = [CHANNEL_NAMES.index(c.currentText()) for c in self.choosers]
+
+    @property
+    def channels(self) -> list[str]:
+        return [c.currentText() for c in self.choosers]
+
+    def _on_chosen(self, _: str) -> None:
+        self._indices = [CHANNEL_NAMES.index(c.currentText()) for c in self.choosers]
+        self._legend_names()
+        self.channels_changed.emit(self.channels)
+
+    def _legend_names(self) -> None:
+        legend = self.plot.plotItem.legend
+        for curves, suffix in ((self.input_curves, "in"), (self.output_curves, "out")):
+            for chooser, curve in zip(self.choosers, curves, strict=True):
+                label = legend.getLabel(curve)
+                if label is not None:
+                    label.setText(f"{chooser.currentText()} {suffix}")
+
+    def update_traces(self, input_trace: tuple[np.ndarray, np.ndarray] | None,
+                      output_trace: tuple[np.ndarray, np.ndarray] | None) -> None:
+        """Each trace is (times (N,) s, angles (N, 81) deg); x is time relative to the newest input frame."""
+        if input_trace is None or len(input_trace[0]) == 0:
+            for curve in (*self.input_curves, *self.output_curves):
+                curve.setData([], [])
+            return
+        now = float(input_trace[0][-1])
+        low, high = np.inf, -np.inf
+        for trace, curves in ((input_trace, self.input_curves), (output_trace, self.output_curves)):
+            if trace is None or len(trace[0]) == 0:
+                for curve in curves:
+                    curve.setData([], [])
+                continue
+            times, values = trace
+            relative = times - now
+            visible = int(np.searchsorted(relative, -self.window_s))
+            for curve, channel in zip(curves, self._indices, strict=True):
+                column = values[visible:, channel]
+                curve.setData(relative[visible:], column)
+                if self.frames_drawn % Y_RANGE_EVERY_N_UPDATES == 0 and len(column):
+                    low, high = min(low, float(column.min())), max(high, float(column.max()))
+        if np.isfinite(low):
+            self._follow_y(low, high)
+        self.frames_drawn += 1
+
+    def _follow_y(self, low: float, high: float) -> None:
+        """Widen at once to fit the data; shrink only when it uses well under the shown range."""
+        shown_low, shown_high = self._y_range
+        span = max(high - low, 10.0)
+        fits = shown_low <= low and high <= shown_high
+        too_loose = (shown_high - shown_low) > 3 * span
+        if fits and not too_loose:
+            return
+        margin = 0.1 * span
+        self._y_range = (low - margin, high + margin)
+        self.plot.setYRange(*self._y_range, padding=0)

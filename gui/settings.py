@@ -1,0 +1,87 @@
+"""Settings remembered between launches (QSettings, INI format so tests can point it at a folder)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from PySide6.QtCore import QSettings
+
+ORGANISATION = "emoglove"
+APPLICATION = "emoglove-gui"
+
+
+def use_settings_folder(folder: str | Path) -> None:
+    """Keep all settings as INI files under ``folder`` (tests call this with a temp dir)."""
+    QSettings.setDefaultFormat(QSettings.Format.IniFormat)
+    QSettings.setPath(QSettings.Format.IniFormat, QSettings.Scope.UserScope, str(folder))
+
+
+def open_settings() -> QSettings:
+    return QSettings(QSettings.Format.IniFormat, QSettings.Scope.UserScope, ORGANISATION, APPLICATION)
+
+
+class GuiSettings:
+    """Typed access to what the window remembers."""
+
+    def __init__(self, store: QSettings | None = None) -> None:
+        self.store = store or open_settings()
+
+    def _get(self, key: str, default, kind):
+        value = self.store.value(key, default)
+        try:
+            return kind(value)
+        except (TypeError, ValueError):
+            return default
+
+    @property
+    def device_url(self) -> str:
+        return self._get("device/url", "", str)
+
+    @device_url.setter
+    def device_url(self, url: str) -> None:
+        self.store.setValue("device/url", url)
+
+    @property
+    def emotion(self) -> str:
+        return self._get("transfer/emotion", "angry", str)
+
+    @emotion.setter
+    def emotion(self, name: str) -> None:
+        self.store.setValue("transfer/emotion", name)
+
+    @property
+    def strength(self) -> float:
+        return min(1.0, max(0.0, self._get("transfer/strength", 1.0, float)))
+
+    @strength.setter
+    def strength(self, value: float) -> None:
+        self.store.setValue("transfer/strength", float(value))
+
+    @property
+    def plot_channels(self) -> list[str]:
+        value = self.store.value("plots/channels", [])
+        return [str(v) for v in value] if isinstance(value, list) else ([str(value)] if value else [])
+
+    @plot_channels.setter
+    def plot_channels(self, channels: list[str]) -> None:
+        self.store.setValue("plots/channels", list(channels))
+
+    @property
+    def recording_folder(self) -> Path:
+        return Path(self._get("recording/folder", str(Path.cwd()), str))
+
+    @recording_folder.setter
+    def recording_folder(self, folder: Path) -> None:
+        self.store.setValue("recording/folder", str(folder))
+
+    @property
+    def window_geometry(self) -> bytes | None:
+        value = self.store.value("window/geometry")
+        return bytes(value) if value is not None else None
+
+    @window_geometry.setter
+    def window_geometry(self, data: bytes) -> None:
+        self.store.setValue("window/geometry", data)
+
+    def sync(self) -> None:
+        self.store.sync()

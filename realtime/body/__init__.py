@@ -1,0 +1,10 @@
+"""Full-body emotion transfer on BVH (paper §3.1.2, §3.2 Eq. 3, §3.3.3 Eq. 6, §4.2.3; BRIEF §8).
+
+- :mod:`realtime.body.clips`: BVH files -> :class:`BodyClip` (FK positions, labels); the Bandai-Namco
+  data set loader and the windows cut from long clips.
+- :mod:`realtime.body.representation`: the paper's keyframed positions + velocities (2J columns), the
+  root's travel, the image codec (Eq. 4/5) and durations back from velocities (Eq. 6).
+- :mod:`realtime.body.ik`: positions back onto the input skeleton's rotations (so the output is a BVH).
+- :mod:`realtime.body.transfer`: :class:`BodyTransfer`, a whole clip through the ONNX model.
+- :mod:`realtime.body.metrics`: joint speed and the emotion classifier used by the evaluation.
+"""

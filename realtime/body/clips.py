@@ -1,0 +1,117 @@
+"""Body clips: a BVH file with its FK positions and labels, the Bandai-Namco data set, windows.
+
+The data set (``/work/shared/datasets/bandai-namco-1-emotion``, CC BY-NC 4.0, Bandai Namco Research Inc.)
+has one take per (content, emotion) for seven contents and neutral-only takes of six more. Takes are a few
+seconds long (20 to 400 frames at 30 fps), so training samples are *windows*: every ``stride`` frames a
+window of ``length`` frames (several lengths, so the model sees windows of different durations and learns
+speed rather than a fixed length); a take shorter than a window is one window by itself.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from glove_io.bvh import BvhMotion, forward_kinematics, read_bvh
+from glove_io.errors import BadInput
+
+BODY_EMOTIONS: tuple[str, ...] = ("angry", "happy", "neutral", "sad")
+#: The data set's style names for the emotions it shares with the paper ("normal" is neutral).
+STYLE_TO_EMOTION = {"angry": "angry", "happy": "happy", "normal": "neutral", "sad": "sad"}
+DATASET_ATTRIBUTION = (
+    "Bandai-Namco-Research-Motiondataset (dataset 1) by Bandai Namco Research Inc., licensed CC BY-NC 4.0 "
+    "(https://creativecommons.org/licenses/by-nc/4.0/); non-commercial use only."
+)
+
+
+@dataclass
+class BodyClip:
+    """One BVH take: the motion, its global joint positions (F, J, 3) in file units, and its labels."""
+
+    motion: BvhMotion
+    positions: np.ndarray
+    name: str
+    content: str | None = None
+    emotion: str | None = None
+    take: int = 1
+
+    @property
+    def frame_time(self) -> float:
+        return self.motion.frame_time
+
+    @property
+    def n_frames(self) -> int:
+        return self.motion.n_frames
+
+
+def load_clip(path: str | Path, content: str | None = None, emotion: str | None = None) -> BodyClip:
+    """Read a BVH file (any skeleton) and compute its FK positions."""
+    p = Path(path)
+    motion = read_bvh(p)
+    if motion.n_frames < 2:
+        raise BadInput(f"{p}: a body clip needs at least 2 frames, got {motion.n_frames}")
+    positions, _ = forward_kinematics(motion)
+    return BodyClip(motion, positions, p.stem, content, emotion)
+
+
+def load_dataset(root: str | Path, emotion_only: bool = False) -> list[BodyClip]:
+    """All clips of the Bandai-Namco subset under ``root`` (its ``data/`` folder and label files).
+
+    Labels come from the ``.json`` beside each file (indices into ``content_label.txt`` and
+    ``style_label.txt``); ``dataset-1_`` prefixes are dropped and "normal" becomes "neutral". Styles that
+    are not one of the four emotions are skipped; ``emotion_only`` also skips neutral-only contents.
+    """
+    root = Path(root)
+    data = root / "data" if (root / "data").is_dir() else root
+    try:
+        contents = (root / "content_label.txt").read_text().split()
+        styles = (root / "style_label.txt").read_text().split()
+    except OSError as exc:
+        raise BadInput(f"{root}: not the Bandai-Namco data set folder ({exc.strerror})") from None
+    strip = lambda s: s.removeprefix("dataset-1_")  # noqa: E731
+    clips = []
+    for bvh in sorted(data.glob("*.bvh")):
+        label_file = bvh.with_suffix(".json")
+        try:
+            label = json.loads(label_file.read_text())
+            content, style = strip(contents[label["content"]]), strip(styles[label["style"]])
+        except (OSError, ValueError, KeyError, IndexError) as exc:
+            raise BadInput(f"{label_file}: bad or missing label file ({exc})") from None
+        if style not in STYLE_TO_EMOTION:
+            continue
+        clip = load_clip(bvh, content, STYLE_TO_EMOTION[style])
+        clip.take = int(bvh.stem.rsplit("_", 1)[-1]) if bvh.stem.rsplit("_", 1)[-1].isdigit() else 1
+        clips.append(clip)
+    if not clips:
+        raise BadInput(f"{data}: no labelled BVH clips found")
+    if emotion_only:
+        labelled = {c.content for c in clips if c.emotion != "neutral"}
+        clips = [c for c in clips if c.content in labelled]
+    return clips
+
+
+def window_starts(n_frames: int, length: int, stride: int) -> list[tuple[int, int]]:
+    """(start, stop) frame ranges of windows of ``length`` frames every ``stride`` frames.
+
+    The last window is moved back to end on the last frame, so the whole take is covered; a take shorter
+    than ``length`` is one window.
+    """
+    if n_frames <= length:
+        return [(0, n_frames)]
+    starts = list(range(0, n_frames - length + 1, stride))
+    if starts[-1] != n_frames - length:
+        starts.append(n_frames - length)
+    return [(s, s + length) for s in starts]
+
+
+def cut_windows(clip: BodyClip, lengths: tuple[int, ...], stride: int) -> list[tuple[int, int]]:
+    """Windows of every length in ``lengths`` (frames), see :func:`window_starts`; duplicates removed."""
+    out: list[tuple[int, int]] = []
+    for length in lengths:
+        for w in window_starts(clip.n_frames, length, stride):
+            if w not in out:
+                out.append(w)
+    return out

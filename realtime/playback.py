@@ -1,0 +1,97 @@
+"""Playing transferred gestures beside the live hand, blended in and out of the live pose.
+
+A :class:`ClipPlayer` holds a queue of transferred gestures, each placed on the input's time axis one
+after the other. Rendering a block of live frames gives the output poses for the same times: the live
+pose where no clip plays, the clip where one does, and a smooth cross-fade (``blend_s``, a smoothstep)
+at the two ends of every clip so the output hand never jumps.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from glove_io.motion import HandMotion
+from glove_io.skeleton import N_CHANNELS
+
+
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def sample_motion(motion: HandMotion, t: np.ndarray) -> np.ndarray:
+    """Angles (len(t), 81) linearly interpolated at times ``t`` (clamped to the motion's ends)."""
+    times, flat = motion.times, motion.flat
+    t = np.clip(t, times[0], times[-1])
+    j = np.clip(np.searchsorted(times, t, side="right") - 1, 0, max(len(times) - 2, 0))
+    if len(times) < 2:
+        return np.repeat(flat[:1], len(t), axis=0)
+    span = times[j + 1] - times[j]
+    w = np.where(span > 0, (t - times[j]) / np.where(span > 0, span, 1.0), 0.0)[:, None]
+    return flat[j] * (1.0 - w) + flat[j + 1] * w
+
+
+def blend_weights(tau: np.ndarray, duration: float, blend_s: float) -> np.ndarray:
+    """Weight of the clip at clip-time ``tau``: 0 -> 1 over the first ``blend_s``, 1 -> 0 over the last."""
+    if blend_s <= 0:
+        return ((tau >= 0) & (tau <= duration)).astype(np.float64)
+    b = min(blend_s, duration / 2.0) if duration > 0 else blend_s
+    return smoothstep(tau / b) * smoothstep((duration - tau) / b)
+
+
+@dataclass
+class ScheduledClip:
+    start_s: float  # on the input time axis
+    motion: HandMotion  # times from 0
+    gesture: int  # the gesture index it re-performs
+
+    @property
+    def end_s(self) -> float:
+        return self.start_s + self.motion.duration
+
+
+class ClipPlayer:
+    """Queue of clips played back to back; ``render`` mixes them into the live frames."""
+
+    def __init__(self, blend_s: float = 0.15, max_queued: int = 4) -> None:
+        self.blend_s = blend_s
+        self.max_queued = max_queued
+        self._clips: deque[ScheduledClip] = deque()
+        self.dropped = 0  # clips thrown away because too many were waiting
+
+    def schedule(self, motion: HandMotion, earliest_s: float, gesture: int = -1) -> ScheduledClip | None:
+        """Queue a clip to start at ``earliest_s`` or when the one before it ends, whichever is later."""
+        motion = HandMotion(motion.times - motion.times[0], motion.angles, motion.left_hand, meta=motion.meta)
+        if len(self._clips) > self.max_queued:  # we are falling behind: drop the oldest not yet started
+            waiting = [c for c in self._clips if c.start_s > earliest_s]
+            if waiting:
+                self._clips.remove(waiting[0])
+                self.dropped += 1
+        start = max(earliest_s, self._clips[-1].end_s if self._clips else earliest_s)
+        clip = ScheduledClip(start, motion, gesture)
+        self._clips.append(clip)
+        return clip
+
+    @property
+    def playing(self) -> list[ScheduledClip]:
+        return list(self._clips)
+
+    def clear(self) -> None:
+        self._clips.clear()
+
+    def render(self, times: np.ndarray, live: np.ndarray) -> np.ndarray:
+        """Output poses (n, 27, 3) for live frames (times (n,), live (n, 27, 3)); retires finished clips."""
+        out = np.array(live, dtype=np.float64, copy=True).reshape(len(times), N_CHANNELS)
+        for clip in self._clips:
+            if clip.start_s > times[-1] or clip.end_s < times[0]:
+                continue
+            mask = (times >= clip.start_s) & (times <= clip.end_s)
+            tau = times[mask] - clip.start_s
+            w = blend_weights(tau, clip.motion.duration, self.blend_s)[:, None]
+            out[mask] = (1.0 - w) * out[mask] + w * sample_motion(clip.motion, tau)
+        while self._clips and self._clips[0].end_s < times[-1]:
+            self._clips.popleft()
+        return out.reshape(len(times), -1, 3)

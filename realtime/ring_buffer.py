@@ -1,0 +1,137 @@
+"""A fixed-capacity ring of hand frames: the hand-off between the device thread and the pipeline thread.
+
+All storage is preallocated numpy arrays (times, host arrival times, sequence numbers, angles), so
+pushing a frame copies 81 numbers into place and allocates nothing. Frames are addressed by their
+*global index* (0 for the first frame ever pushed, counting up forever); the ring keeps the last
+``capacity`` of them. One producer pushes, one consumer reads ``last(n)`` or ``since(index)``; a short
+lock around the copy keeps a read from seeing a half-written frame, and the producer never waits on
+anything longer than that copy. A consumer that falls more than ``capacity`` frames behind is told
+how many frames it lost (``RingSlice.lost``) instead of silently reading overwritten data.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from glove_io.frame import Frame
+from glove_io.skeleton import N_JOINTS
+
+
+@dataclass
+class RingSlice:
+    """Frames copied out of the ring: global indices ``start .. start + len - 1``."""
+
+    start: int  # global index of the first frame
+    times: np.ndarray  # (n,) seconds (the clock the producer chose, normally the device clock)
+    host_times: np.ndarray  # (n,) host monotonic arrival time, seconds
+    seq: np.ndarray  # (n,) int64
+    angles: np.ndarray  # (n, 27, 3) degrees
+    lost: int = 0  # frames overwritten before this reader got to them
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    @property
+    def stop(self) -> int:
+        """Global index one past the last frame (pass it to the next ``since``)."""
+        return self.start + len(self.times)
+
+
+class FrameRing:
+    """Fixed-capacity single-producer/single-consumer frame buffer (see the module docstring)."""
+
+    def __init__(self, capacity: int) -> None:
+        if capacity < 1:
+            raise ValueError(f"FrameRing capacity must be >= 1, got {capacity}")
+        self.capacity = int(capacity)
+        self._times = np.zeros(self.capacity)
+        self._host = np.zeros(self.capacity)
+        self._seq = np.zeros(self.capacity, dtype=np.int64)
+        self._angles = np.zeros((self.capacity, N_JOINTS, 3))
+        self._written = 0  # frames ever pushed; the next frame's global index
+        self._lock = threading.Lock()
+
+    @property
+    def written(self) -> int:
+        """Frames pushed since creation (the global index the next frame will get)."""
+        return self._written
+
+    @property
+    def oldest(self) -> int:
+        """Global index of the oldest frame still held."""
+        return max(0, self._written - self.capacity)
+
+    def __len__(self) -> int:
+        return min(self._written, self.capacity)
+
+    def push(self, time_s: float, angles: np.ndarray, seq: int = 0, host_time_s: float = 0.0) -> int:
+        """Store one frame; returns its global index. Copies into preallocated storage."""
+        with self._lock:
+            i = self._written % self.capacity
+            self._times[i] = time_s
+            self._host[i] = host_time_s
+            self._seq[i] = seq
+            self._angles[i] = angles  # (27, 3), copied in place
+            self._written += 1
+            return self._written - 1
+
+    def push_frame(self, frame: Frame, time_s: float | None = None) -> int:
+        """Store a :class:`Frame`; ``time_s`` defaults to its device clock in seconds."""
+        t = frame.device_time_us * 1e-6 if time_s is None else time_s
+        return self.push(t, frame.angles, frame.seq, frame.host_time_s)
+
+    def extend(self, times: np.ndarray, angles: np.ndarray, seq: np.ndarray | None = None,
+               host_times: np.ndarray | None = None) -> int:
+        """Store many frames at once (two slice copies at most); returns the global index of the first."""
+        times = np.asarray(times, dtype=np.float64)
+        n = len(times)
+        angles = np.asarray(angles, dtype=np.float64).reshape(n, N_JOINTS, 3)
+        with self._lock:
+            first = self._written
+            if n > self.capacity:  # only the newest `capacity` survive anyway
+                skip = n - self.capacity
+                self._written += skip
+                times, angles = times[skip:], angles[skip:]
+                seq = None if seq is None else seq[skip:]
+                host_times = None if host_times is None else host_times[skip:]
+                n = self.capacity
+            i = self._written % self.capacity
+            for dst, src in ((self._times, times), (self._angles, angles),
+                             (self._seq, seq), (self._host, host_times)):
+                head = min(n, self.capacity - i)
+                if src is None:
+                    dst[i:i + head] = 0
+                    dst[:n - head] = 0
+                else:
+                    dst[i:i + head] = src[:head]
+                    dst[:n - head] = src[head:]
+            self._written += n
+            return first
+
+    def last(self, n: int) -> RingSlice:
+        """Copies of the newest ``n`` frames (fewer if fewer are held), oldest first."""
+        with self._lock:
+            n = max(0, min(n, len(self)))
+            return self._copy(self._written - n, n, 0)
+
+    def since(self, index: int) -> RingSlice:
+        """Copies of every frame from global ``index`` on; ``lost`` counts those already overwritten."""
+        with self._lock:
+            lost = max(0, self.oldest - index)
+            start = max(index, self.oldest)
+            return self._copy(start, max(0, self._written - start), lost)
+
+    def latest(self) -> tuple[float, np.ndarray] | None:
+        """The newest frame's time and a copy of its angles, or None when empty."""
+        with self._lock:
+            if self._written == 0:
+                return None
+            i = (self._written - 1) % self.capacity
+            return float(self._times[i]), self._angles[i].copy()
+
+    def _copy(self, start: int, n: int, lost: int) -> RingSlice:
+        idx = (start + np.arange(n)) % self.capacity
+        return RingSlice(start, self._times[idx], self._host[idx], self._seq[idx], self._angles[idx], lost)

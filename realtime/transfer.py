@@ -1,0 +1,199 @@
+"""Emotion transfer at run time: the StarGAN generator in one warmed onnxruntime session (no torch).
+
+The model file is what ``training.export.export_onnx`` writes: inputs ``image`` (B, 3, k, W) and
+``condition`` (B, E), output ``output`` (B, 3, k, W), and ``emoglove.*`` metadata naming the emotions (the
+condition's order), the image shape and the codec's parameters. Anything else is a :class:`BadModel`
+naming the file and the fault.
+
+Strength and mixtures (the paper's future work) interpolate the condition vector:
+``c = (1 - strength) * onehot(source) + strength * sum_e w_e onehot(e)`` with the weights normalised, so
+strength 0 asks the generator for the source emotion (a reconstruction of the input) and 1 for the target.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import onnxruntime as ort
+
+from glove_io.errors import BadModel
+from glove_io.motion import HandMotion
+
+#: The shipped hand model.
+DEFAULT_MODEL = Path(__file__).resolve().parent / "models" / "hand_stargan.onnx"
+FORMAT = "stargan-v1"
+
+
+def read_model_metadata(path: str | Path) -> dict:
+    """``emoglove.*`` metadata of an ONNX model (JSON-decoded), via onnxruntime; BadModel if unreadable."""
+    path = Path(path)
+    if not path.is_file():
+        raise BadModel(f"{path}: model file not found")
+    try:
+        session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    except Exception as exc:  # onnxruntime raises its own exception types for non-ONNX files
+        raise BadModel(f"{path}: not a loadable ONNX model ({str(exc).splitlines()[0][:160]})") from None
+    return _metadata(session)
+
+
+def _metadata(session: ort.InferenceSession) -> dict:
+    raw = session.get_modelmeta().custom_metadata_map
+    out = {}
+    for key, value in raw.items():
+        if key.startswith("emoglove."):
+            out[key[9:]] = _decode_value(value)
+    return out
+
+
+def decode_like(codec, image: np.ndarray, motion: HandMotion) -> HandMotion:
+    """Decode a generated image at the input motion's frame rate and hand side.
+
+    With the paper's angle-only layout the image carries no timing, so the output keeps the input's
+    keyframe times; with the velocity layout the durations come from the image (Eq. 6).
+    """
+    rate = motion.rate if motion.rate > 0 else 120.0
+    key_times = codec.keyframes(motion).times if not codec.has_velocity else None
+    return codec.decode(image, rate, key_times=key_times, left_hand=motion.left_hand)
+
+
+class EmotionTransfer:
+    """One warmed onnxruntime session for a StarGAN generator, with the codec its metadata describes."""
+
+    def __init__(self, model_path: str | Path | None = None, threads: int = 2) -> None:
+        self.path = Path(model_path) if model_path is not None else DEFAULT_MODEL
+        if not self.path.is_file():
+            raise BadModel(f"{self.path}: model file not found")
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = threads
+        opts.inter_op_num_threads = 1
+        opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        try:
+            self.session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
+        except Exception as exc:
+            raise BadModel(f"{self.path}: not a loadable ONNX model "
+                           f"({str(exc).splitlines()[0][:160]})") from None
+        self.metadata = _metadata(self.session)
+        self._check_model()
+        self._codec = None
+        # Warm up: the first run allocates and picks kernels; do it now, not on the first gesture.
+        probe = np.full((len(self.emotions), *self.image_shape), 0.5, np.float32)
+        try:
+            out = self.transfer_images(probe, np.eye(len(self.emotions), dtype=np.float32))
+        except Exception as exc:
+            raise BadModel(f"{self.path}: the model fails on a {probe.shape} input "
+                           f"({str(exc).splitlines()[0][:160]})") from None
+        if out.shape != probe.shape:
+            raise BadModel(f"{self.path}: output shape {out.shape[1:]} is not the input's {self.image_shape}")
+
+    def _check_model(self) -> None:
+        meta, where = self.metadata, str(self.path)
+        if meta.get("format") != FORMAT:
+            raise BadModel(f"{where}: not an emoglove StarGAN model (metadata emoglove.format is "
+                           f"{meta.get('format')!r}, expected {FORMAT!r})")
+        emotions = meta.get("emotions")
+        shape = meta.get("image_shape")
+        if not isinstance(emotions, list) or not emotions or not all(isinstance(e, str) for e in emotions):
+            raise BadModel(f"{where}: metadata emoglove.emotions must be a non-empty list of names")
+        if not (isinstance(shape, list) and len(shape) == 3 and shape[0] == 3):
+            raise BadModel(f"{where}: metadata emoglove.image_shape must be [3, k, W], got {shape!r}")
+        self.emotions: tuple[str, ...] = tuple(emotions)
+        self.image_shape: tuple[int, int, int] = tuple(int(s) for s in shape)  # type: ignore[assignment]
+        inputs = {i.name: i.shape for i in self.session.get_inputs()}
+        outputs = [o.shape for o in self.session.get_outputs()]
+        if set(inputs) != {"image", "condition"} or len(outputs) != 1:
+            raise BadModel(f"{where}: expected inputs image, condition and one output, got inputs "
+                           f"{sorted(inputs)} and {len(outputs)} outputs")
+        if list(inputs["image"][1:]) != list(self.image_shape):
+            raise BadModel(f"{where}: image input shape {inputs['image']} does not match metadata "
+                           f"image_shape {list(self.image_shape)}")
+        if inputs["condition"][1:] != [len(self.emotions)]:
+            raise BadModel(f"{where}: condition input {inputs['condition']} does not match the "
+                           f"{len(self.emotions)} emotions in the metadata")
+        codec = meta.get("codec")
+        if codec is not None and not isinstance(codec, dict):
+            raise BadModel(f"{where}: metadata emoglove.codec must be a JSON object")
+
+    @property
+    def codec(self):
+        """The ``realtime.codec.HandGestureCodec`` the model was trained with (from the metadata)."""
+        if self._codec is None:
+            from realtime.codec import HandGestureCodec
+
+            spec = self.metadata.get("codec")
+            if spec is None:
+                raise BadModel(f"{self.path}: no codec in the metadata (emoglove.codec); image-only model")
+            try:
+                self._codec = HandGestureCodec.from_dict(spec)
+            except Exception as exc:
+                raise BadModel(f"{self.path}: bad codec metadata ({exc})") from None
+            probe = getattr(self._codec, "image_shape", None)
+            if probe is not None and tuple(probe) != self.image_shape:
+                raise BadModel(f"{self.path}: codec image shape {tuple(probe)} does not match the model's "
+                               f"{self.image_shape}")
+        return self._codec
+
+    def condition(self, emotion: str | Mapping[str, float], strength: float = 1.0,
+                  source: str = "neutral") -> np.ndarray:
+        """Condition vector (E,) float32: ``(1 - strength) * source + strength * target`` mixture."""
+        from glove_io.labels import check_emotion
+
+        if not 0.0 <= float(strength) <= 1.0:
+            raise ValueError(f"strength must be in [0, 1], got {strength}")
+        weights = {emotion: 1.0} if isinstance(emotion, str) else dict(emotion)
+        if not weights or any(w < 0 for w in weights.values()) or sum(weights.values()) <= 0:
+            raise ValueError(f"emotion mixture needs non-negative weights with a positive sum: {weights}")
+        total = float(sum(weights.values()))
+        target = np.zeros(len(self.emotions), np.float32)
+        for name, w in weights.items():
+            target[self.emotions.index(check_emotion(name, self.emotions))] += w / total
+        src = np.zeros(len(self.emotions), np.float32)
+        src[self.emotions.index(check_emotion(source, self.emotions))] = 1.0
+        return ((1.0 - strength) * src + strength * target).astype(np.float32)
+
+    def transfer_images(self, images: np.ndarray, conditions: np.ndarray) -> np.ndarray:
+        """Run the generator: images (B, 3, k, W) in [0, 1], conditions (B, E) -> images (B, 3, k, W)."""
+        images = np.ascontiguousarray(images, dtype=np.float32)
+        conditions = np.ascontiguousarray(conditions, dtype=np.float32)
+        if images.ndim == 3:
+            images = images[None]
+        if conditions.ndim == 1:
+            conditions = np.broadcast_to(conditions, (len(images), len(conditions))).copy()
+        if images.shape[1:] != self.image_shape or conditions.shape != (len(images), len(self.emotions)):
+            raise ValueError(f"expected images (B, {self.image_shape}) and conditions (B, "
+                             f"{len(self.emotions)}), got {images.shape} and {conditions.shape}")
+        return self.session.run(None, {"image": images, "condition": conditions})[0]
+
+    def _decode(self, image: np.ndarray, motion: HandMotion, emotion: str) -> HandMotion:
+        out = decode_like(self.codec, image, motion)
+        out.meta = {**motion.meta, **out.meta, "emotion": emotion, "transferred_from": motion.meta.get("emotion")}
+        return out
+
+    def transfer_gesture(self, motion: HandMotion, emotion: str | Mapping[str, float],
+                         strength: float = 1.0, source: str = "neutral") -> HandMotion:
+        """Re-perform one gesture with ``emotion`` (a name or a {name: weight} mixture) at ``strength``."""
+        cond = self.condition(emotion, strength, source)
+        image = self.codec.encode(motion)
+        out = self.transfer_images(image[None], cond[None])[0]
+        label = emotion if isinstance(emotion, str) else max(emotion, key=emotion.get)
+        return self._decode(out, motion, label)
+
+    def transfer_all(self, motion: HandMotion, strength: float = 1.0,
+                     source: str = "neutral") -> dict[str, HandMotion]:
+        """The gesture re-performed in every emotion, in one batch: {emotion: HandMotion}."""
+        image = self.codec.encode(motion)
+        conds = np.stack([self.condition(e, strength, source) for e in self.emotions])
+        outs = self.transfer_images(np.repeat(image[None], len(self.emotions), axis=0), conds)
+        return {e: self._decode(o, motion, e) for e, o in zip(self.emotions, outs)}
+
+
+def _decode_value(value: str):
+    """Structured entries are JSON objects/lists; plain strings (format, version) stay strings."""
+    if value[:1] in ("[", "{"):
+        try:
+            return json.loads(value)
+        except json.JSONDecodeError:
+            return value
+    return value

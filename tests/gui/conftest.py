@@ -1,0 +1,102 @@
+"""GUI test set-up: a display (or the offscreen platform), settings in a temp dir, and the ``gl`` mark.
+
+Tests marked ``gl`` need a real OpenGL context (Xvfb + Mesa with the xcb platform). Without one they
+skip locally, and FAIL when ``EMOGLOVE_REQUIRE_GL=1`` (as ``.ci/run`` sets), so CI cannot pass by
+silently skipping the 3D views.
+"""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+from PySide6.QtCore import Qt
+from PySide6.QtWidgets import QApplication
+
+# Without an X display the xcb platform aborts the process; use offscreen (no GL: gl tests skip).
+if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
+# Before pytest-qt makes the QApplication: all GL views share contexts, as in the app
+# (gui.app.make_application); pyqtgraph caches its shader programs per process.
+QApplication.setAttribute(Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
+
+
+@pytest.fixture(autouse=True)
+def _settings_in_tmp(tmp_path, monkeypatch):
+    """Every test gets its own QSettings folder, so no test reads another's (or the user's) settings."""
+    from gui.settings import use_settings_folder
+
+    use_settings_folder(tmp_path / "settings")
+    monkeypatch.chdir(tmp_path)
+    yield
+
+
+@pytest.fixture(autouse=True)
+def _require_gl(request, qapp):
+    if request.node.get_closest_marker("gl") is None:
+        return
+    from gui.gl_support import opengl_support
+
+    support = opengl_support()
+    if support.available:
+        return
+    message = f"needs OpenGL: {support.reason} (run under xvfb-run -a -s '-screen 0 1600x1000x24')"
+    if os.environ.get("EMOGLOVE_REQUIRE_GL") == "1":
+        pytest.fail(message + "; EMOGLOVE_REQUIRE_GL=1 forbids skipping")
+    pytest.skip(message)
+
+
+
+class StandInTransfer:
+    """Stand-in for the shipped model, used ONLY while realtime/models/ has none (the model is being
+    trained by another issue): each emotion scales the gesture's range of motion by its own factor,
+    so the emotions' outputs differ measurably. Same interface as EmotionTransfer.transfer_all."""
+
+    emotions = ("angry", "happy", "neutral", "sad", "fearful")
+    RANGE = {"angry": 1.8, "happy": 1.5, "neutral": 1.0, "sad": 0.4, "fearful": 0.6}
+
+    def transfer_all(self, motion, strength=1.0):
+        from glove_io.motion import HandMotion
+
+        mean = motion.angles.mean(axis=0)
+        out = {}
+        for emotion, factor in self.RANGE.items():
+            scale = 1.0 + strength * (factor - 1.0)
+            out[emotion] = HandMotion(motion.times - motion.times[0], mean + (motion.angles - mean) * scale,
+                                      motion.left_hand, meta={"emotion": emotion})
+        return out
+
+
+@pytest.fixture(scope="session")
+def transfer_model():
+    """The shipped model, warmed once for the whole GUI test session (or the stand-in above)."""
+    from realtime.transfer import DEFAULT_MODEL, EmotionTransfer
+
+    if DEFAULT_MODEL.is_file():
+        return EmotionTransfer()
+    return StandInTransfer()
+
+
+@pytest.fixture
+def open_window(qtbot, transfer_model):
+    """``open_window(url, use_gl=None)``: a shown MainWindow on a real LiveSession; closed (and its
+    session stopped) at the end of the test."""
+    from gui.app import MainWindow
+    from realtime.session import LiveSession
+
+    windows = []
+
+    def make(url: str, use_gl: bool | None = None, emotion: str = "angry"):
+        session = LiveSession(url, transfer=transfer_model, emotion=emotion)
+        window = MainWindow(session, use_gl=use_gl, device_url=url)
+        qtbot.addWidget(window)
+        window.show()
+        window.activateWindow()  # shortcuts (R, 1-5, P) go to the active window
+        qtbot.waitActive(window)
+        windows.append(window)
+        return window
+
+    yield make
+    for window in windows:
+        window.close()

@@ -1,0 +1,211 @@
+"""The GUI's widgets one by one, as real Qt widgets (pytest-qt); ``gl`` tests need Xvfb with Mesa."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PySide6.QtCore import Qt
+
+from glove_io.device import DeviceStats
+from glove_io.labels import EMOTIONS
+from glove_io.skeleton import JOINT_INDEX, N_JOINTS, forward_kinematics
+from gui.hand_geometry import BONES, HandGeometry
+
+BACKGROUND = (20, 22, 28)
+
+
+def flexed_pose(degrees: float) -> np.ndarray:
+    pose = np.zeros((N_JOINTS, 3))
+    for name in ("index_proximal", "middle_proximal", "ring_intermediate", "little_distal"):
+        pose[JOINT_INDEX[name], 0] = degrees
+    return pose
+
+
+def foreground_pixels(image) -> int:
+    """Pixels of a QImage that differ from the hand views' background colour."""
+    image = image.convertToFormat(image.Format.Format_RGB888)
+    width, height = image.width(), image.height()
+    data = np.frombuffer(image.constBits(), dtype=np.uint8, count=image.sizeInBytes())
+    rows = data.reshape(height, image.bytesPerLine())[:, : width * 3].reshape(height, width, 3)
+    return int(np.any(np.abs(rows.astype(int) - BACKGROUND) > 30, axis=2).sum())
+
+
+def test_geometry_segments_join_each_joint_to_its_parent():
+    geometry = HandGeometry()
+    pose = flexed_pose(40)
+    geometry.update(pose)
+    positions = forward_kinematics(pose)
+    np.testing.assert_allclose(geometry.joints, positions, atol=1e-3)
+    np.testing.assert_allclose(geometry.segments[0::2], positions[BONES[:, 0]], atol=1e-3)
+    np.testing.assert_allclose(geometry.segments[1::2], positions[BONES[:, 1]], atol=1e-3)
+    buffer = geometry.segments
+    geometry.update(flexed_pose(10))
+    assert geometry.segments is buffer  # rewritten in place, not reallocated
+
+
+def test_2d_view_draws_the_pose_and_counts_paints(qtbot):
+    from gui.hand_view_2d import HandView2D
+
+    view = HandView2D("live", (1.0, 0.2, 0.2, 1.0))
+    view.resize(300, 300)
+    qtbot.addWidget(view)
+    view.show()
+    qtbot.waitExposed(view)
+    view.set_pose(flexed_pose(0))
+    x_rest, _ = view.bones.getData()
+    x_rest = x_rest.copy()
+    view.set_pose(flexed_pose(60))
+    x_flexed, _ = view.bones.getData()
+    assert not np.allclose(x_rest, x_flexed)
+    before = view.frames_drawn
+    view.request_redraw()
+    qtbot.waitUntil(lambda: view.frames_drawn > before, timeout=3000)
+    assert foreground_pixels(view.grab_image()) > 200
+
+
+def test_2d_views_link_pan_and_zoom(qtbot):
+    from gui.hand_view_2d import HandView2D, link_cameras
+
+    a, b = HandView2D("a", (1, 0, 0, 1)), HandView2D("b", (0, 1, 0, 1))
+    for v in (a, b):
+        qtbot.addWidget(v)
+    link_cameras(a, b)
+    a.setXRange(-10, 10, padding=0)
+    np.testing.assert_allclose(b.getViewBox().viewRange()[0], [-10, 10], atol=1e-6)
+
+
+@pytest.mark.gl
+def test_3d_view_draws_bones_and_joints(qtbot):
+    from gui.hand_view_3d import HandView3D
+
+    view = HandView3D("live", (1.0, 0.2, 0.2, 1.0))
+    view.widget.resize(320, 320)
+    qtbot.addWidget(view.widget)
+    view.widget.show()
+    qtbot.waitUntil(view.isExposed, timeout=3000)
+    view.set_pose(flexed_pose(50))
+    np.testing.assert_allclose(view.bones.pos, view.hand.segments)
+    before = view.frames_drawn
+    view.request_redraw()
+    qtbot.waitUntil(lambda: view.frames_drawn > before, timeout=3000)
+    assert foreground_pixels(view.grab_image()) > 200
+
+
+@pytest.mark.gl
+def test_3d_cameras_follow_each_other(qtbot):
+    from gui.hand_view_3d import HandView3D, link_cameras
+
+    a, b = HandView3D("a", (1, 0, 0, 1)), HandView3D("b", (0, 1, 0, 1))
+    for v in (a, b):
+        qtbot.addWidget(v.widget)
+    link_cameras(a, b)
+    a.orbit(30, 10)
+    assert b.cameraParams() == a.cameraParams()
+    b.pan(5, 0, 0)
+    assert a.cameraParams() == b.cameraParams()
+
+
+def test_emotion_panel_buttons_and_strength(qtbot):
+    from gui.emotion_panel import EmotionPanel
+
+    panel = EmotionPanel("angry", 1.0)
+    qtbot.addWidget(panel)
+    with qtbot.waitSignal(panel.emotion_changed) as signal:
+        qtbot.mouseClick(panel.buttons["sad"], Qt.MouseButton.LeftButton)
+    assert signal.args == ["sad"]
+    assert panel.emotion == "sad" and panel.buttons["sad"].isChecked()
+    assert not panel.buttons["angry"].isChecked()
+    with qtbot.waitSignal(panel.strength_changed) as signal:
+        panel.slider.setValue(40)
+    assert signal.args == [pytest.approx(0.4)]
+    assert set(panel.buttons) == set(EMOTIONS)
+    with pytest.raises(ValueError):
+        panel.set_emotion("bored")
+
+
+def test_device_picker_composes_urls_and_shows_stats(qtbot):
+    from gui.device_picker import DevicePicker
+
+    picker = DevicePicker()
+    qtbot.addWidget(picker)
+    assert picker.url().startswith("sim://")
+    picker.kind.setCurrentIndex(picker.kind.findData("senso-tcp"))
+    picker.senso_port.setValue(50001)
+    assert picker.url() == "senso-tcp://127.0.0.1:50001"
+    picker.kind.setCurrentIndex(picker.kind.findData("replay"))
+    picker.replay_path.setText("/data/take 1.mcap")
+    assert picker.url() == "replay:///data/take 1.mcap?speed=1"
+    picker.set_url("serial:///dev/ttyUSB0?baud=115200&protocol=senso")
+    assert picker.kind.currentData() == "serial"
+    with qtbot.waitSignal(picker.connect_requested) as signal:
+        qtbot.mouseClick(picker.connect_button, Qt.MouseButton.LeftButton)
+    assert signal.args == ["serial:///dev/ttyUSB0?baud=115200&protocol=senso"]
+    stats = DeviceStats(frames=1200, frames_per_s=119.6, dropped=3, errors=2, reconnects=1, connected=True,
+                        last_error="crc mismatch at byte 348")
+    picker.show_stats(stats, "connected")
+    assert picker.stats_labels["frames_per_s"].text() == "119.6"
+    assert picker.stats_labels["dropped"].text() == "3"
+    assert picker.stats_labels["reconnects"].text() == "1"
+    assert picker.stats_labels["last_error"].text() == "crc mismatch at byte 348"
+
+
+def test_timeline_click_requests_replay(qtbot):
+    from gui.timeline import GestureTimeline
+
+    timeline = GestureTimeline()
+    qtbot.addWidget(timeline)
+    rows = [("1", "0.50", "1.20", "angry 100%", "0.90"), ("2", "3.10", "1.00", "sad 50%", "1.60")]
+    timeline.set_rows(rows)
+    assert timeline.rowCount() == 2 and timeline.item(1, 3).text() == "sad 50%"
+    with qtbot.waitSignal(timeline.replay_requested) as signal:
+        timeline.cellClicked.emit(1, 0)
+    assert signal.args == [1]
+    timeline.clearSelection()
+    timeline.setCurrentCell(-1, -1)
+    with qtbot.waitSignal(timeline.replay_requested) as signal:
+        timeline.replay_selected_or_last()
+    assert signal.args == [1]
+
+
+def test_plots_follow_the_chosen_channels(qtbot):
+    from glove_io.skeleton import CHANNEL_NAMES
+    from gui.plots import AnglePlots
+
+    plots = AnglePlots(["wrist_x", "thumb_distal_x", "index_proximal_y"])
+    qtbot.addWidget(plots)
+    times = np.linspace(0.0, 2.0, 50)
+    values = np.tile(np.arange(81, dtype=float), (50, 1))
+    plots.update_traces((times, values), (times, values + 1000))
+    _, y_in = plots.input_curves[1].getData()
+    _, y_out = plots.output_curves[1].getData()
+    assert y_in[0] == CHANNEL_NAMES.index("thumb_distal_x")
+    assert y_out[0] == CHANNEL_NAMES.index("thumb_distal_x") + 1000
+    with qtbot.waitSignal(plots.channels_changed):
+        plots.choosers[1].setCurrentText("little_tip_z")
+    plots.update_traces((times, values), None)
+    assert plots.input_curves[1].getData()[1][0] == CHANNEL_NAMES.index("little_tip_z")
+    assert plots.output_curves[1].getData()[0] is None or len(plots.output_curves[1].getData()[0]) == 0
+
+
+def test_settings_are_remembered_across_instances():
+    from gui.settings import GuiSettings
+
+    first = GuiSettings()
+    first.device_url = "senso-tcp://10.0.0.2:53450"
+    first.emotion = "fearful"
+    first.strength = 0.25
+    first.plot_channels = ["wrist_x", "wrist_y"]
+    first.sync()
+    second = GuiSettings()
+    assert second.device_url == "senso-tcp://10.0.0.2:53450"
+    assert second.emotion == "fearful"
+    assert second.strength == pytest.approx(0.25)
+    assert second.plot_channels == ["wrist_x", "wrist_y"]
+
+
+def test_gl_probe_can_be_forced_off(qapp, monkeypatch):
+    from gui.gl_support import probe_opengl
+
+    monkeypatch.setenv("EMOGLOVE_NO_GL", "1")
+    support = probe_opengl()
+    assert not support.available and "EMOGLOVE_NO_GL" in support.reason

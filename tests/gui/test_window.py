@@ -1,0 +1,168 @@
+"""The whole window on a real LiveSession: the simulated glove at its real-time rate, a real Senso
+provider on loopback TCP, real MCAP files, real Qt widgets (pytest-qt, under Xvfb for the GL views).
+
+``sim://?action=gripping&seed=1`` ends its first gesture about 3.3 s in (gripping is the shortest
+action; seed 1 has a short first rest), which keeps each test to a few seconds.
+"""
+
+from __future__ import annotations
+
+import socket
+
+import numpy as np
+import pytest
+from PySide6.QtCore import Qt
+
+from glove_io.skeleton import forward_kinematics
+from gui.app import playing_gesture
+
+QUICK_SIM = "sim://?action=gripping&seed=1&emotion=neutral&rate=120"
+GESTURE_TIMEOUT_MS = 15000
+
+
+def frames_seen(window) -> int:
+    snap = window.session.snapshot()
+    return snap.device.frames if snap.device is not None else 0
+
+
+@pytest.mark.gl
+def test_window_opens_on_the_simulator_and_frames_arrive(open_window, qtbot):
+    window = open_window(QUICK_SIM)
+    assert window.use_gl and window.renderer_label.text().startswith("3D")
+    qtbot.waitUntil(lambda: frames_seen(window) > 60, timeout=10000)
+    first = window.live_view.hand.joints.copy()
+    drawn = window.live_view.frames_drawn
+    qtbot.wait(300)
+    assert not np.allclose(first, window.live_view.hand.joints)  # the live hand follows the glove
+    assert window.live_view.frames_drawn > drawn
+    labels = window.device_picker.stats_labels
+    qtbot.waitUntil(lambda: labels["frames_per_s"].text() not in ("-", "0.0"), timeout=3000)
+    assert float(labels["frames_per_s"].text()) > 60 and int(labels["frames"].text()) > 60
+    assert window.device_picker.stats_labels["state"].text() == "connected"
+
+
+@pytest.mark.gl
+def test_a_gesture_ends_and_the_transferred_hand_replays_it(open_window, qtbot):
+    window = open_window(QUICK_SIM)
+    qtbot.waitUntil(lambda: playing_gesture(window.session.snapshot()) is not None,
+                    timeout=GESTURE_TIMEOUT_MS)
+    qtbot.waitUntil(lambda: window.timeline.rowCount() >= 1, timeout=1000)
+    samples = []
+    for _ in range(5):
+        qtbot.wait(80)
+        samples.append((window.output_view.hand.joints.copy(), window.live_view.hand.joints.copy()))
+    outputs = np.array([s[0] for s in samples])
+    assert np.ptp(outputs, axis=0).max() > 1.0  # the transferred hand moves (mm)
+    assert max(np.abs(o - live).max() for o, live in samples) > 1.0  # and is not the live hand
+    assert "playing gesture 1" in window.message or window.message.startswith("replaying")
+
+    window.timeline.cellClicked.emit(0, 0)  # click the gesture: it plays again
+    assert window.message == "replaying gesture 1 as angry"
+
+
+def test_switching_emotion_changes_the_next_transferred_gesture(open_window, qtbot):
+    window = open_window(QUICK_SIM, use_gl=False, emotion="angry")
+    qtbot.waitUntil(lambda: frames_seen(window) > 0, timeout=10000)
+    qtbot.keyClick(window, Qt.Key.Key_4)  # 4 = sad, before the first gesture ends
+    assert window.emotion_panel.emotion == "sad" and window.session.snapshot().emotion == "sad"
+    assert window.settings.emotion == "sad"  # remembered for the next launch
+
+    qtbot.waitUntil(lambda: playing_gesture(window.session.snapshot()) is not None,
+                    timeout=GESTURE_TIMEOUT_MS)
+    summary = window.session.snapshot().gestures[0]
+    assert summary["emotion"] == "sad"
+    result = window.session.gestures[0]
+    sad = forward_kinematics(result.outputs["sad"].angles)
+    angry = forward_kinematics(result.outputs["angry"].angles)
+    assert np.abs(sad - angry).max() > 5.0  # the two emotions really differ for this gesture
+
+    def nearest(clip: np.ndarray, pose: np.ndarray) -> float:
+        return float(np.abs(clip - pose).max(axis=(1, 2)).min())
+
+    closer_to_sad = 0
+    for _ in range(6):
+        qtbot.wait(60)
+        snap = window.session.snapshot()
+        if playing_gesture(snap) is None:
+            break
+        shown = forward_kinematics(snap.output_pose)
+        closer_to_sad += nearest(sad, shown) < nearest(angry, shown)
+    assert closer_to_sad >= 3  # what plays is the sad version
+    qtbot.waitUntil(lambda: window.timeline.rowCount() >= 1, timeout=1000)
+    assert window.timeline.item(0, 3).text() == "sad 100%"
+
+
+def test_record_then_stop_writes_a_readable_mcap(open_window, qtbot, tmp_path):
+    from glove_io.recording import read_recording
+
+    window = open_window(QUICK_SIM, use_gl=False)
+    qtbot.waitUntil(lambda: frames_seen(window) > 0, timeout=10000)
+    target = tmp_path / "take.mcap"
+    window.recording_panel.path_edit.setText(str(target))
+    qtbot.keyClick(window, Qt.Key.Key_R)  # R = record
+    assert window.session.snapshot().recording
+    qtbot.waitUntil(lambda: window.recording_panel.elapsed_label.text().startswith("recording 00:01"),
+                    timeout=5000)
+    qtbot.keyClick(window, Qt.Key.Key_R)  # R again = stop
+    assert not window.session.snapshot().recording
+    assert window.recording_panel.elapsed_label.text() == "saved take.mcap"
+    assert window.recording_panel.path_edit.text() != str(target)  # a fresh name for the next take
+    recording = read_recording(target)
+    assert len(recording.motion) > 60 and not recording.truncated
+    assert recording.device_url == QUICK_SIM
+
+
+def test_a_provider_that_dies_shows_its_error_without_freezing(open_window, qtbot):
+    from glove_io.device import open_device
+    from glove_io.serve import serve_senso_tcp
+
+    source = open_device("sim://?action=gripping&seed=1")
+    server, provider = serve_senso_tcp(source)
+    try:
+        window = open_window(provider.url, use_gl=False)
+        qtbot.waitUntil(lambda: frames_seen(window) > 20, timeout=10000)
+        server.stop()  # the Senso Data Provider quits
+        qtbot.waitUntil(lambda: window.device_picker.stats_labels["state"].text().startswith("reconnecting"),
+                        timeout=8000)
+        ticks = window._ticks
+        qtbot.wait(300)
+        assert window._ticks > ticks + 5  # still drawing: nothing waited on the dead socket
+        error = window.device_picker.stats_labels["last_error"].text()
+        assert error not in ("", "-")
+        assert error in window.message
+    finally:
+        server.stop()
+        source.close()
+
+
+def test_a_device_that_cannot_be_opened_says_why(open_window, qtbot):
+    with socket.socket() as probe:  # a port nobody listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    url = f"senso-tcp://127.0.0.1:{port}"
+    window = open_window(url, use_gl=False)
+    qtbot.waitUntil(lambda: window.message.startswith("cannot connect"), timeout=8000)
+    assert f"127.0.0.1:{port}" in window.message
+    ticks = window._ticks
+    qtbot.wait(200)
+    assert window._ticks > ticks
+
+
+def test_without_gl_the_2d_views_are_used_and_the_status_bar_says_so(open_window):
+    from gui.hand_view_2d import HandView2D
+
+    window = open_window(QUICK_SIM, use_gl=False)
+    assert isinstance(window.live_view, HandView2D) and isinstance(window.output_view, HandView2D)
+    assert window.renderer_label.text().startswith("2D fallback view")
+
+
+def test_export_writes_the_transferred_output(open_window, qtbot, tmp_path):
+    from glove_io.recording import load_motion
+
+    window = open_window(QUICK_SIM, use_gl=False)
+    qtbot.waitUntil(lambda: frames_seen(window) > 120, timeout=10000)
+    target = tmp_path / "output.csv"
+    window.export_output(str(target))
+    qtbot.waitUntil(lambda: window.message.startswith("export"), timeout=5000)
+    assert window.message == f"exported {target}"
+    assert len(load_motion(target)) > 60

@@ -1,0 +1,74 @@
+"""Shared pieces for the pipeline tests: a small deterministic stand-in for the emotion model.
+
+``TableOneStandIn`` has the interface of :class:`realtime.transfer.EmotionTransfer` that the pipeline
+uses (``emotions``, ``transfer_all``, ``transfer_gesture``) and changes a gesture the way Table 1 says
+(range scaled about the gesture's mean pose, duration scaled), so pipeline tests do not depend on a
+trained network. Tests that need the real model use ``real_transfer()``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from glove_io.labels import EMOTIONS
+from glove_io.motion import HandMotion
+
+#: emotion -> (range of motion factor, speed factor)
+TABLE_ONE = {"angry": (1.4, 1.5), "happy": (1.25, 1.2), "neutral": (1.0, 1.0), "sad": (0.6, 0.7),
+             "fearful": (0.7, 1.0)}
+
+
+class TableOneStandIn:
+    """Deterministic fake model: range and speed per emotion, interpolated by strength."""
+
+    emotions = EMOTIONS
+
+    def __init__(self, factors: dict[str, tuple[float, float]] | None = None) -> None:
+        self.factors = dict(factors or TABLE_ONE)
+        self.calls = 0
+
+    def transfer_gesture(self, motion: HandMotion, emotion: str, strength: float = 1.0,
+                         source: str = "neutral") -> HandMotion:
+        amp, speed = self.factors[emotion]
+        amp, speed = 1.0 + strength * (amp - 1.0), 1.0 + strength * (speed - 1.0)
+        rate = motion.rate if motion.rate > 0 else 120.0
+        duration = motion.duration / speed
+        n = max(2, int(round(duration * rate)) + 1)
+        t_new = np.linspace(0.0, duration, n)
+        flat = motion.flat
+        src_t = (motion.times - motion.times[0]) / speed
+        resampled = np.stack([np.interp(t_new, src_t, flat[:, c]) for c in range(flat.shape[1])], axis=1)
+        mean = flat.mean(axis=0)
+        out = mean + amp * (resampled - mean)
+        return HandMotion(t_new, out.reshape(n, 27, 3), motion.left_hand, meta={"emotion": emotion})
+
+    def transfer_all(self, motion: HandMotion, strength: float = 1.0,
+                     source: str = "neutral") -> dict[str, HandMotion]:
+        self.calls += 1
+        return {e: self.transfer_gesture(motion, e, strength, source) for e in self.emotions}
+
+
+def real_transfer():
+    """The shipped model, or a pytest skip naming what is missing (it is being trained elsewhere)."""
+    import pytest
+
+    from realtime.transfer import DEFAULT_MODEL, EmotionTransfer
+
+    if not DEFAULT_MODEL.is_file():
+        pytest.skip(f"shipped model {DEFAULT_MODEL} not there yet")
+    return EmotionTransfer()
+
+
+def small_onnx_model(path):
+    """A real ONNX model file in the shipped format: a tiny random StarGAN generator with the default hand
+    codec in its metadata (training.export), so the real runtime is exercised without the trained model."""
+    import torch
+
+    from realtime.codec import HandGestureCodec
+    from training.export import export_onnx
+    from training.stargan import Generator, StarGANConfig
+
+    torch.manual_seed(0)
+    config = StarGANConfig(image_shape=(3, 9, 54), n_labels=len(EMOTIONS), g_channels=8, g_res_blocks=1)
+    gen = Generator(config).eval()
+    return export_onnx(gen, path, {"emotions": list(EMOTIONS), "codec": HandGestureCodec().to_dict()})

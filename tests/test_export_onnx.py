@@ -1,0 +1,50 @@
+"""ONNX export: output equal to torch within 1e-4 on random inputs, dynamic batch, metadata stored."""
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+import torch
+
+from training.export import export_onnx, read_metadata
+from training.stargan import Generator, StarGANConfig, translate
+
+
+@pytest.mark.parametrize("shape,labels,bottleneck", [((3, 9, 54), 5, True), ((3, 9, 27), 5, False),
+                                                     ((3, 13, 132), 4, True)])
+def test_onnx_matches_torch_on_random_inputs(tmp_path, shape, labels, bottleneck):
+    cfg = StarGANConfig(image_shape=shape, n_labels=labels, g_channels=8, g_res_blocks=2,
+                        label_at_bottleneck=bottleneck)
+    torch.manual_seed(1)
+    gen = Generator(cfg).eval()
+    path = export_onnx(gen, tmp_path / "g.onnx", {"emotions": [f"e{i}" for i in range(labels)]})
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(0)
+    for batch in (1, labels, 7):  # the batch dimension is dynamic
+        x = rng.random((batch, *shape), dtype=np.float32)
+        c = rng.dirichlet(np.ones(labels), batch).astype(np.float32)  # mixtures, not only one-hot
+        got = session.run(None, {"image": x, "condition": c})[0]
+        assert got.shape == x.shape
+        np.testing.assert_allclose(got, translate(gen, x, c), atol=1e-4, rtol=0)
+
+
+def test_metadata_is_stored_as_json(tmp_path):
+    gen = Generator(StarGANConfig(g_channels=4, g_res_blocks=1)).eval()
+    codec = {"k": 9, "layout": "angles+velocity", "p_min": -90.5, "p_max": 120.0}
+    path = export_onnx(gen, tmp_path / "g.onnx", {"emotions": ["a", "b", "c", "d", "e"], "codec": codec,
+                                                  "version": "1", "extra": np.array([1, 2])})
+    meta = read_metadata(path)
+    assert meta["format"] == "stargan-v1"
+    assert meta["emotions"] == ["a", "b", "c", "d", "e"]
+    assert meta["image_shape"] == [3, 9, 54]
+    assert meta["codec"] == codec
+    assert meta["version"] == "1"
+    assert meta["extra"] == [1, 2]
+    keys = {p.key for p in onnx.load(str(path)).metadata_props}
+    assert "emoglove.codec" in keys
+
+
+def test_export_refuses_a_wrong_emotion_list(tmp_path):
+    gen = Generator(StarGANConfig(g_channels=4, g_res_blocks=1)).eval()
+    with pytest.raises(ValueError, match="5 labels"):
+        export_onnx(gen, tmp_path / "g.onnx", {"emotions": ["a", "b"]})

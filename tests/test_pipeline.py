@@ -1,0 +1,186 @@
+"""Pipeline: gestures transferred as they end, played beside the live hand, blended, counted, threaded.
+
+The model is the deterministic Table-1 stand-in from ``pipeline_helpers`` (the pipeline takes any object
+with the transfer interface); the input is a hand-made session of finger bumps with rests between.
+"""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from glove_io.errors import BadInput
+from glove_io.frame import Frame
+from glove_io.motion import HandMotion
+from glove_io.skeleton import JOINT_INDEX
+from realtime.pipeline import DeviceClock, Pipeline
+from realtime.playback import ClipPlayer
+from tests.pipeline_helpers import TableOneStandIn
+
+RATE = 120.0
+FLEX = [JOINT_INDEX[f"{f}_{p}"] for f in ("index", "middle", "ring", "little")
+        for p in ("proximal", "intermediate")]
+
+
+def bump_session(durations=(1.2, 0.9, 1.5), rest_s=1.5, amplitude=50.0, seed=0) -> tuple[HandMotion, list]:
+    """Rest, then one finger-flexion bump per duration, each followed by rest; light sensor noise."""
+    rng = np.random.default_rng(seed)
+    parts, truth, t = [np.zeros((int(rest_s * RATE), 27, 3))], [], rest_s
+    for d in durations:
+        n = int(d * RATE)
+        u = np.linspace(0.0, 1.0, n)
+        g = np.zeros((n, 27, 3))
+        g[:, FLEX, 0] = amplitude * np.sin(np.pi * u)[:, None] ** 2
+        parts += [g, np.zeros((int(rest_s * RATE), 27, 3))]
+        truth.append((t, t + (n - 1) / RATE))
+        t += (n + int(rest_s * RATE)) / RATE
+    angles = np.concatenate(parts) + rng.normal(0.0, 0.05, (sum(len(p) for p in parts), 27, 3))
+    return HandMotion(np.arange(len(angles)) / RATE, angles), truth
+
+
+def test_each_gesture_is_transferred_once_in_all_emotions_and_played_after_it():
+    motion, truth = bump_session()
+    model = TableOneStandIn()
+    pipe = Pipeline(model, emotion="sad")
+    results = pipe.run_motion(motion)
+    assert len(results) == len(truth) == model.calls  # one batch per gesture
+    for r, (t0, t1) in zip(results, truth, strict=True):
+        assert set(r.outputs) == set(model.emotions)
+        assert abs(r.segment.start_s - t0) < 0.1 and abs(r.segment.end_s - t1) < 0.1
+        assert r.output.duration == pytest.approx(r.segment.duration / 0.7, rel=0.05)  # sad is slower
+        assert r.play_start_s >= r.segment.end_s
+        assert r.latency_ms >= 0
+    out = pipe.output.last(len(motion))
+    assert len(out) == len(motion)
+    np.testing.assert_array_equal(out.times, motion.times)
+
+
+def test_live_pose_passes_through_between_gestures_and_the_clip_plays_inside_them():
+    motion, _ = bump_session(durations=(1.0,), rest_s=3.0)
+    pipe = Pipeline(TableOneStandIn(), emotion="angry")
+    (result,) = pipe.run_motion(motion)
+    out = pipe.output.last(len(motion))
+    before = out.times < result.segment.end_s  # nothing plays before the gesture has ended
+    np.testing.assert_allclose(out.angles[before], motion.angles[before])
+    clip = result.output
+    start = result.play_start_s
+    mid = np.argmin(np.abs(out.times - (start + clip.duration / 2)))  # blend weight 1 there
+    t_in_clip = out.times[mid] - start
+    expected = clip.angles[np.argmin(np.abs(clip.times - t_in_clip))]
+    np.testing.assert_allclose(out.angles[mid], expected, atol=2.0)
+    after = out.times > start + clip.duration
+    np.testing.assert_allclose(out.angles[after], motion.angles[after])
+
+
+def test_output_never_jumps_at_the_clip_boundaries():
+    motion, _ = bump_session(durations=(1.0, 1.0), rest_s=2.0)
+    pipe = Pipeline(TableOneStandIn(), emotion="angry", blend_s=0.15)
+    pipe.run_motion(motion)
+    out = pipe.output.last(len(motion)).angles
+    step = np.abs(np.diff(out, axis=0)).max()
+    live_step = np.abs(np.diff(motion.angles, axis=0)).max()
+    assert step < 2.5 * live_step + 1.0
+
+
+def test_emotion_and_strength_change_while_running_apply_to_the_next_gesture():
+    motion, _ = bump_session(durations=(1.0, 1.0, 1.0))
+    pipe = Pipeline(TableOneStandIn(), emotion="angry")
+    seen = []
+    pipe.on_gesture = lambda r: (seen.append((r.emotion, r.strength)),
+                                 pipe.set_emotion("sad"), pipe.set_strength(0.5))
+    pipe.run_motion(motion)
+    assert seen == [("angry", 1.0), ("sad", 0.5), ("sad", 0.5)]
+    with pytest.raises(BadInput):
+        pipe.set_emotion("bored")
+    with pytest.raises(BadInput):
+        pipe.set_strength(1.5)
+
+
+def test_strength_zero_keeps_the_gesture_and_strength_scales_the_change():
+    motion, _ = bump_session(durations=(1.0,))
+    durations = {}
+    for s in (0.0, 0.5, 1.0):
+        (r,) = Pipeline(TableOneStandIn(), emotion="sad", strength=s).run_motion(motion)
+        durations[s] = r.output.duration
+    assert durations[0.0] == pytest.approx(durations[1.0] * 0.7, rel=0.05)
+    assert durations[0.0] < durations[0.5] < durations[1.0]
+
+
+def test_a_model_fault_is_counted_and_the_live_pose_still_passes_through():
+    class Broken(TableOneStandIn):
+        def transfer_all(self, motion, strength=1.0, source="neutral"):
+            raise RuntimeError("onnx exploded")
+
+    motion, truth = bump_session()
+    pipe = Pipeline(Broken())
+    results = pipe.run_motion(motion)
+    assert len(results) == len(truth) and all(r.error for r in results)
+    stats = pipe.stats()
+    assert stats.transfer_errors == len(truth) and "onnx exploded" in stats.last_error
+    np.testing.assert_allclose(pipe.output.last(len(motion)).angles, motion.angles)
+
+
+def test_frames_the_pipeline_could_not_keep_up_with_are_counted():
+    motion, _ = bump_session(durations=(1.0,))
+    pipe = Pipeline(TableOneStandIn(), ring_capacity=100)
+    pipe.feed_arrays(motion.times[:350], motion.angles[:350])  # 250 more than the ring holds
+    pipe.process()
+    assert pipe.stats().frames_lost == 250 and pipe.stats().frames_processed == 100
+
+
+def test_queued_clips_beyond_the_limit_are_dropped_and_counted():
+    player = ClipPlayer(blend_s=0.1, max_queued=2)
+    clip = HandMotion(np.linspace(0, 5, 50), np.zeros((50, 27, 3)))
+    for _ in range(6):
+        player.schedule(clip, 0.0)
+    assert player.dropped == 3 and len(player.playing) == 3
+
+
+def test_the_pipeline_thread_consumes_what_the_device_thread_feeds():
+    motion, truth = bump_session()
+    pipe = Pipeline(TableOneStandIn())
+    pipe.start()
+    frames = list(motion.to_frames())
+
+    def device() -> None:
+        for a in range(0, len(frames), 12):
+            pipe.feed(frames[a:a + 12])
+            time.sleep(0.001)
+
+    feeder = threading.Thread(target=device)
+    feeder.start()
+    feeder.join()
+    deadline = time.monotonic() + 10
+    while pipe.stats().frames_processed < len(frames) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(pipe.silence_s * 2 + 0.1)  # the glove "stops sending": the open gesture is closed
+    pipe.stop()
+    stats = pipe.stats()
+    assert stats.frames_processed == len(frames) and stats.frames_lost == 0
+    assert stats.gestures == len(truth) and len(pipe.gestures) == len(truth)
+
+
+def test_replaying_a_past_gesture_schedules_it_again():
+    motion, _ = bump_session(durations=(1.0,), rest_s=1.0)
+    pipe = Pipeline(TableOneStandIn(), emotion="angry")
+    pipe.run_motion(motion)
+    assert pipe.replay_gesture(0, "happy")
+    assert pipe.player.playing[-1].gesture == 0
+    assert not pipe.replay_gesture(7)
+
+
+def test_device_clock_unwraps_u32_microseconds_and_survives_a_stuck_clock():
+    clock = DeviceClock()
+    near_wrap = (1 << 32) - 5000
+    assert clock.seconds(near_wrap, 0.0) == pytest.approx(near_wrap * 1e-6)
+    assert clock.seconds(3000, 0.008) == pytest.approx(((1 << 32) + 3000) * 1e-6)
+    t = clock.seconds(3000, 0.018)  # clock stuck: advance by the host clock
+    assert t == pytest.approx(((1 << 32) + 3000) * 1e-6 + 0.010)
+
+
+def test_feed_uses_the_device_clock():
+    pipe = Pipeline(TableOneStandIn())
+    pipe.feed([Frame(np.zeros((27, 3)), seq=i, device_time_us=1_000_000 + i * 8333, host_time_s=5.0)
+               for i in range(3)])
+    np.testing.assert_allclose(pipe.input.last(3).times, [1.0, 1.008333, 1.016666])

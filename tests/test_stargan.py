@@ -1,0 +1,90 @@
+"""StarGAN networks and training loop on random motion images of the hand and body shapes."""
+
+import numpy as np
+import pytest
+import torch
+
+from training.stargan import Discriminator, Generator, StarGANConfig, count_parameters, train_stargan
+
+SMALL = dict(g_channels=8, g_res_blocks=1, d_channels=8, threads=1, log_every=5)
+
+
+@pytest.mark.parametrize("shape,labels", [((3, 9, 27), 5), ((3, 9, 54), 5), ((3, 13, 132), 4), ((3, 8, 8), 2)])
+def test_generator_keeps_the_image_shape_and_range(shape, labels):
+    cfg = StarGANConfig(image_shape=shape, n_labels=labels, **SMALL)
+    gen, disc = Generator(cfg).eval(), Discriminator(cfg)
+    x = torch.rand(3, *shape)
+    with torch.no_grad():
+        y = gen(x, torch.eye(labels)[:3] if labels >= 3 else torch.ones(3, labels) / labels)
+    assert y.shape == x.shape
+    assert float(y.min()) >= 0.0 and float(y.max()) <= 1.0
+        src, cls = disc(x)
+    assert src.shape[:2] == (3, 1) and src.shape[2] >= 2
+    assert cls.shape == (3, labels)
+
+
+def test_the_label_changes_the_output():
+    cfg = StarGANConfig(image_shape=(3, 9, 54), n_labels=5, **SMALL)
+    gen = Generator(cfg).eval()
+    x = torch.rand(1, 3, 9, 54).expand(5, -1, -1, -1)
+    with torch.no_grad():
+        y = gen(x, torch.eye(5))
+    assert float((y[0] - y[1]).abs().max()) > 1e-4
+
+
+def test_instance_norm_keeps_no_running_statistics():
+    gen = Generator(StarGANConfig(**SMALL))
+    norms = [m for m in gen.modules() if isinstance(m, torch.nn.InstanceNorm2d)]
+    assert norms and all(m.affine and not m.track_running_stats for m in norms)
+
+
+def test_paper_setup_is_the_original_generator_size():
+    cfg = StarGANConfig.paper(image_shape=(3, 9, 27))
+    assert (cfg.g_channels, cfg.g_res_blocks, cfg.label_at_bottleneck, cfg.quantize_input) == (64, 6, False, True)
+    assert (cfg.lambda_cls, cfg.lambda_rec, cfg.lambda_gp, cfg.n_critic, cfg.lr_g, cfg.beta1) == (1, 10, 10, 5, 1e-4, 0.5)
+    # about 8.4 M parameters, as BRIEF §12 measured for the paper-sized generator
+    assert 8.0e6 < count_parameters(Generator(cfg)) < 8.8e6
+
+
+def _data(n=30, shape=(3, 9, 54), labels=5, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.random((n, *shape), dtype=np.float32), rng.integers(0, labels, n)
+
+
+def test_a_few_steps_give_finite_losses_and_change_the_weights():
+    images, labels = _data()
+    cfg = StarGANConfig(iterations=10, **SMALL)
+    torch.manual_seed(cfg.seed)  # same seed -> the initial weights train_stargan starts from
+    before = {k: v.clone() for k, v in Generator(cfg).state_dict().items()}
+    result = train_stargan(images, labels, cfg, progress=False)
+    assert len(result.log) == 2
+    for row in result.log:
+        assert all(np.isfinite(v) for v in row.values())
+    assert {"d_real", "d_fake", "d_cls", "d_gp", "g_fake", "g_cls", "g_rec"} <= set(result.log[-1])
+    after = result.generator.state_dict()
+    changed = [k for k in before if before[k].dtype.is_floating_point and not torch.equal(before[k], after[k])]
+    assert len(changed) > len(before) // 2
+
+
+def test_training_is_reproducible_with_a_seed():
+    images, labels = _data()
+    cfg = StarGANConfig(iterations=5, **SMALL)
+    a = train_stargan(images, labels, cfg, progress=False).generator.state_dict()
+    b = train_stargan(images, labels, cfg, progress=False).generator.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_pair_loss_is_logged_when_pairs_are_given():
+    images, labels = _data(n=10)
+    pairs = np.tile(np.arange(10)[:, None], (1, 5))  # every image is its own "ground truth"
+    cfg = StarGANConfig(iterations=5, lambda_pair=10.0, **SMALL)
+    result = train_stargan(images, labels, cfg, progress=False, pairs=pairs)
+    assert "g_pair" in result.log[-1] and np.isfinite(result.log[-1]["g_pair"])
+
+
+def test_bad_shapes_are_refused():
+    images, labels = _data(n=4)
+    with pytest.raises(ValueError, match="images must be"):
+        train_stargan(images[:, :, :, :27], labels, StarGANConfig(**SMALL), progress=False)
+    with pytest.raises(ValueError, match="labels"):
+        train_stargan(images, labels + 10, StarGANConfig(**SMALL), progress=False)

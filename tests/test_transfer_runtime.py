@@ -1,0 +1,95 @@
+"""realtime.transfer.EmotionTransfer: one onnxruntime session, conditions, batches and BadModel errors.
+
+Models are exported here from small random generators (training.export), so the runtime is tested on
+real ONNX files without depending on the shipped model's quality.
+"""
+
+import numpy as np
+import onnx
+import pytest
+import torch
+
+from glove_io.errors import BadInput, BadModel
+from glove_io.labels import EMOTIONS
+from realtime.transfer import EmotionTransfer
+from training.export import export_onnx
+from training.stargan import Generator, StarGANConfig, translate
+
+
+def _export(path, shape=(3, 9, 54), labels=5, emotions=EMOTIONS, **meta):
+    torch.manual_seed(0)
+    gen = Generator(StarGANConfig(image_shape=shape, n_labels=labels, g_channels=8, g_res_blocks=1)).eval()
+    export_onnx(gen, path, {"emotions": list(emotions)[:labels], **meta})
+    return gen
+
+
+def _set_meta(path, key, value):
+    model = onnx.load(str(path))
+    for p in model.metadata_props:
+        if p.key == f"emoglove.{key}":
+            p.value = value
+    onnx.save(model, str(path))
+
+
+def test_transfer_images_matches_the_generator(tmp_path):
+    gen = _export(tmp_path / "m.onnx")
+    et = EmotionTransfer(tmp_path / "m.onnx")
+    assert et.emotions == EMOTIONS and et.image_shape == (3, 9, 54)
+    x = np.random.default_rng(0).random((5, 3, 9, 54), dtype=np.float32)
+    c = np.eye(5, dtype=np.float32)
+    np.testing.assert_allclose(et.transfer_images(x, c), translate(gen, x, c), atol=1e-4)
+
+
+def test_condition_interpolates_strength_and_mixtures(tmp_path):
+    _export(tmp_path / "m.onnx")
+    et = EmotionTransfer(tmp_path / "m.onnx")
+    i = {e: n for n, e in enumerate(EMOTIONS)}
+    full = et.condition("angry")
+    assert full[i["angry"]] == 1.0 and full.sum() == pytest.approx(1.0)
+    half = et.condition("angry", 0.5)
+    assert half[i["angry"]] == pytest.approx(0.5) and half[i["neutral"]] == pytest.approx(0.5)
+    np.testing.assert_allclose(et.condition("sad", 0.0), np.eye(5)[i["neutral"]])
+    mix = et.condition({"happy": 3, "fearful": 1}, 1.0)
+    assert mix[i["happy"]] == pytest.approx(0.75) and mix[i["fearful"]] == pytest.approx(0.25)
+    with pytest.raises(BadInput, match="unknown emotion"):
+        et.condition("bored")
+    with pytest.raises(ValueError, match="strength"):
+        et.condition("sad", 1.5)
+
+
+def test_missing_file_is_bad_model(tmp_path):
+    with pytest.raises(BadModel, match="not found"):
+        EmotionTransfer(tmp_path / "nope.onnx")
+
+
+def test_a_file_that_is_not_onnx_is_bad_model(tmp_path):
+    path = tmp_path / "junk.onnx"
+    path.write_bytes(b"this is not a model" * 10)
+    with pytest.raises(BadModel, match="junk.onnx: not a loadable ONNX model"):
+        EmotionTransfer(path)
+
+
+def test_a_model_of_the_wrong_shape_is_bad_model(tmp_path):
+    path = tmp_path / "m.onnx"
+    _export(path, shape=(3, 9, 27))
+    _set_meta(path, "image_shape", "[3, 9, 54]")  # metadata says one shape, the graph has another
+    with pytest.raises(BadModel, match="does not match metadata image_shape"):
+        EmotionTransfer(path)
+
+
+def test_a_model_with_the_wrong_number_of_emotions_is_bad_model(tmp_path):
+    path = tmp_path / "m.onnx"
+    _export(path, labels=4)
+    _set_meta(path, "emotions", '["angry", "happy", "neutral", "sad", "fearful"]')
+    with pytest.raises(BadModel, match="condition input"):
+        EmotionTransfer(path)
+
+
+def test_a_foreign_onnx_model_is_bad_model(tmp_path):
+    path = tmp_path / "m.onnx"
+    _export(path)
+    model = onnx.load(str(path))
+    del model.metadata_props[:]
+    onnx.save(model, str(path))
+    with pytest.raises(BadModel, match="not an emoglove StarGAN model"):
+        EmotionTransfer(path)

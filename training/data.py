@@ -1,0 +1,184 @@
+"""Training data: labelled gestures -> motion images, from the synthetic corpus or from recordings.
+
+Sources of labelled gestures (each a :class:`HandMotion` whose ``meta`` holds ``emotion`` and, where known,
+``action``, ``performer``, ``seed``):
+
+- :func:`synthetic_motions`: ``glove_io.synth.generate_gesture`` over actions x emotions x performers x
+  seeds; the same (action, performer, seed) in every emotion is a ground-truth pair;
+- :func:`corpus_motions`: a corpus written by ``emoglove corpus`` (``glove_io.synth.load_corpus``);
+- :func:`labelled_recordings`: the user's own recordings (MCAP, CSV, BVH through
+  ``glove_io.recording.load_motion``) named in a label file, a CSV with a header and the columns
+  ``file,emotion`` plus optional ``action``, ``start_s``, ``end_s`` (a gesture inside a longer take) and
+  ``pair`` (rows sharing a ``pair`` value are the same performance in different emotions). Paths are
+  relative to the label file.
+
+:func:`build_dataset` encodes them with a fitted ``realtime.codec.HandGestureCodec``.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from glove_io.errors import BadInput
+from glove_io.labels import ACTIONS, EMOTIONS, check_action, check_emotion
+from glove_io.motion import HandMotion
+
+
+def synthetic_motions(actions: Iterable[str] = ACTIONS, emotions: Iterable[str] = EMOTIONS,
+                      performers: Iterable[int] = range(4), seeds: Iterable[int] = range(4),
+                      rate: float = 120.0, progress: bool = False) -> list[HandMotion]:
+    """Gesture clips from the synthetic corpus generator, labelled in ``meta`` (pairs share a group)."""
+    from glove_io.synth import generate_gesture
+
+    combos = [(a, p, s, e) for a in actions for p in performers for s in seeds for e in emotions]
+    it: Iterable = combos
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(combos, desc="synthesise gestures", unit="clip", leave=False)
+    out = []
+    for a, p, s, e in it:
+        m = generate_gesture(a, e, performer=p, seed=s, rate=rate)
+        m.meta.update(action=a, emotion=e, performer=p, seed=s, pair=f"{a}/{p}/{s}")
+        out.append(m)
+    return out
+
+
+def corpus_motions(directory: str | Path) -> list[HandMotion]:
+    """The clips of a corpus on disk (``glove_io.synth.load_corpus``) as labelled motions."""
+    from glove_io.synth import load_corpus
+
+    out = []
+    for clip in load_corpus(directory):
+        m = clip if isinstance(clip, HandMotion) else getattr(clip, "motion", None)
+        if m is None:
+            raise BadInput(f"{directory}: corpus entry without a motion: {clip!r}")
+        meta = dict(m.meta)
+        for key in ("action", "emotion", "performer", "seed"):
+            if key not in meta and hasattr(clip, key):
+                meta[key] = getattr(clip, key)
+        if "pair" not in meta and {"action", "performer", "seed"} <= set(meta):
+            meta["pair"] = f"{meta['action']}/{meta['performer']}/{meta['seed']}"
+        m.meta = meta
+        out.append(m)
+    return out
+
+
+def labelled_recordings(label_file: str | Path) -> list[HandMotion]:
+    """Gestures named in a label CSV (``file,emotion[,action,start_s,end_s,pair]``); BadInput on a bad row."""
+    from glove_io.recording import load_motion
+
+    label_file = Path(label_file)
+    if not label_file.is_file():
+        raise BadInput(f"{label_file}: label file not found")
+    with label_file.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows or not {"file", "emotion"} <= set(rows[0]):
+        raise BadInput(f"{label_file}: line 1: expected a header with at least the columns file,emotion")
+    cache: dict[Path, HandMotion] = {}
+    out = []
+    for line, row in enumerate(rows, start=2):
+        where = f"{label_file}: line {line}"
+        try:
+            emotion = check_emotion((row.get("emotion") or "").strip())
+            action = check_action(row["action"].strip()) if (row.get("action") or "").strip() else None
+        except BadInput as exc:
+            raise BadInput(f"{where}: {exc}") from None
+        path = (label_file.parent / (row.get("file") or "").strip()).resolve()
+        if not path.is_file():
+            raise BadInput(f"{where}: recording {path} not found")
+        if path not in cache:
+            cache[path] = load_motion(path)
+        motion = cache[path]
+        try:
+            start = float(row["start_s"]) if (row.get("start_s") or "").strip() else None
+            end = float(row["end_s"]) if (row.get("end_s") or "").strip() else None
+        except ValueError:
+            raise BadInput(f"{where}: start_s/end_s must be numbers") from None
+        if start is not None or end is not None:
+            t = motion.times - motion.times[0]
+            sel = np.flatnonzero((t >= (start or 0.0)) & (t <= (end if end is not None else np.inf)))
+            if len(sel) < 4:
+                raise BadInput(f"{where}: fewer than 4 frames between start_s and end_s")
+            motion = motion.slice(int(sel[0]), int(sel[-1]) + 1)
+            motion.times = motion.times - motion.times[0]
+        else:
+            motion = motion.slice(0, len(motion))
+        if len(motion) < 4:
+            raise BadInput(f"{where}: the gesture has fewer than 4 frames")
+        motion.meta.update(emotion=emotion, source=str(path))
+        if action:
+            motion.meta["action"] = action
+        if (row.get("pair") or "").strip():
+            motion.meta["pair"] = row["pair"].strip()
+        out.append(motion)
+    return out
+
+
+@dataclass
+class MotionDataset:
+    """Encoded gestures: ``images`` (N, 3, k, W) float32 in [0, 1], ``labels`` (N,) emotion indices."""
+
+    images: np.ndarray
+    labels: np.ndarray
+    emotions: tuple[str, ...]
+    motions: list[HandMotion] = field(default_factory=list)
+    codec: object = None
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    @property
+    def actions(self) -> list[str | None]:
+        return [m.meta.get("action") for m in self.motions]
+
+    def pairs(self) -> np.ndarray:
+        """(N, E) index of the same performance in each emotion (-1 where there is none)."""
+        out = -np.ones((len(self), len(self.emotions)), dtype=np.int64)
+        by_group: dict[str, dict[int, int]] = {}
+        for i, m in enumerate(self.motions):
+            g = m.meta.get("pair")
+            if g is not None:
+                by_group.setdefault(str(g), {})[int(self.labels[i])] = i
+        for i, m in enumerate(self.motions):
+            g = m.meta.get("pair")
+            if g is not None:
+                for e, j in by_group[str(g)].items():
+                    out[i, e] = j
+        return out
+
+    def subset(self, indices: Sequence[int] | np.ndarray) -> MotionDataset:
+        idx = np.asarray(indices, dtype=np.int64)
+        return MotionDataset(self.images[idx], self.labels[idx], self.emotions,
+                             [self.motions[i] for i in idx], self.codec)
+
+
+def make_codec(motions: Sequence[HandMotion], k: int = 9, layout: str = "angles+velocity"):
+    """A ``HandGestureCodec`` fitted (p_min/p_max) on ``motions``."""
+    from realtime.codec import HandGestureCodec
+
+    codec = HandGestureCodec(k=k, layout=layout)
+    codec.fit(list(motions))
+    return codec
+
+
+def build_dataset(motions: Sequence[HandMotion], codec, emotions: Sequence[str] = EMOTIONS,
+                  progress: bool = False) -> MotionDataset:
+    """Encode labelled motions with ``codec`` (already fitted) into a :class:`MotionDataset`."""
+    emotions = tuple(emotions)
+    motions = [m for m in motions if m.meta.get("emotion") in emotions]
+    if not motions:
+        raise BadInput(f"no gestures labelled with any of: {', '.join(emotions)}")
+    it: Iterable = motions
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(motions, desc="encode gestures", unit="clip", leave=False)
+    images = np.stack([np.asarray(codec.encode(m), np.float32) for m in it])
+    labels = np.array([emotions.index(m.meta["emotion"]) for m in motions], dtype=np.int64)
+    return MotionDataset(images, labels, emotions, list(motions), codec)

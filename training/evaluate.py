@@ -1,0 +1,217 @@
+"""Leave-one-action-out evaluation of a StarGAN setup against the identity and PCA baselines (paper §4).
+
+Protocol (in place of the paper's user study):
+
+1. Synthetic corpus: every action x emotion x performer for three disjoint seed sets: *train* (the
+   StarGAN's data), *test* (the held-out performances transferred and compared with their ground truth)
+   and *judge* (the classifiers' data).
+2. Judges: an emotion classifier and an action classifier (``training.classifiers``) trained on captured
+   judge-set motions only, never on generated ones.
+3. Seven folds: the StarGAN (and the PCA baseline, and the codec's p_min/p_max) is fitted on the six
+   other actions; each neutral test gesture of the held-out action is transferred to each of the four
+   other emotions. Fold models train for ``fold_iterations`` critic steps (the shipped model's schedule
+   unless told otherwise) and are cached on disk by a hash of everything they depend on.
+4. Figures, pooled over the folds: emotion accuracy and confusion matrix of the judges on the captured
+   ground-truth versions and on the transferred motions (Tables 2-4), action accuracy on the transferred
+   motions (content kept), and the error against the ground-truth emotional performance: both motions
+   resampled to 100 instants over their own duration (time-normalised, so a different speed is not
+   counted twice), then the Euclidean norm of each joint's (x, y, z) angle difference in degrees,
+   averaged over instants and the 27 joints. The same for the identity and PCA baselines, plus the
+   duration ratio output / input per emotion (does speed transfer?).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from glove_io.labels import ACTIONS, EMOTIONS
+from glove_io.motion import HandMotion
+from realtime.transfer import decode_like
+from training.baselines import PCABaseline
+from training.classifiers import accuracy, action_classifier, confusion_matrix, emotion_classifier, resample
+from training.data import build_dataset, make_codec, synthetic_motions
+from training.stargan import Generator, StarGANConfig, train_stargan, translate
+
+SOURCE = "neutral"
+
+
+@dataclass
+class EvalSpec:
+    """What to evaluate: a StarGAN setup (config + codec layout) and the corpus sizes."""
+
+    name: str = "shipped"
+    config: StarGANConfig = field(default_factory=StarGANConfig)
+    layout: str = "angles+velocity"
+    k: int = 9
+    performers: tuple[int, ...] = (0, 1, 2)
+    train_seeds: tuple[int, ...] = (0, 1, 2, 3)
+    test_seeds: tuple[int, ...] = (100, 101)
+    judge_seeds: tuple[int, ...] = (200, 201, 202)
+    actions: tuple[str, ...] = ACTIONS
+    use_pairs: bool = False
+
+    def fold_key(self, action: str) -> str:
+        blob = json.dumps({"config": self.config.to_dict(), "layout": self.layout, "k": self.k,
+                           "performers": self.performers, "train_seeds": self.train_seeds,
+                           "actions": self.actions, "pairs": self.use_pairs, "fold": action},
+                          sort_keys=True)
+        return hashlib.sha1(blob.encode()).hexdigest()[:12]
+
+
+def _confusion(truth, predicted, emotions, targets) -> list[list[float]]:
+    """Rows: the target emotions; columns: every emotion the judge can answer."""
+    return confusion_matrix(truth, predicted, list(emotions))[[emotions.index(t) for t in targets]].tolist()
+
+
+def gt_error_deg(motion: HandMotion, truth: HandMotion, frames: int = 100) -> float:
+    """Mean per-joint angle error (deg), both motions resampled to ``frames`` instants (time-normalised)."""
+    a, b = resample(motion, frames), resample(truth, frames)
+    return float(np.linalg.norm(a - b, axis=2).mean())
+
+
+def _round_trip(codec, motions: Sequence[HandMotion]) -> list[HandMotion]:
+    """Every motion the judges see goes through the same keyframe representation."""
+    return [decode_like(codec, np.clip(codec.encode(m), 0, 1), m) for m in motions]
+
+
+def _neutral_references(motions: Sequence[HandMotion], judged: Sequence[HandMotion]) -> list[HandMotion]:
+    """For each motion, the judged neutral version of the same performance (the user study's reference)."""
+    neutral = {m.meta["pair"]: j for m, j in zip(motions, judged, strict=True) if m.meta["emotion"] == SOURCE}
+    return [neutral[m.meta["pair"]] for m in motions]
+
+
+def _fold_generator(spec: EvalSpec, action: str, data, cache_dir: Path | None, progress: bool) -> Generator:
+    cfg = spec.config
+    path = cache_dir / f"{spec.name}-{action}-{spec.fold_key(action)}.pt" if cache_dir else None
+    if path is not None and path.is_file():
+        gen = Generator(cfg)
+        gen.load_state_dict(torch.load(path, weights_only=True))
+        return gen.eval()
+    pairs = data.pairs() if spec.use_pairs else None
+    result = train_stargan(data.images, data.labels, cfg, progress=progress, pairs=pairs)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        torch.save(result.generator.state_dict(), path)
+        (path.with_suffix(".log.json")).write_text(json.dumps(result.log))
+    return result.generator.eval()
+
+
+def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool = True,
+             keep_examples: bool = False) -> dict:
+    """Run the leave-one-action-out evaluation; returns the figures as a JSON-ready dict.
+
+    With ``keep_examples`` the dict also holds ``_examples`` (motions for the report's plots; not JSON).
+    """
+    cache = Path(cache_dir) if cache_dir else None
+    emotions = EMOTIONS
+    targets = [e for e in emotions if e != SOURCE]
+    train = synthetic_motions(spec.actions, emotions, spec.performers, spec.train_seeds, progress=progress)
+    test = synthetic_motions(spec.actions, emotions, spec.performers, spec.test_seeds, progress=progress)
+    judge = synthetic_motions(spec.actions, emotions, spec.performers, spec.judge_seeds, progress=progress)
+
+    # Judges: captured motions only, seen through the shipped keyframe representation.
+    judge_codec = make_codec(judge, spec.k, "angles+velocity")
+    judged = _round_trip(judge_codec, judge)
+    emo_clf = emotion_classifier(emotions).fit(judged, [m.meta["emotion"] for m in judge],
+                                               _neutral_references(judge, judged))
+    emo_abs = emotion_classifier(emotions, relative=False).fit(judged, [m.meta["emotion"] for m in judge])
+    act_clf = action_classifier(spec.actions).fit(judged, [m.meta["action"] for m in judge])
+
+    by_key = {(m.meta["action"], m.meta["performer"], m.meta["seed"], m.meta["emotion"]): m for m in test}
+    rows: list[dict] = []  # one per (input, target)
+    outputs: dict[str, list[HandMotion]] = {"stargan": [], "identity": [], "pca": []}
+    truths: list[HandMotion] = []
+    examples: dict = {}
+    folds = spec.actions
+    it = folds
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(folds, desc=f"evaluate {spec.name} (folds)", unit="fold", leave=False)
+    for action in it:
+        fold_train = [m for m in train if m.meta["action"] != action]
+        codec = make_codec(fold_train, spec.k, spec.layout)
+        data = build_dataset(fold_train, codec, emotions)
+        gen = _fold_generator(spec, action, data, cache, progress)
+        pca = PCABaseline().fit(data.images, data.labels, len(emotions))
+        inputs = [m for m in test if m.meta["action"] == action and m.meta["emotion"] == SOURCE]
+        x = np.clip(np.stack([codec.encode(m) for m in inputs]).astype(np.float32), 0, 1)
+        judged_inputs = _round_trip(judge_codec, inputs)
+        for t in targets:
+            src = [emotions.index(SOURCE)] * len(inputs)
+            trg = [emotions.index(t)] * len(inputs)
+            g_img = translate(gen, x, np.eye(len(emotions), dtype=np.float32)[trg])
+            p_img = pca.transfer(x, src, trg)
+            for i, m in enumerate(inputs):
+                truth = by_key[(action, m.meta["performer"], m.meta["seed"], t)]
+                out_g = decode_like(codec, g_img[i], m)
+                out_p = decode_like(codec, p_img[i], m)
+                outputs["stargan"].append(out_g)
+                outputs["pca"].append(out_p)
+                outputs["identity"].append(m)  # the unchanged input, as it was captured
+                truths.append(truth)
+                rows.append({"action": action, "target": t, "input": m, "truth": truth,
+                             "reference": judged_inputs[i]})
+                if keep_examples and i == 0:
+                    examples.setdefault(action, {})[t] = {"input": m, "output": out_g, "truth": truth,
+                                                         "pca": out_p}
+
+    target_labels = [r["target"] for r in rows]
+    action_labels = [r["action"] for r in rows]
+    result: dict = {"setup": spec.name, "config": spec.config.to_dict(), "layout": spec.layout, "k": spec.k,
+                    "emotions": list(emotions), "targets": targets,
+                    "protocol": {"folds": len(folds), "inputs_per_fold": len(rows) // max(len(folds), 1)
+                                 // len(targets), "transfers": len(rows),
+                                 "performers": list(spec.performers), "train_seeds": list(spec.train_seeds),
+                                 "test_seeds": list(spec.test_seeds), "judge_seeds": list(spec.judge_seeds),
+                                 "fold_iterations": spec.config.iterations, "pairs": spec.use_pairs}}
+    references = [r["reference"] for r in rows]
+    truth_judged = _round_trip(judge_codec, truths)
+    cap_pred = emo_clf.predict(truth_judged, references)
+    cap_abs = emo_abs.predict(truth_judged)
+    all_judged = _round_trip(judge_codec, test)
+    all_pred = emo_clf.predict(all_judged, _neutral_references(test, all_judged))
+    result["captured"] = {
+        "emotion_accuracy": accuracy(target_labels, cap_pred),
+        "emotion_accuracy_absolute": accuracy(target_labels, cap_abs),
+        "emotion_accuracy_5": accuracy([m.meta["emotion"] for m in test], all_pred),
+        "action_accuracy": accuracy([m.meta["action"] for m in test], act_clf.predict(all_judged)),
+        "confusion": _confusion(target_labels, cap_pred, emotions, targets),
+    }
+    in_durations = np.array([r["input"].duration for r in rows])
+    for name, outs in outputs.items():
+        judged_out = _round_trip(judge_codec, outs)
+        e_pred = emo_clf.predict(judged_out, references)
+        errors = np.array([gt_error_deg(o, t) for o, t in zip(outs, truths, strict=True)])
+        ratios = np.array([o.duration for o in outs]) / in_durations
+        per_target = {t: np.array(target_labels) == t for t in targets}
+        result["transferred" if name == "stargan" else name] = {
+            "emotion_accuracy": accuracy(target_labels, e_pred),
+            "emotion_accuracy_absolute": accuracy(target_labels, emo_abs.predict(judged_out)),
+            "action_accuracy": accuracy(action_labels, act_clf.predict(judged_out)),
+            "gt_error_deg": float(errors.mean()),
+            "gt_error_deg_per_emotion": {t: float(errors[sel].mean()) for t, sel in per_target.items()},
+            "duration_ratio": {t: float(np.exp(np.log(ratios[sel]).mean())) for t, sel in per_target.items()},
+            "confusion": _confusion(target_labels, e_pred, emotions, targets),
+        }
+    gt_ratios = np.array([t.duration for t in truths]) / in_durations
+    result["ground_truth"] = {"duration_ratio": {
+        t: float(np.exp(np.log(gt_ratios[np.array(target_labels) == t]).mean())) for t in targets}}
+    tr, cap = result["transferred"], result["captured"]
+    result["targets_met"] = {
+        "emotion_accuracy>=0.85": tr["emotion_accuracy"] >= 0.85,
+        "within_0.05_of_captured": tr["emotion_accuracy"] >= cap["emotion_accuracy"] - 0.05,
+        "action_accuracy>=0.90": tr["action_accuracy"] >= 0.90,
+        "gt_error<0.7*identity": tr["gt_error_deg"] < 0.7 * result["identity"]["gt_error_deg"],
+        "gt_error<pca": tr["gt_error_deg"] < result["pca"]["gt_error_deg"],
+    }
+    if keep_examples:
+        result["_examples"] = examples
+    return result

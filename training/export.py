@@ -1,0 +1,90 @@
+"""Export a trained generator to ONNX with the metadata the runtime needs (``realtime.transfer`` reads it).
+
+The graph has two inputs, ``image`` (B, 3, H, W) float32 in [0, 1] and ``condition`` (B, E) float32, and
+one output ``output`` (B, 3, H, W); the batch dimension is dynamic. We use the TorchScript exporter
+(``dynamo=False``): in torch 2.13 it exports the replicate padding, InstanceNorm and ConvTranspose with a
+symbolic batch in well under a second and matches torch to ~1e-6; the dynamo exporter also works but is
+slower and adds nothing here.
+
+Metadata (``metadata_props``, all strings; JSON where structured), the contract with the runtime:
+``emoglove.format`` = "stargan-v1", ``emoglove.emotions`` (JSON list, the condition's order),
+``emoglove.image_shape`` (JSON [3, H, W]), ``emoglove.codec`` (JSON dict from ``codec.to_dict()``:
+k, layout, p_min/p_max ...), ``emoglove.version``, plus free-form ``emoglove.*`` keys (config, training).
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import onnx
+import torch
+
+from training.stargan import Generator
+
+FORMAT = "stargan-v1"
+
+
+def export_onnx(generator: Generator, path: str | Path, metadata: dict, opset: int = 17) -> Path:
+    """Write ``generator`` to ``path`` as ONNX with ``metadata`` stored in ``metadata_props``.
+
+    ``metadata`` must hold ``emotions`` (list of label names, length E) and may hold ``codec`` (dict),
+    ``version`` and any other JSON-serialisable entries; each becomes ``emoglove.<key>``.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    c, h, w = generator.image_shape
+    labels = list(metadata.get("emotions", []))
+    if len(labels) != generator.n_labels:
+        raise ValueError(f"metadata['emotions'] must list {generator.n_labels} labels, got {labels}")
+    generator = generator.eval()
+    example = (torch.rand(2, c, h, w), torch.eye(generator.n_labels)[:2])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            generator, example, str(path), input_names=["image", "condition"], output_names=["output"],
+            dynamic_axes={"image": {0: "batch"}, "condition": {0: "batch"}, "output": {0: "batch"}},
+            opset_version=opset, dynamo=False,
+        )
+    model = onnx.load(str(path))
+    props = {"format": FORMAT, "image_shape": [c, h, w], **metadata}
+    del model.metadata_props[:]
+    for key, value in props.items():
+        entry = model.metadata_props.add()
+        entry.key = f"emoglove.{key}"
+        entry.value = value if isinstance(value, str) else json.dumps(value, default=_json_default)
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
+    return path
+
+
+def _json_default(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, tuple):
+        return list(obj)
+    raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")
+
+
+def read_metadata(path: str | Path) -> dict:
+    """The ``emoglove.*`` metadata of an ONNX file, JSON-decoded where possible (keys without prefix)."""
+    model = onnx.load(str(path), load_external_data=False)
+    out = {}
+    for entry in model.metadata_props:
+        if entry.key.startswith("emoglove."):
+            out[entry.key[9:]] = _decode_value(entry.value)
+    return out
+
+
+def _decode_value(value: str):
+    """Structured entries are JSON objects/lists; plain strings (format, version) stay strings."""
+    if value[:1] in ("[", "{"):
+        try:
+            return json.loads(value)
+        except json.JSONDecodeError:
+            return value
+    return value

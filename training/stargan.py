@@ -1,0 +1,341 @@
+"""StarGAN (Choi et al. 2018) for small motion images, as the paper (§3.3) uses it, for any image size.
+
+Generic over the image shape ``(3, H, W)`` (the codec's ``(3, k, W)``: one row per keyframe, one column
+per joint, plus velocity columns in the timing layout) and over the number of labels, so the hand model
+(5 emotions) and the full-body model (4 emotions) share it:
+
+- :class:`Generator`: the target label tiled and concatenated to the input image (the paper); optionally
+  injected again at the bottleneck (``label_at_bottleneck``). The image is edge-padded to a multiple of 4
+  (two stride-2 steps; 9 x 27 -> 12 x 28) and cropped back, and the [0, 1] <-> [-1, 1] mapping is inside
+  the network, so its contract is simply ``G(image (B,3,H,W) in [0,1], condition (B,E)) -> image``.
+  InstanceNorm has ``affine=True, track_running_stats=False``: with running statistics (the official code)
+  ONNX export fails for a dynamic batch ("instance_norm training for unknown batch size").
+- :class:`Discriminator`: a PatchGAN real/fake head and an emotion-classification head, as StarGAN, but
+  only as many stride-2 layers as the small image survives (2 for a 12-row image).
+- :func:`train_stargan`: WGAN-GP with the paper's weights (lambda_cls 1, lambda_rec 10, lambda_gp 10,
+  n_critic 5, Adam 1e-4, betas (0.5, 0.999)); seeded and deterministic; runs unchanged under ``torchrun``
+  (DistributedDataParallel, gloo) when a process group is initialised.
+
+``StarGANConfig.paper()`` is the paper's generator (64 channels, 6 residual blocks, label at the input,
+8-bit input); ``StarGANConfig()`` defaults to the smaller CPU model we ship (see docs/evaluation/).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+@dataclass
+class StarGANConfig:
+    """Network size and training schedule. ``iterations`` counts discriminator steps (the generator
+    steps once every ``n_critic``)."""
+
+    image_shape: tuple[int, int, int] = (3, 9, 54)
+    n_labels: int = 5
+    g_channels: int = 32
+    g_res_blocks: int = 3
+    label_at_bottleneck: bool = True
+    residual_output: bool = False
+    d_channels: int = 32
+    d_layers: int | None = None  # None: as many stride-2 layers as the padded image allows (>= 3 rows left)
+    quantize_input: bool = False  # the paper's 8-bit BMP images: round inputs to 1/255
+    iterations: int = 3000
+    batch_size: int = 16
+    lr_g: float = 1e-4
+    lr_d: float = 1e-4
+    beta1: float = 0.5
+    beta2: float = 0.999
+    n_critic: int = 5
+    lambda_cls: float = 1.0
+    lambda_rec: float = 10.0
+    lambda_gp: float = 10.0
+    lambda_pair: float = 0.0  # L1 to the ground-truth emotional version, when pairs are given (not in paper)
+    seed: int = 0
+    threads: int = 2
+    log_every: int = 50
+
+    @classmethod
+    def paper(cls, **overrides) -> StarGANConfig:
+        """The paper's setup: original StarGAN generator size, label at the input only, 8-bit input."""
+        base = dict(g_channels=64, g_res_blocks=6, label_at_bottleneck=False, residual_output=False,
+                    d_channels=64, quantize_input=True, lambda_pair=0.0)
+        base.update(overrides)
+        return cls(**base)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> StarGANConfig:
+        known = {f.name for f in dataclasses.fields(cls)}
+        d = {k: v for k, v in d.items() if k in known}
+        if "image_shape" in d:
+            d["image_shape"] = tuple(int(x) for x in d["image_shape"])
+        return cls(**d)
+
+
+def padded_size(n: int, multiple: int = 4) -> int:
+    return int(math.ceil(n / multiple) * multiple)
+
+
+def _norm(ch: int) -> nn.InstanceNorm2d:
+    return nn.InstanceNorm2d(ch, affine=True, track_running_stats=False)
+
+
+class ResidualBlock(nn.Module):
+    def __init__(self, ch: int) -> None:
+        super().__init__()
+        self.body = nn.Sequential(
+            nn.Conv2d(ch, ch, 3, 1, 1, bias=False), _norm(ch), nn.ReLU(inplace=True),
+            nn.Conv2d(ch, ch, 3, 1, 1, bias=False), _norm(ch),
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.body(x)
+
+
+class Generator(nn.Module):
+    """``forward(image (B,3,H,W) in [0,1], condition (B,E)) -> image (B,3,H,W) in [0,1]``.
+
+    The condition is a one-hot label or any convex mixture of labels (strength / mixtures at run time).
+    """
+
+    def __init__(self, config: StarGANConfig) -> None:
+        super().__init__()
+        c, h, w = config.image_shape
+        self.image_shape = (c, h, w)
+        self.n_labels = config.n_labels
+        self.pad_h, self.pad_w = padded_size(h) - h, padded_size(w) - w
+        self.label_at_bottleneck = config.label_at_bottleneck
+        self.residual_output = config.residual_output
+        ch, e = config.g_channels, config.n_labels
+        self.encoder = nn.Sequential(
+            nn.Conv2d(c + e, ch, 7, 1, 3, bias=False), _norm(ch), nn.ReLU(inplace=True),
+            nn.Conv2d(ch, ch * 2, 4, 2, 1, bias=False), _norm(ch * 2), nn.ReLU(inplace=True),
+            nn.Conv2d(ch * 2, ch * 4, 4, 2, 1, bias=False), _norm(ch * 4), nn.ReLU(inplace=True),
+        )
+        # Label injected again where the receptive field covers the whole gesture (not in the paper).
+        self.bottleneck_in = (
+            nn.Sequential(nn.Conv2d(ch * 4 + e, ch * 4, 1, 1, 0, bias=False), _norm(ch * 4), nn.ReLU(True))
+            if self.label_at_bottleneck else nn.Identity()
+        )
+        self.res = nn.Sequential(*[ResidualBlock(ch * 4) for _ in range(config.g_res_blocks)])
+        self.decoder = nn.Sequential(
+            nn.ConvTranspose2d(ch * 4, ch * 2, 4, 2, 1, bias=False), _norm(ch * 2), nn.ReLU(inplace=True),
+            nn.ConvTranspose2d(ch * 2, ch, 4, 2, 1, bias=False), _norm(ch), nn.ReLU(inplace=True),
+            nn.Conv2d(ch, c, 7, 1, 3, bias=False), nn.Tanh(),
+        )
+
+    def forward(self, image: torch.Tensor, condition: torch.Tensor) -> torch.Tensor:
+        _, _, h, w = image.shape
+        x = image * 2.0 - 1.0
+        if self.pad_h or self.pad_w:
+            x = F.pad(x, (0, self.pad_w, 0, self.pad_h), mode="replicate")
+        cond = condition.to(x.dtype)[:, :, None, None]
+        z = self.encoder(torch.cat([x, cond.expand(-1, -1, x.shape[2], x.shape[3])], dim=1))
+        if self.label_at_bottleneck:
+            z = self.bottleneck_in(torch.cat([z, cond.expand(-1, -1, z.shape[2], z.shape[3])], dim=1))
+        y = self.decoder(self.res(z))
+        if self.residual_output:
+            y = torch.clamp(x + y, -1.0, 1.0)
+        return (y[:, :, :h, :w] + 1.0) * 0.5
+
+
+class Discriminator(nn.Module):
+    """``forward(image (B,3,H,W) in [0,1]) -> (patch scores (B,1,h',w'), label logits (B,E))``."""
+
+    def __init__(self, config: StarGANConfig) -> None:
+        super().__init__()
+        c, h, w = config.image_shape
+        ph, pw = padded_size(h), padded_size(w)
+        self.pad_h, self.pad_w = ph - h, pw - w
+        n_layers = config.d_layers
+        if n_layers is None:  # StarGAN has 6 stride-2 layers for 128 px; keep >= 3 rows for the patch head
+            n_layers = max(1, int(math.floor(math.log2(min(ph, pw) / 3))))
+        layers: list[nn.Module] = []
+        ch_in, ch = c, config.d_channels
+        for _ in range(n_layers):
+            layers += [nn.Conv2d(ch_in, ch, 4, 2, 1), nn.LeakyReLU(0.01)]
+            ch_in, ch = ch, ch * 2
+            ph, pw = ph // 2, pw // 2
+        self.main = nn.Sequential(*layers)
+        self.src = nn.Conv2d(ch_in, 1, 3, 1, 1, bias=False)
+        self.cls = nn.Conv2d(ch_in, config.n_labels, (ph, pw), bias=False)
+
+    def forward(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        x = image * 2.0 - 1.0
+        if self.pad_h or self.pad_w:
+            x = F.pad(x, (0, self.pad_w, 0, self.pad_h), mode="replicate")
+        h = self.main(x)
+        return self.src(h), self.cls(h).flatten(1)
+
+
+def count_parameters(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())
+
+
+def _gradient_penalty(d: nn.Module, real: torch.Tensor, fake: torch.Tensor) -> torch.Tensor:
+    alpha = torch.rand(real.shape[0], 1, 1, 1)
+    x_hat = (alpha * real + (1 - alpha) * fake).requires_grad_(True)
+    out, _ = d(x_hat)
+    grad = torch.autograd.grad(out.sum(), x_hat, create_graph=True)[0]
+    return ((grad.flatten(1).norm(2, dim=1) - 1) ** 2).mean()
+
+
+@dataclass
+class TrainResult:
+    generator: Generator
+    discriminator: Discriminator
+    log: list[dict] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def _dist_info() -> tuple[int, int]:
+    import torch.distributed as dist
+
+    if dist.is_available() and dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def train_stargan(
+    images: np.ndarray,
+    labels: np.ndarray,
+    config: StarGANConfig,
+    progress: bool = True,
+    pairs: np.ndarray | None = None,
+) -> TrainResult:
+    """Train a StarGAN on ``images`` (N, 3, H, W) float in [0, 1] with integer ``labels`` (N,).
+
+    ``pairs`` (optional, (N, E) int, -1 where unknown): index of the ground-truth version of sample i in
+    label e; used only when ``config.lambda_pair > 0``. Under ``torchrun`` (process group initialised)
+    the networks are wrapped in DistributedDataParallel and each rank draws its own batches; rank 0 keeps
+    the log. Returns the trained networks (eval mode) and the loss log (one dict per ``log_every``).
+    """
+    images = np.asarray(images, dtype=np.float32)
+    labels = np.asarray(labels, dtype=np.int64)
+    if images.ndim != 4 or tuple(images.shape[1:]) != tuple(config.image_shape):
+        raise ValueError(f"images must be (N, {config.image_shape}), got {images.shape}")
+    if len(labels) != len(images) or labels.min() < 0 or labels.max() >= config.n_labels:
+        raise ValueError(f"labels must be {len(images)} integers in [0, {config.n_labels})")
+    rank, world = _dist_info()
+    torch.manual_seed(config.seed)  # same initial weights on every rank
+    np.random.seed(config.seed)
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    rng = np.random.default_rng(config.seed + 1000 * rank)
+
+    gen, disc = Generator(config), Discriminator(config)
+    if world > 1:  # each rank its own gradient-penalty draws; weights stay rank 0's (DDP broadcasts)
+        torch.manual_seed(config.seed + 1000 * rank + 1)
+    g_model: nn.Module = gen
+    d_model: nn.Module = disc
+    if world > 1:
+        from torch.nn.parallel import DistributedDataParallel as DDP
+
+        g_model, d_model = DDP(gen), DDP(disc)
+    g_opt = torch.optim.Adam(gen.parameters(), config.lr_g, betas=(config.beta1, config.beta2))
+    d_opt = torch.optim.Adam(disc.parameters(), config.lr_d, betas=(config.beta1, config.beta2))
+
+    x_all = torch.from_numpy(images)
+    if config.quantize_input:
+        x_all = torch.round(x_all * 255.0) / 255.0
+    y_all = torch.from_numpy(labels)
+    use_pairs = pairs is not None and config.lambda_pair > 0
+    if use_pairs:
+        pairs = np.asarray(pairs, dtype=np.int64)
+    n_labels = config.n_labels
+    eye = torch.eye(n_labels)
+    log: list[dict] = []
+    running: dict[str, list[float]] = {}
+    bar = None
+    if progress and rank == 0:
+        from tqdm import tqdm
+
+        bar = tqdm(total=config.iterations, desc="train stargan", unit="it", leave=False)
+    t0 = time.perf_counter()
+    gen.train()
+    disc.train()
+    for it in range(1, config.iterations + 1):
+        idx = rng.integers(0, len(x_all), config.batch_size)
+        x_real, y_org = x_all[idx], y_all[idx]
+        if use_pairs:
+            # target: a label whose ground-truth version exists (falls back to any label)
+            y_trg_np = np.empty(len(idx), dtype=np.int64)
+            for b, i in enumerate(idx):
+                ok = np.flatnonzero(pairs[i] >= 0)
+                y_trg_np[b] = rng.choice(ok) if len(ok) else rng.integers(0, n_labels)
+            y_trg = torch.from_numpy(y_trg_np)
+        else:
+            y_trg = torch.from_numpy(rng.integers(0, n_labels, len(idx)))
+        c_org, c_trg = eye[y_org], eye[y_trg]
+
+        # Discriminator (critic) step.
+        out_src, out_cls = d_model(x_real)
+        d_real = -out_src.mean()
+        d_cls = F.cross_entropy(out_cls, y_org)
+        with torch.no_grad():
+            x_fake = g_model(x_real, c_trg)
+        out_src_f, _ = d_model(x_fake)
+        d_fake = out_src_f.mean()
+        d_gp = _gradient_penalty(d_model, x_real, x_fake)
+        d_loss = d_real + d_fake + config.lambda_cls * d_cls + config.lambda_gp * d_gp
+        d_opt.zero_grad(set_to_none=True)
+        d_loss.backward()
+        d_opt.step()
+        losses = {"d_real": d_real.item(), "d_fake": d_fake.item(), "d_cls": d_cls.item(),
+                  "d_gp": d_gp.item()}
+
+        # Generator step every n_critic critic steps.
+        if it % config.n_critic == 0:
+            x_fake = g_model(x_real, c_trg)
+            out_src, out_cls = d_model(x_fake)
+            g_fake = -out_src.mean()
+            g_cls = F.cross_entropy(out_cls, y_trg)
+            x_rec = g_model(x_fake, c_org)
+            g_rec = (x_real - x_rec).abs().mean()
+            g_loss = g_fake + config.lambda_rec * g_rec + config.lambda_cls * g_cls
+            if use_pairs:
+                tgt = np.array([pairs[i, t] if pairs[i, t] >= 0 else i for i, t in zip(idx, y_trg_np)])
+                mask = torch.from_numpy((pairs[idx, y_trg_np] >= 0).astype(np.float32))[:, None, None, None]
+                g_pair = ((x_fake - x_all[tgt]).abs() * mask).mean()
+                g_loss = g_loss + config.lambda_pair * g_pair
+                losses["g_pair"] = g_pair.item()
+            g_opt.zero_grad(set_to_none=True)
+            # the critic's gradients from this step are discarded by its zero_grad next step
+            g_loss.backward()
+            g_opt.step()
+            losses.update(g_fake=g_fake.item(), g_cls=g_cls.item(), g_rec=g_rec.item())
+        for k, v in losses.items():
+            running.setdefault(k, []).append(v)
+        if it % config.log_every == 0 or it == config.iterations:
+            row = {"iteration": it, "seconds": round(time.perf_counter() - t0, 2)}
+            row.update({k: float(np.mean(v)) for k, v in running.items()})
+            running.clear()
+            log.append(row)
+            if bar is not None:
+                bar.set_postfix(d=f"{row['d_real'] + row['d_fake']:.2f}", rec=f"{row.get('g_rec', 0):.3f}")
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    gen.eval()
+    disc.eval()
+    return TrainResult(gen, disc, log, time.perf_counter() - t0)
+
+
+def translate(generator: Generator, images: np.ndarray, conditions: np.ndarray) -> np.ndarray:
+    """Run the generator in torch (no grad) on numpy arrays; for evaluation and the eager benchmark."""
+    with torch.no_grad():
+        out = generator(torch.from_numpy(np.asarray(images, np.float32)),
+                        torch.from_numpy(np.asarray(conditions, np.float32)))
+    return out.numpy()

@@ -1,0 +1,139 @@
+"""Train the hand StarGAN on the synthetic corpus (and any labelled recordings) and export it to ONNX.
+
+The shipped model is reproduced by (see realtime/models/hand_stargan.md)::
+
+    emoglove train --out realtime/models/hand_stargan.onnx --seed 0
+
+``--setup paper`` trains the paper's setup instead (64-channel, 6-block generator, label at the input only,
+angle-only layout, 8-bit input). ``--nproc N`` runs the same training under ``torchrun`` with N processes
+(DistributedDataParallel, gloo). Next to the model go ``<name>.log.csv`` (losses every ``log_every``
+critic steps) and ``<name>.train.json`` (the config, data and timing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from glove_io.errors import BadInput
+from glove_io.labels import ACTIONS, EMOTIONS, check_action
+from training.data import build_dataset, corpus_motions, labelled_recordings, make_codec, synthetic_motions
+from training.export import export_onnx
+from training.stargan import StarGANConfig, count_parameters, train_stargan
+
+MODEL_VERSION = "1"
+SETUPS = ("shipped", "paper")
+
+
+def setup_config(setup: str, image_shape: tuple[int, int, int] = (3, 9, 54), **overrides) -> tuple[
+        StarGANConfig, str, bool]:
+    """(config, codec layout, use ground-truth pairs) of a named setup; ``overrides`` replace fields."""
+    if setup == "paper":
+        return StarGANConfig.paper(image_shape=image_shape, **overrides), "angles", False
+    if setup == "shipped":
+        return StarGANConfig(image_shape=image_shape, **overrides), "angles+velocity", SHIPPED_PAIRS
+    raise BadInput(f"unknown setup {setup!r}; expected one of: {', '.join(SETUPS)}")
+
+
+#: Whether the shipped setup adds the L1 loss to ground-truth pairs (kept only if the evaluation says so).
+SHIPPED_PAIRS = False
+
+
+@dataclass
+class TrainOutcome:
+    model: Path
+    log: Path
+    summary: Path
+    seconds: float
+
+
+def add_train_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", required=True, type=Path, help="the ONNX model to write")
+    parser.add_argument("--setup", choices=SETUPS, default="shipped",
+                        help="shipped (default) or the paper's setup (docs/evaluation/README.md)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--iterations", type=int, help="critic steps (default: the setup's)")
+    parser.add_argument("--batch-size", type=int)
+    parser.add_argument("--g-channels", type=int, help="generator width (paper 64)")
+    parser.add_argument("--res-blocks", type=int, help="generator residual blocks (paper 6)")
+    parser.add_argument("--layout", choices=("angles+velocity", "angles"), help="codec layout")
+    parser.add_argument("--k", type=int, default=9, help="keyframes per gesture (paper 9)")
+    parser.add_argument("--pairs", action=argparse.BooleanOptionalAction, default=None,
+                        help="add an L1 loss toward ground-truth emotional versions where the data has them")
+    parser.add_argument("--performers", type=int, default=4, help="synthetic performers")
+    parser.add_argument("--seeds", type=int, default=4, help="synthetic performances per (action, performer)")
+    parser.add_argument("--actions", default=",".join(ACTIONS), help="comma-separated synthetic actions")
+    parser.add_argument("--no-synthetic", action="store_true", help="train on --corpus/--labels only")
+    parser.add_argument("--corpus", type=Path, help="a corpus directory written by `emoglove corpus`")
+    parser.add_argument("--labels", type=Path, action="append", default=[],
+                        help="label CSV (file,emotion[,action,start_s,end_s,pair]) of your recordings")
+    parser.add_argument("--threads", type=int, default=2, help="torch threads per process")
+    parser.add_argument("--nproc", type=int, default=1, help="processes (torchrun, DDP with gloo)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
+    """Build the data, train and (on rank 0) export; returns None on the other ranks."""
+    overrides = {"seed": args.seed, "threads": args.threads}
+    for field_name, value in (("iterations", args.iterations), ("batch_size", args.batch_size),
+                              ("g_channels", args.g_channels), ("g_res_blocks", args.res_blocks)):
+        if value is not None:
+            overrides[field_name] = value
+    _, layout, pairs = setup_config(args.setup, **overrides)
+    layout = args.layout or layout
+    pairs = pairs if args.pairs is None else args.pairs
+    actions = [check_action(a.strip()) for a in args.actions.split(",") if a.strip()]
+    progress = not args.quiet
+    motions = []
+    if not args.no_synthetic:
+        motions += synthetic_motions(actions, EMOTIONS, range(args.performers), range(args.seeds),
+                                     progress=progress)
+    if args.corpus:
+        motions += corpus_motions(args.corpus)
+    for label_file in args.labels:
+        motions += labelled_recordings(label_file)
+    if not motions:
+        raise BadInput("no training data: drop --no-synthetic or give --corpus / --labels")
+    codec = make_codec(motions, args.k, layout)
+    data = build_dataset(motions, codec, EMOTIONS, progress=progress)
+    config, _, _ = setup_config(args.setup, image_shape=tuple(data.images.shape[1:]), **overrides)
+    config.lambda_pair = config.lambda_pair or (10.0 if pairs else 0.0)
+    result = train_stargan(data.images, data.labels, config, progress=progress,
+                           pairs=data.pairs() if pairs else None)
+    import torch.distributed as dist
+
+    if dist.is_available() and dist.is_initialized() and dist.get_rank() != 0:
+        return None
+    world = dist.get_world_size() if dist.is_available() and dist.is_initialized() else 1
+    out = Path(args.out)
+    training_info = {"setup": args.setup, "seed": args.seed, "layout": layout, "pairs": bool(pairs),
+                     "clips": len(data), "synthetic": not args.no_synthetic, "performers": args.performers,
+                     "seeds": args.seeds, "actions": actions, "labels": [str(p) for p in args.labels],
+                     "processes": world, "seconds": round(result.seconds, 1),
+                     "generator_parameters": count_parameters(result.generator),
+                     "torch": torch.__version__, "machine": platform.machine()}
+    export_onnx(result.generator, out, {
+        "emotions": list(EMOTIONS), "codec": codec.to_dict(), "version": MODEL_VERSION,
+        "config": config.to_dict(), "training": training_info,
+    })
+    log_path = out.with_suffix(".log.csv")
+    write_log(result.log, log_path)
+    summary = out.with_suffix(".train.json")
+    summary.write_text(json.dumps({"model": out.name, "config": config.to_dict(), **training_info},
+                                  indent=2) + "\n")
+    return TrainOutcome(out, log_path, summary, result.seconds)
+
+
+def write_log(log: list[dict], path: Path) -> None:
+    keys = sorted({k for row in log for k in row}, key=lambda k: (k not in ("iteration", "seconds"), k))
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=keys)
+        writer.writeheader()
+        for row in log:
+            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
