@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 from PySide6.QtCore import QByteArray, Qt, QTimer
 from PySide6.QtGui import QImage, QKeySequence, QShortcut
 from PySide6.QtWidgets import (
@@ -31,14 +32,16 @@ from glove_io.labels import EMOTIONS
 from gui.device_picker import DevicePicker
 from gui.emotion_panel import EMOTION_COLOURS, EmotionPanel
 from gui.gl_support import opengl_support
-from gui.plots import AnglePlots
+from gui.plots import DEFAULT_CHANNELS, AnglePlots
 from gui.recording_panel import RecordingPanel
 from gui.settings import APPLICATION, ORGANISATION, GuiSettings
 from gui.timeline import GestureTimeline
 
 FRAME_INTERVAL_MS = 16  # ~60 frames/s
 PANEL_EVERY_N_TICKS = 6  # stats, timeline and status text ~10 times a second: text layout is costly
+MESSAGE_S = 6.0  # how long an informational status message stays
 LIVE_COLOUR = (0.35, 0.80, 0.95, 1.0)
+PASS_THROUGH_COLOUR = (0.78, 0.80, 0.84, 1.0)  # the output hand between gestures (the live pose)
 DEFAULT_DEVICE = "sim://"
 
 
@@ -56,10 +59,12 @@ class MainWindow(QMainWindow):
         self._ticks = 0
         self._fps_meter = RateMeter(window_s=1.0)
         self._frames_seen = 0
-        self._connected_url = ""
-        self._message = ""  # the window's own last message (errors from connect, record, export)
+        self._message = ""  # the window's own last message (connect, record, export, replay)
+        self._message_until = 0.0
+        self._panels_due = False  # refresh the text panels on the next tick, not in up to 6
         self._output_emotion = ""
         self._gestures: list[dict] = []
+        self._ghost: tuple[object, float] | None = None  # (input gesture HandMotion, replay start)
 
         support = opengl_support()
         self.use_gl = support.available if use_gl is None else (use_gl and support.available)
@@ -72,14 +77,14 @@ class MainWindow(QMainWindow):
             from gui.hand_view_2d import link_cameras
             self.renderer_text = f"2D fallback view ({support.reason})"
         self.live_view = HandView("live hand", LIVE_COLOUR)
-        self.output_view = HandView("transferred hand", EMOTION_COLOURS[self.settings.emotion])
+        self.output_view = HandView("transferred hand", PASS_THROUGH_COLOUR)
         link_cameras(self.live_view, self.output_view)
 
         self.device_picker = DevicePicker()
         self.emotion_panel = EmotionPanel(self.settings.emotion, self.settings.strength)
         self.recording_panel = RecordingPanel(self.settings.recording_folder)
         self.timeline = GestureTimeline()
-        self.plots = AnglePlots(self.settings.plot_channels or None or ())
+        self.plots = AnglePlots(self.settings.plot_channels or DEFAULT_CHANNELS)
         self._build_layout()
         self._build_status_bar()
         self._build_shortcuts()
@@ -109,6 +114,8 @@ class MainWindow(QMainWindow):
         self.timer.setTimerType(Qt.TimerType.PreciseTimer)
         self.timer.timeout.connect(self.tick)
         self.timer.start(FRAME_INTERVAL_MS)
+        # Start with keyboard focus off the text fields, so 1-5, R and P work at once.
+        self.emotion_panel.buttons[self.emotion_panel.emotion].setFocus()
         self.connect_device(url)
 
     # --- layout ------------------------------------------------------------------------------
@@ -127,6 +134,7 @@ class MainWindow(QMainWindow):
         centre.addWidget(self.plots)
         centre.setStretchFactor(0, 3)
         centre.setStretchFactor(1, 2)
+        centre.setSizes([560, 300])  # the hands get most of the height
 
         side = QVBoxLayout()
         side.addWidget(self.device_picker)
@@ -183,23 +191,20 @@ class MainWindow(QMainWindow):
         self._pending.append((self._worker.submit(call), done))
 
     def connect_device(self, url: str) -> None:
-        self._message = f"connecting to {url} ..."
+        self._say(f"connecting to {url} ...", sticky=True)
 
         def done(_result, error):
             if error is None:
-                self._connected_url = url
-                self._message = ""
+                self._say("")
                 self.settings.device_url = url
             else:
-                self._connected_url = ""
-                self._message = f"cannot connect: {_one_line(error)}"
+                self._say(f"cannot connect: {_one_line(error)}", sticky=True)
 
         self._in_background(lambda: self.session.connect(url), done)
 
     def disconnect_device(self) -> None:
         def done(_result, error):
-            self._connected_url = ""
-            self._message = f"disconnect failed: {_one_line(error)}" if error else "disconnected"
+            self._say(f"disconnect failed: {_one_line(error)}" if error else "disconnected", sticky=True)
 
         self._in_background(self.session.disconnect, done)
 
@@ -214,20 +219,20 @@ class MainWindow(QMainWindow):
                 raise BadInput("no file name to record to")
             Path(path).parent.mkdir(parents=True, exist_ok=True)
             self.session.start_recording(path)
-            self._message = f"recording to {path}"
+            self._say(f"recording to {path}")
             self.recording_panel.set_recording(True)
         except (BadInput, OSError) as exc:
-            self._message = f"cannot record: {_one_line(exc)}"
+            self._say(f"cannot record: {_one_line(exc)}")
             self.recording_panel.set_recording(False)
 
     def stop_recording(self) -> str | None:
         try:
             saved = str(self.session.stop_recording())
         except (BadInput, OSError) as exc:
-            self._message = f"recording failed: {_one_line(exc)}"
+            self._say(f"recording failed: {_one_line(exc)}")
             self.recording_panel.set_recording(False)
             return None
-        self._message = f"saved {saved}"
+        self._say(f"saved {saved}")
         self.recording_panel.set_recording(False, path=saved)
         self.recording_panel.next_file(saved)
         self.settings.recording_folder = Path(saved).parent
@@ -235,7 +240,7 @@ class MainWindow(QMainWindow):
 
     def export_output(self, path: str) -> None:
         def done(_result, error):
-            self._message = f"export failed: {_one_line(error)}" if error else f"exported {path}"
+            self._say(f"export failed: {_one_line(error)}" if error else f"exported {path}")
 
         self._in_background(lambda: self.session.export_output(path), done)
 
@@ -247,11 +252,32 @@ class MainWindow(QMainWindow):
         try:
             played = self.session.replay_gesture(index)
         except BadInput as exc:
-            played, self._message = False, f"cannot replay gesture {row + 1}: {_one_line(exc)}"
+            self._say(f"cannot replay gesture {row + 1}: {_one_line(exc)}")
+            return
         if played:
-            self._message = f"replaying gesture {row + 1} as {self.emotion_panel.emotion}"
-        elif not self._message.startswith("cannot replay"):
-            self._message = f"gesture {row + 1} has no transferred version to replay"
+            self._say(f"replaying gesture {row + 1} as {self.emotion_panel.emotion}")
+            original = self._input_gesture(index)
+            self._ghost = (original, time.monotonic()) if original is not None else None
+        else:
+            self._say(f"gesture {row + 1} has no transferred version to replay")
+
+    def _input_gesture(self, index: int):
+        """The recorded input of gesture ``index`` (a HandMotion), when the session still holds it."""
+        for result in getattr(self.session, "gestures", []):
+            if result.index == index:
+                return result.segment.motion
+        return None
+
+    def _draw_ghost(self) -> None:
+        """During a replay, the original gesture plays faintly in the transferred view, to compare."""
+        motion, started = self._ghost
+        t = motion.times[0] + time.monotonic() - started
+        if t > motion.times[-1]:
+            self._ghost = None
+            self.output_view.set_ghost(None)
+            return
+        frame = min(int(np.searchsorted(motion.times, t)), len(motion) - 1)
+        self.output_view.set_ghost(motion.angles[frame], motion.left_hand)
 
     def _on_emotion(self, name: str) -> None:
         self.session.set_emotion(name)
@@ -267,18 +293,27 @@ class MainWindow(QMainWindow):
     # --- the 60 Hz tick ----------------------------------------------------------------------
     def tick(self) -> None:
         self._finish_background_calls()
-        snap = self.session.snapshot()
+        try:
+            snap = self.session.snapshot()
+        except Exception as exc:  # keep drawing; say what broke once, not 60 times a second
+            if not self._message.startswith("display error"):
+                self._say(f"display error: {type(exc).__name__}: {_one_line(exc)}", sticky=True)
+                self.status_label.setText(self._message)
+            return
         self.live_view.set_pose(snap.live_pose, snap.left_hand)
         self.output_view.set_pose(snap.output_pose, snap.left_hand)
         self.plots.update_traces((snap.trace_times, snap.trace_input),
                                  (snap.trace_output_times, snap.trace_output))
+        if self._ghost is not None:
+            self._draw_ghost()
         self.live_view.request_redraw()
         self.output_view.request_redraw()
         drawn = self.live_view.frames_drawn
         self._fps_meter.add(drawn - self._frames_seen)
         self._frames_seen = drawn
         self._ticks += 1
-        if self._ticks % PANEL_EVERY_N_TICKS == 0:
+        if self._panels_due or self._ticks % PANEL_EVERY_N_TICKS == 0:
+            self._panels_due = False
             self._update_panels(snap)
 
     def _update_panels(self, snap) -> None:
@@ -287,7 +322,7 @@ class MainWindow(QMainWindow):
         emotion = playing["emotion"] if playing else ""
         if emotion != self._output_emotion:
             self._output_emotion = emotion
-            self.output_view.set_colour(EMOTION_COLOURS.get(emotion, LIVE_COLOUR))
+            self.output_view.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
         state = {"running": "connected", "reconnecting": "reconnecting (link lost)",
                  "finished": "replay finished"}.get(snap.status, snap.status)
         self.device_picker.show_stats(snap.device, state)
@@ -299,7 +334,15 @@ class MainWindow(QMainWindow):
         self.status_label.setText(self._status_text(snap, playing))
         self.fps_label.setText(f"GUI {self.gui_fps:.0f} fps")
 
+    def _say(self, text: str, sticky: bool = False) -> None:
+        """Show ``text`` in the status line (for MESSAGE_S seconds unless sticky) from the next tick."""
+        self._message = text
+        self._message_until = float("inf") if sticky else time.monotonic() + MESSAGE_S
+        self._panels_due = True
+
     def _status_text(self, snap, playing: dict | None) -> str:
+        if self._message and time.monotonic() > self._message_until:
+            self._message = ""
         parts = [self._message] if self._message else []
         if snap.error and snap.error not in self._message:
             parts.append(snap.error)
@@ -324,10 +367,12 @@ class MainWindow(QMainWindow):
     def closeEvent(self, event) -> None:  # noqa: N802 (Qt name)
         self.timer.stop()
         self.settings.window_geometry = bytes(self.saveGeometry())
-        self.settings.sync()
         if self.recording_panel.recording:
             self.stop_recording()
-        self._worker.shutdown(wait=False, cancel_futures=True)
+        # Let a connect in flight finish (a queued one is cancelled), so stop() really stops it.
+        self._worker.shutdown(wait=True, cancel_futures=True)
+        self._finish_background_calls()  # e.g. remember the device a finished connect opened
+        self.settings.sync()
         self.session.stop()
         super().closeEvent(event)
 
@@ -354,8 +399,9 @@ def playing_gesture(snap) -> dict | None:
 
 
 def _one_line(error: BaseException | None) -> str:
-    text = str(error) or type(error).__name__
-    return text.splitlines()[0]
+    """BadInput messages as they are (they name the file/device); anything else with its type."""
+    text = (str(error) or type(error).__name__).splitlines()[0]
+    return text if isinstance(error, BadInput) else f"{type(error).__name__}: {text}"
 
 
 def make_application() -> QApplication:

@@ -1,8 +1,8 @@
 """The 2D fallback hand view, for displays without OpenGL: the skeleton projected orthographically.
 
-Same interface as :class:`gui.hand_view_3d.HandView3D` (``widget``, ``set_pose``, ``set_colour``,
-``request_redraw``, ``grab_image``, ``frames_drawn``, ``camera_changed``); two views are linked by
-sharing their pan and zoom (:func:`link_cameras`).
+Same interface as :class:`gui.hand_view_3d.HandView3D` (``widget``, ``set_pose``, ``set_ghost``,
+``set_colour``, ``request_redraw``, ``grab_image``, ``frames_drawn``, ``camera_changed``); two views
+are linked by sharing their pan and zoom (:func:`link_cameras`).
 """
 
 from __future__ import annotations
@@ -48,8 +48,13 @@ class HandView2D(pg.PlotWidget):
         self.setRange(xRange=(cx - 160, cx + 160), yRange=(cy - 150, cy + 150), padding=0)
         self.bones = pg.PlotDataItem(connect="pairs", pen=pg.mkPen(self._qcolour(colour), width=3))
         self.joints = pg.ScatterPlotItem(size=7, brush=pg.mkBrush("w"), pen=None)
+        self.ghost_hand = HandGeometry()
+        self._ghost_2d = np.zeros_like(self._segments_2d)
+        self.ghost = pg.PlotDataItem(connect="pairs", pen=pg.mkPen((255, 255, 255, 90), width=2))
+        self.ghost.setVisible(False)
         self.addItem(self.bones)
         self.addItem(self.joints)
+        self.addItem(self.ghost)
         self.has_pose = False
         self.getViewBox().sigRangeChangedManually.connect(lambda *_: self.camera_changed.emit())
         self.set_pose(np.zeros((len(self.hand.joints), 3)))
@@ -77,6 +82,16 @@ class HandView2D(pg.PlotWidget):
         self.bones.setData(self._segments_2d[:, 0], self._segments_2d[:, 1])
         self.joints.setData(pos=self._joints_2d)
         self.has_pose = True
+
+    def set_ghost(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
+        """Overlay a second pose faintly (a replayed gesture); None hides it."""
+        if angles_deg is None:
+            self.ghost.setVisible(False)
+            return
+        self.ghost_hand.update(angles_deg, left_hand)
+        np.matmul(self.ghost_hand.segments, self._project, out=self._ghost_2d)
+        self.ghost.setData(self._ghost_2d[:, 0], self._ghost_2d[:, 1])
+        self.ghost.setVisible(True)
 
     def request_redraw(self) -> None:
         self.viewport().update()

@@ -31,6 +31,7 @@ from gui.hand_geometry import HAND_CENTRE_MM, HandGeometry
 _JOINT_COLOUR = (1.0, 1.0, 1.0, 1.0)
 _GRID_COLOUR = (90, 90, 90, 160)
 _IDLE_COLOUR = (0.45, 0.45, 0.45, 1.0)
+_GHOST_COLOUR = (1.0, 1.0, 1.0, 0.35)
 
 # Lifetime: the container must be deleted before its window and before the QApplication. Left to
 # Python, the window's wrapper can be collected first (deleting the window under a live container),
@@ -79,8 +80,14 @@ class HandView3D(GLViewMixin, QOpenGLWindow):
             pos=self.hand.segments, mode="lines", width=3.0, color=colour, antialias=True
         )
         self.joints = gl.GLScatterPlotItem(pos=self.hand.joints, size=7.0, color=_JOINT_COLOUR)
+        # A second, faint skeleton: the recorded gesture replayed for comparison (hidden otherwise).
+        self.ghost_hand = HandGeometry()
+        self.ghost = gl.GLLinePlotItem(pos=self.ghost_hand.segments, mode="lines", width=2.0,
+                                       color=_GHOST_COLOUR, antialias=True)
+        self.ghost.setVisible(False)
         self.addItem(self.bones)
         self.addItem(self.joints)
+        self.addItem(self.ghost)
         self.has_pose = False
         self._colour = colour
 
@@ -104,6 +111,15 @@ class HandView3D(GLViewMixin, QOpenGLWindow):
         self.bones.setData(pos=self.hand.segments)
         self.joints.setData(pos=self.hand.joints)
         self.has_pose = True
+
+    def set_ghost(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
+        """Overlay a second pose faintly (a replayed gesture); None hides it."""
+        if angles_deg is None:
+            self.ghost.setVisible(False)
+            return
+        self.ghost_hand.update(angles_deg, left_hand)
+        self.ghost.setData(pos=self.ghost_hand.segments)
+        self.ghost.setVisible(True)
 
     def request_redraw(self) -> None:
         self.update()

@@ -1,4 +1,4 @@
-"""Live scrolling plots of chosen joint angles: the input (bright) and the transferred output (pale).
+"""Live scrolling plots of chosen joint angles: the input (bright) and the transferred output (dark).
 
 Curves are made once per chosen channel; each tick only their data is replaced. Drawing at 60 Hz is
 kept cheap: time runs relative to "now", so the x axis never changes (pyqtgraph re-lays-out an axis
@@ -21,8 +21,9 @@ N_CURVES = len(_CURVE_COLOURS)
 Y_RANGE_EVERY_N_UPDATES = 15  # ~4 times a second at 60 Hz
 
 
-def _pale(colour: tuple[int, int, int]) -> tuple[int, int, int]:
-    return tuple((c + 2 * 255) // 3 for c in colour)
+def _output_shade(colour: tuple[int, int, int]) -> tuple[int, int, int]:
+    """The output curve's colour: the input's, darker, so each pair reads as one channel."""
+    return tuple(int(c * 0.55) for c in colour)
 
 
 class AnglePlots(QWidget):
@@ -30,7 +31,7 @@ class AnglePlots(QWidget):
 
     channels_changed = Signal(list)
 
-    def __init__(self, channels: tuple[str, ...] | list[str] = DEFAULT_CHANNELS, window_s: float = 8.0,
+    def __init__(self, channels: tuple[str, ...] | list[str] = DEFAULT_CHANNELS, window_s: float = 5.0,
                  parent=None) -> None:
         super().__init__(parent)
         self.window_s = window_s
@@ -61,7 +62,8 @@ class AnglePlots(QWidget):
             self.choosers.append(chooser)
             chooser_row.addWidget(chooser)
             self.input_curves.append(self.plot.plot(pen=pg.mkPen(colour, width=1), name="in"))
-            self.output_curves.append(self.plot.plot(pen=pg.mkPen(_pale(colour), width=1), name="out"))
+            output_pen = pg.mkPen(_output_shade(colour), width=1)
+            self.output_curves.append(self.plot.plot(pen=output_pen, name="out"))
         chooser_row.addStretch(1)
         self._legend_names()
         layout = QVBoxLayout(self)

@@ -6,6 +6,8 @@ from pathlib import Path
 
 from PySide6.QtCore import QSettings
 
+from glove_io.labels import EMOTIONS
+
 ORGANISATION = "emoglove"
 APPLICATION = "emoglove-gui"
 
@@ -43,7 +45,8 @@ class GuiSettings:
 
     @property
     def emotion(self) -> str:
-        return self._get("transfer/emotion", "angry", str)
+        name = self._get("transfer/emotion", "angry", str)
+        return name if name in EMOTIONS else "angry"
 
     @emotion.setter
     def emotion(self, name: str) -> None:

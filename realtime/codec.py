@@ -55,6 +55,7 @@ from realtime.motion_image import (
     features_to_image,
     fit_normalization,
     image_to_features,
+    zero_on_a_level,
 )
 from realtime.reconstruct import DEFAULT_SPLINE, SPLINE_KINDS, reconstruct
 from realtime.timing import durations_from_velocities, keyframe_velocities, times_from_durations
@@ -217,8 +218,10 @@ class GestureCodec:
             return kt - kt[0] + start_time
         if self.has_velocity:
             vel = np.swapaxes(feats[:, :, self.n_joints :], 1, 2)  # (k, J, 3)
+            # No interval may outlast a typical whole gesture of the data set.
             dt = durations_from_velocities(values.reshape(self.k, -1), vel.reshape(self.k, -1),
-                                           default_s=self.default_duration_s / (self.k - 1))
+                                           default_s=self.default_duration_s / (self.k - 1),
+                                           max_duration_s=self.default_duration_s)
             if duration is not None:
                 dt = dt * (float(duration) / dt.sum())
         else:
@@ -236,7 +239,10 @@ class GestureCodec:
             durations.append(keys.duration)
         if not feats:
             raise BadInput("cannot fit the codec on an empty set of motions")
-        self.normalization = fit_normalization(np.stack(feats), self.norm_mode, self.column_groups)
+        norm = fit_normalization(np.stack(feats), self.norm_mode, self.column_groups)
+        if self.has_velocity and self.norm_mode != "global":  # "global" stays the paper's exact recipe
+            norm = zero_on_a_level(norm, np.arange(self.n_joints, self.width))
+        self.normalization = norm
         self.default_duration_s = float(np.median(durations))
         return self
 

@@ -29,6 +29,7 @@ from glove_io.errors import BadInput
 
 NORMALIZATION_MODES = ("global", "group", "channel")
 LEVELS = 255
+ZERO_LEVEL = 128  # the grey level of a zero velocity (see zero_on_a_level)
 
 
 @dataclass
@@ -96,6 +97,22 @@ def fit_normalization(
     return Normalization(centre - half, centre + half, mode)
 
 
+def zero_on_a_level(norm: Normalization, columns: np.ndarray) -> Normalization:
+    """The same normalisation with ``columns``' ranges made to put 0 exactly on grey level 128.
+
+    For velocity columns: a joint at rest (v = 0, every fixed joint of the hand) must come back from the
+    8-bit image as exactly 0, or the half-quantum rounding error of dozens of still channels adds up in
+    Eq. 6's least squares and shortens every interval. The range becomes [-128/127 A, A] with A the largest
+    |p| of the old range, which still covers it.
+    """
+    cols = np.asarray(columns)
+    lo, hi = norm.p_min.copy(), norm.p_max.copy()
+    reach = np.maximum(np.abs(lo[:, cols]), np.abs(hi[:, cols]))
+    hi[:, cols] = reach
+    lo[:, cols] = -reach * ZERO_LEVEL / (LEVELS - ZERO_LEVEL)
+    return Normalization(lo, hi, norm.mode)
+
+
 def features_to_image(features: np.ndarray, norm: Normalization, clip: bool = True) -> np.ndarray:
     """Eq. 4 in float: features (k, 3, W) -> image (3, k, W) float32 in [0, 1] (clipped unless told)."""
     f = np.asarray(features, dtype=np.float64)
@@ -109,9 +126,7 @@ def features_to_image(features: np.ndarray, norm: Normalization, clip: bool = Tr
 def image_to_features(image: np.ndarray, norm: Normalization) -> np.ndarray:
     """Eq. 5: image (3, k, W) in [0, 1] (float, or uint8 0..255) -> features (k, 3, W) float64."""
     img = np.asarray(image)
-    if img.dtype == np.uint8:
-        img = dequantize(img)
-    img = img.astype(np.float64)
+    img = img.astype(np.float64) / LEVELS if img.dtype == np.uint8 else img.astype(np.float64)
     if img.ndim != 3 or img.shape[0] != 3:
         raise BadInput(f"motion image must be (3, k, W), got {img.shape}")
     _check_width(img.shape[-1], norm)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -42,6 +43,10 @@ from realtime.ring_buffer import FrameRing
 from realtime.segmenter import GestureSegmenter, Segment, SegmenterConfig
 
 U32 = 1 << 32
+#: onnxruntime intra-op threads for the live path's model: one gesture (5 small images) is too little work
+#: to split, and on two cores shared with the device and GUI threads a second, spinning worker thread
+#: made the median transfer about twice slower (18 vs 10 ms measured on the loaded 2-core machine)
+LIVE_MODEL_THREADS = 1
 
 
 class TransferModel(Protocol):
@@ -50,12 +55,52 @@ class TransferModel(Protocol):
     def transfer_all(self, motion: HandMotion, strength: float = 1.0) -> dict[str, HandMotion]: ...
 
 
+class LazyOutputs(Mapping):
+    """{emotion: HandMotion} whose motions are decoded from the model's output images on first use, so
+    only the emotion that plays now is decoded on the latency path (the rest when replayed/compared)."""
+
+    def __init__(self, emotions: tuple[str, ...], images: np.ndarray, decode) -> None:
+        self._images = dict(zip(emotions, images, strict=True))
+        self._decode = decode
+        self._done: dict[str, HandMotion] = {}
+
+    def __getitem__(self, emotion: str) -> HandMotion:
+        if emotion not in self._done:
+            self._done[emotion] = self._decode(self._images[emotion], emotion)  # KeyError if unknown
+        return self._done[emotion]
+
+    def __iter__(self):
+        return iter(self._images)
+
+    def __len__(self) -> int:
+        return len(self._images)
+
+
+def transfer_batch(transfer, motion: HandMotion, emotion: str, strength: float) -> Mapping[str, HandMotion]:
+    """Every emotion of a gesture in one model batch; ``emotion``'s motion decoded at once, the rest lazily.
+
+    Uses :class:`realtime.transfer.EmotionTransfer`'s steps (codec, condition, transfer_images, decode)
+    where the object has them, else its ``transfer_all``.
+    """
+    steps = ("codec", "condition", "transfer_images", "_decode")
+    if not all(hasattr(transfer, name) for name in steps):
+        return transfer.transfer_all(motion, strength=strength)
+    emotions = tuple(transfer.emotions)
+    image = transfer.codec.encode(motion)
+    conditions = np.stack([transfer.condition(e, strength) for e in emotions])
+    images = transfer.transfer_images(np.repeat(image[None], len(emotions), axis=0), conditions)
+    timing = _timing_only(motion)
+    outputs = LazyOutputs(emotions, images, lambda img, e: transfer._decode(img, timing, e))
+    outputs[emotion]  # noqa: B018 (decode the one that plays now)
+    return outputs
+
+
 @dataclass
 class GestureResult:
     """One detected gesture and its transferred versions (every emotion, times from 0)."""
 
     segment: Segment
-    outputs: dict[str, HandMotion]
+    outputs: Mapping[str, HandMotion]
     emotion: str  # the emotion chosen for playback when it ended
     strength: float
     latency_ms: float  # segmenter closed it -> transferred motion ready
@@ -101,6 +146,13 @@ class PipelineStats:
     detail: dict = field(default_factory=dict)
 
 
+def _timing_only(motion: HandMotion) -> HandMotion:
+    """The motion's times, hand and labels without its angles (a zero-stride view), for decoding the other
+    emotions later without keeping the gesture's frames alive."""
+    angles = np.broadcast_to(np.zeros((1, 27, 3)), (len(motion), 27, 3))
+    return HandMotion(motion.times, angles, motion.left_hand, meta=dict(motion.meta))
+
+
 class DeviceClock:
     """Device timestamps (u32 microseconds, wrapping every 71.6 minutes) as a seconds clock that only
     goes forward; falls back to host time where the device clock does not advance."""
@@ -132,7 +184,7 @@ class Pipeline:
 
     def __init__(self, transfer: TransferModel, emotion: str = "angry", strength: float = 1.0,
                  segmenter: GestureSegmenter | SegmenterConfig | None = None, ring_capacity: int = 8192,
-                 blend_s: float = 0.15, max_queued: int = 4, history: int = 500,
+                 blend_s: float = 0.15, max_queued: int = 4, history: int = 100,
                  output_capacity: int | None = None) -> None:
         self.transfer = transfer
         self._emotion = check_emotion(emotion, tuple(transfer.emotions))
@@ -159,6 +211,7 @@ class Pipeline:
         self._last_arrival = 0.0
         self.on_gesture = None  # optional callback(GestureResult), called from the pipeline thread
         self.on_chunk = None  # optional callback(RingSlice) with every block of input frames consumed
+        self.keep_input = False  # keep each gesture's input frames in the history (offline tools, tests)
 
     # -- controls (any thread) ----------------------------------------------------------------------
 
@@ -176,6 +229,17 @@ class Pipeline:
 
     def set_strength(self, value: float) -> None:
         self._strength = _check_strength(value)
+
+    def warm_up(self) -> None:
+        """Run one made-up gesture through the model so the first real one is not slowed by lazy set-up
+        (codec construction, first-call allocations); not counted in the stats."""
+        t = np.arange(60) / 120.0
+        angles = np.zeros((60, 27, 3))
+        angles[:, 7:27, 0] = 30.0 * np.sin(np.pi * t / t[-1])[:, None]
+        try:
+            self.transfer.transfer_all(HandMotion(t, angles), strength=self._strength)
+        except Exception:  # a broken model shows up (and is counted) on the first real gesture
+            pass
 
     # -- device side ----------------------------------------------------------------------------------
 
@@ -238,8 +302,8 @@ class Pipeline:
         results = []
         for seg in segments:
             k = min(max(seg.close_frame - base, 0), len(times) - 1)
-            next_t = times[k + 1] if k + 1 < len(times) else times[k]
-            results.append(self._handle(seg, float(times[k]), float(host[k]), float(next_t)))
+            # the clip starts at the closing frame, whose output is rendered below with this chunk
+            results.append(self._handle(seg, float(times[k]), float(host[k]), float(times[k])))
         self.output.extend(times, self.player.render(times, angles))
         self._processed += len(times)
         return results
@@ -250,7 +314,7 @@ class Pipeline:
         emotion, strength = self._emotion, self._strength
         error = ""
         try:
-            outputs = self.transfer.transfer_all(seg.motion, strength=strength)
+            outputs = transfer_batch(self.transfer, seg.motion, emotion, strength)
         except Exception as exc:  # a model fault must not take the live path down: pass the hand through
             outputs, error = {}, f"{type(exc).__name__}: {exc}"
             self._errors += 1
@@ -260,6 +324,8 @@ class Pipeline:
         end_to_ready = max(0.0, (time.monotonic() - arrival_host_s) * 1e3) if arrival_host_s else latency
         result = GestureResult(seg, outputs, emotion, strength, latency, end_to_ready, error=error,
                                closed_at_s=closed_at_s, closed_host_s=arrival_host_s)
+        if not self.keep_input:
+            seg.motion = _timing_only(seg.motion)  # the history keeps outputs, not the input frames
         if result.output is not None:
             clip = self.player.schedule(result.output, play_at_s, seg.index)
             result.play_start_s = clip.start_s if clip else None

@@ -112,7 +112,6 @@ class GestureSegmenter:
         self._trigger = 0
         self._last_active = 0
         self._last_active_t = 0.0
-        self._peak = 0.0
         self._split_start = False  # the open gesture began at a max-length cut (no pre-roll refinement)
         self._prev_end = -1
         self._dt_nominal = 1.0 / 120.0
@@ -201,7 +200,6 @@ class GestureSegmenter:
                 if e > cfg.start_threshold_deg_s:
                     self._open(i, t, split=False)
                 continue
-            self._peak = max(self._peak, e)
             if e >= cfg.stop_threshold_deg_s:
                 self._last_active, self._last_active_t = i, t
             elif t - self._last_active_t >= cfg.hold_s:
@@ -217,7 +215,6 @@ class GestureSegmenter:
         self._start = self._trigger = self._last_active = i
         self._start_t = self._last_active_t = t
         self._split_start = split
-        self._peak = 0.0
 
     def _close(self, close_frame: int, reason: str) -> list[Segment]:
         if not self._active:
@@ -232,7 +229,7 @@ class GestureSegmenter:
             t_trig = times[self._trigger - lo]
             keep = np.flatnonzero(times >= t_trig - cfg.pre_roll_s)[0]
             lo, times, flat = lo + keep, times[keep:], flat[keep:]
-        start, end = self._refine(times, flat.reshape(len(times), N_CHANNELS), self._trigger - lo, reason)
+        start, end, peak = self._refine(times, flat.reshape(len(times), N_CHANNELS), reason)
         s, e = lo + start, lo + end
         self._prev_end = e
         if times[end] - times[start] < cfg.min_length_s:
@@ -241,17 +238,17 @@ class GestureSegmenter:
         motion = HandMotion(times[start:end + 1].copy(), flat[start:end + 1].copy(),
                             meta={"segment": self.segments_emitted, "reason": reason})
         seg = Segment(self.segments_emitted, float(times[start]), float(times[end]), int(s), int(e),
-                      close_frame, reason, self._peak, motion)
+                      close_frame, reason, peak, motion)
         self.segments_emitted += 1
         return [seg]
 
-    def _refine(self, times: np.ndarray, flat: np.ndarray, trigger: int, reason: str) -> tuple[int, int]:
+    def _refine(self, times: np.ndarray, flat: np.ndarray, reason: str) -> tuple[int, int, float]:
         """Zero-phase energy over the gesture's frames, less the glove's noise floor; boundaries where it
-        crosses ``boundary_threshold_deg_s``, widened by ``boundary_pad_s``."""
+        crosses ``boundary_threshold_deg_s``, widened by ``boundary_pad_s``; and the peak energy."""
         cfg = self.config
         n = len(times)
         if n < 3:
-            return 0, n - 1
+            return 0, n - 1, 0.0
         dt = max(float(np.median(np.diff(times))), 1e-4)
         smooth = gaussian_filter1d(flat, cfg.boundary_smoothing_s / dt, axis=0, mode="nearest")
         vel = np.gradient(smooth, times, axis=0)
@@ -263,7 +260,7 @@ class GestureSegmenter:
         clear = np.flatnonzero(motion >= cfg.idle_threshold_deg_s)
         start, end = 0, n - 1
         if clear.size == 0:
-            return start, end
+            return start, end, float(motion.max())
         quiet = motion < cfg.boundary_threshold_deg_s
         pad = int(round(cfg.boundary_pad_s / dt))
         if not self._split_start:
@@ -273,4 +270,5 @@ class GestureSegmenter:
             last = int(clear[-1])
             quiet_after = np.flatnonzero(quiet[last:])
             end = min(last + int(quiet_after[0]) + pad, n - 1) if quiet_after.size else n - 1
-        return start, max(end, start)
+        end = max(end, start)
+        return start, end, float(motion[start:end + 1].max())

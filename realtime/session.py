@@ -31,7 +31,7 @@ from glove_io.frame import Frame
 from glove_io.labels import check_emotion
 from glove_io.motion import HandMotion
 from glove_io.skeleton import N_CHANNELS
-from realtime.pipeline import GestureResult, Pipeline, PipelineStats
+from realtime.pipeline import LIVE_MODEL_THREADS, GestureResult, Pipeline, PipelineStats
 from realtime.ring_buffer import RingSlice
 from realtime.segmenter import SegmenterConfig
 
@@ -299,9 +299,10 @@ class LiveSession:
         if transfer is None:
             from realtime.transfer import EmotionTransfer
 
-            transfer = self._transfer = EmotionTransfer(self.model_path)
+            transfer = self._transfer = EmotionTransfer(self.model_path, threads=LIVE_MODEL_THREADS)
         pipe = Pipeline(transfer, self._emotion, self._strength, segmenter=self._segmenter_config,
                         output_capacity=self.output_capacity)
+        pipe.warm_up()
         pipe.on_chunk = self._record_chunk
         pipe.on_gesture = self._on_gesture
         return pipe

@@ -14,7 +14,8 @@ over noise) have almost no say. Guards: channels with |v| under ``rel_floor`` x 
 are dropped; an interval whose velocities are all (near) zero, or whose estimate is not positive (velocity
 pointing against the displacement), has no duration of its own and takes ``fallback_s`` (default: the
 median of the intervals that do have one; failing that, ``default_s``). Results are at least
-``min_duration_s``.
+``min_duration_s`` and, when given, at most ``max_duration_s`` (velocities a generator left near zero while
+the pose still moves would otherwise stretch one interval without bound).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ def durations_from_velocities(
     default_s: float = 0.1,
     min_duration_s: float = 1e-3,
     rel_floor: float = 1e-3,
+    max_duration_s: float | None = None,
 ) -> np.ndarray:
     """Eq. 6 as least squares over channels: (k, C) keys and (k, C) velocities -> (k-1,) durations, s."""
     kv = np.asarray(key_values, dtype=np.float64).reshape(len(key_values), -1)
@@ -61,8 +63,8 @@ def durations_from_velocities(
     ok = (peak[:, 0] > 0) & np.isfinite(dt) & (dt > 0)
     if fallback_s is None:
         fallback_s = float(np.median(dt[ok])) if np.any(ok) else default_s
-    dt = np.where(ok, dt, fallback_s)
-    return np.maximum(dt, min_duration_s)
+    dt = np.maximum(np.where(ok, dt, fallback_s), min_duration_s)
+    return dt if max_duration_s is None else np.minimum(dt, max_duration_s)
 
 
 def times_from_durations(durations: np.ndarray, start_time: float = 0.0) -> np.ndarray:

@@ -45,7 +45,8 @@ def test_moved_targets_keep_bone_lengths_and_follow_directions() -> None:
     np.testing.assert_allclose(fk[:, 1], targets[:, 1], atol=1e-9)  # the hips sit exactly on target
     joints = body_joints(m)
     err = np.linalg.norm(fk[:, joints] - targets[:, joints], axis=-1).mean()
-    assert err < 2.0  # noise of 2 cm per axis is 3.2 cm on average; the fit comes closer
+    shifted = pos[:, joints] + np.array([30.0, 0.0, -50.0])  # the clean pose moved along: what noise adds
+    assert err < 0.85 * np.linalg.norm(shifted - targets[:, joints], axis=-1).mean()
     # Leaf joints (zero End Sites) keep the input's rotation: that is the twist the positions cannot tell.
     head = m.joint_index("Head")
     np.testing.assert_allclose(out.local_rotations()[:, head], m.local_rotations()[:, head], atol=1e-9)

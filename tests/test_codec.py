@@ -76,6 +76,14 @@ def test_durations_survive_the_8_bit_bmp(fitted, tmp_path):
     assert out.duration == pytest.approx(motion.duration, rel=0.05)
 
 
+def test_still_joints_have_exactly_zero_velocity_after_8_bits(fitted):
+    from realtime.motion_image import image_to_features, quantize
+
+    feats = image_to_features(quantize(fitted.encode(sway(seed=4))), fitted.normalization)
+    fixed = (JOINT_LIMITS_DEG[..., 0] == JOINT_LIMITS_DEG[..., 1]).T  # (3, 27): tips, palm, hinge axes
+    assert fixed.sum() > 20 and np.abs(feats[:, :, 27:][:, fixed]).max() < 1e-9
+
+
 def test_angles_layout_keeps_the_given_timing():
     codec = HandGestureCodec(layout="angles").fit([sway(seed=s) for s in range(3)])
     motion = sway(seed=5, speed=0.8)

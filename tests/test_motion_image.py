@@ -13,6 +13,7 @@ from realtime.motion_image import (
     quantize,
     read_bmp,
     write_bmp,
+    zero_on_a_level,
 )
 
 GROUPS = np.r_[np.zeros(27, int), np.ones(27, int)]
@@ -123,3 +124,16 @@ def test_wrong_width_is_bad_input():
     norm = Normalization(np.zeros((3, 27)), np.ones((3, 27)))
     with pytest.raises(BadInput, match="54 columns"):
         image_to_features(np.zeros((3, 9, 54), dtype=np.float32), norm)
+
+
+def test_zero_velocity_lands_exactly_on_a_grey_level():
+    data = hand_like_features()
+    norm = fit_normalization(data, "group", GROUPS)
+    zeroed = zero_on_a_level(norm, np.arange(27, 54))
+    assert np.all(zeroed.p_min[:, 27:] <= norm.p_min[:, 27:])
+    assert np.all(zeroed.p_max[:, 27:] >= norm.p_max[:, 27:])
+    assert np.array_equal(zeroed.p_min[:, :27], norm.p_min[:, :27])  # angle columns untouched
+    still = np.zeros((9, 3, 54))
+    u8 = quantize(features_to_image(still, zeroed))
+    assert np.all(u8[:, :, 27:] == 128)
+    assert np.abs(image_to_features(u8, zeroed)[:, :, 27:]).max() < 1e-12 * np.abs(zeroed.p_max).max()

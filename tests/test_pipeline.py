@@ -184,3 +184,31 @@ def test_feed_uses_the_device_clock():
     pipe.feed([Frame(np.zeros((27, 3)), seq=i, device_time_us=1_000_000 + i * 8333, host_time_s=5.0)
                for i in range(3)])
     np.testing.assert_allclose(pipe.input.last(3).times, [1.0, 1.008333, 1.016666])
+
+
+def test_feeding_never_waits_for_a_transfer_in_progress():
+    """While the pipeline thread is stuck inside the model, the device side still hands frames over."""
+    inside, release = threading.Event(), threading.Event()
+
+    class Stuck(TableOneStandIn):
+        def transfer_all(self, motion, strength=1.0, source="neutral"):
+            inside.set()
+            release.wait(10)
+            return super().transfer_all(motion, strength, source)
+
+    motion, _ = bump_session(durations=(1.0,), rest_s=2.0)
+    pipe = Pipeline(Stuck())
+    pipe.start()
+    try:
+        pipe.feed_arrays(motion.times, motion.angles)  # ends the gesture: the thread enters the model
+        assert inside.wait(10)
+        before = pipe.input.written
+        more = np.arange(1, 241) / RATE + motion.times[-1]
+        for a in range(0, 240, 12):  # two more seconds, in device-sized blocks
+            pipe.feed_arrays(more[a:a + 12], np.zeros((12, 27, 3)))
+        assert pipe.input.written == before + 240  # all handed over while the model was busy
+        assert pipe.stats().frames_processed <= before
+    finally:
+        release.set()
+        pipe.stop()
+    assert pipe.stats().frames_processed == pipe.input.written and pipe.stats().frames_lost == 0

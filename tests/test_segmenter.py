@@ -25,10 +25,11 @@ def _segment(motion, block=37, **config):
 
 
 def _true_motion_span(truth, index, emotion, performer, seed):
-    """Where the clean clip really moves (RMS joint speed >= 0.5 deg/s): its still lead-in/out removed."""
+    """Where the clean clip really moves (RMS joint speed >= the boundary threshold): its still
+    lead-in and lead-out removed."""
     clean = render_clean(truth.action, emotion, performer, seed * 1000 + index, RATE)
     speed = np.sqrt(np.mean((np.diff(clean.reshape(len(clean), -1), axis=0) * RATE) ** 2, axis=1))
-    moving = np.flatnonzero(speed >= 0.5)
+    moving = np.flatnonzero(speed >= SegmenterConfig().boundary_threshold_deg_s)
     return truth.start_s + moving[0] / RATE, truth.start_s + (moving[-1] + 1) / RATE
 
 
@@ -51,8 +52,9 @@ def test_every_gesture_of_a_simulated_session_is_found_once_with_accurate_bounda
     offsets_truth = np.abs(offsets_truth)
     assert np.mean(offsets_truth <= TOLERANCE_S) >= 0.7, np.round(offsets_truth, 3)
     assert offsets_truth.max() <= 0.25
-    # ... and every boundary within 100 ms (plus half a frame) of where the motion really starts/stops.
-    assert np.abs(offsets_motion).max() <= TOLERANCE_S + 0.5 / RATE, np.round(offsets_motion, 3)
+    # ... and every boundary within 100 ms (plus one frame: both spans are frame-quantized) of where
+    # the motion really starts and stops.
+    assert np.abs(offsets_motion).max() <= TOLERANCE_S + 1.0 / RATE + 1e-9, np.round(offsets_motion, 3)
 
 
 def test_boundaries_are_within_100_ms_of_the_ground_truth_for_most_gestures_over_many_sessions():
@@ -133,10 +135,7 @@ def test_block_size_does_not_change_the_result():
     motion, _ = generate_session(["patting", "pushing"], "happy", 2, 4, RATE)
     a, _ = _segment(motion, block=1)
     b, _ = _segment(motion, block=500)
-    assert len(a) == len(b) == 2
-    for x, y in zip(a, b, strict=True):
-        assert x.peak_energy == pytest.approx(y.peak_energy, rel=1e-9)  # filters run per block: rounding
-        assert {**x.as_dict(), "peak_energy": 0} == {**y.as_dict(), "peak_energy": 0}
+    assert len(a) == 2 and [s.as_dict() for s in a] == [s.as_dict() for s in b]
 
 
 def test_the_segmenter_parameters_matter():

@@ -90,16 +90,16 @@ def _band_power(motion, lo_hz, hi_hz, joints):
 def test_fearful_hands_tremble_at_8_to_12_hz(pairs):
     fingers = [JOINT_INDEX[f"{f}_{p}"] for f in ("index", "middle", "ring", "little")
                for p in ("proximal", "intermediate")]
-    ratio = np.array([np.log(_band_power(p["fearful"], 8, 12, fingers) / _band_power(p["neutral"], 8, 12, fingers))
-                      for p in pairs.values()])
+    ratio = np.array([np.log(_band_power(p["fearful"], 8, 12, fingers)
+                             / _band_power(p["neutral"], 8, 12, fingers)) for p in pairs.values()])
     assert np.exp(np.median(ratio)) > 5.0
     assert d_z(ratio) > 1.5
 
 
 def test_happy_bounces(pairs):
     wrist = [JOINT_INDEX["wrist"]]
-    ratio = np.array([np.log(_band_power(p["happy"], 2.5, 4.0, wrist) / _band_power(p["neutral"], 2.5, 4.0, wrist))
-                      for p in pairs.values()])
+    ratio = np.array([np.log(_band_power(p["happy"], 2.5, 4.0, wrist)
+                             / _band_power(p["neutral"], 2.5, 4.0, wrist)) for p in pairs.values()])
     assert np.median(ratio) > 0 and d_z(ratio) > 0.5
 
 

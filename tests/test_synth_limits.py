@@ -85,11 +85,12 @@ def test_the_seven_actions_are_distinct_patterns():
     performers 0-3, tested on performers 4-7 (time-normalised finger, thumb and wrist curves)."""
 
     def signature(m):
-        wrist = np.interp(np.linspace(0, 1, 200), np.linspace(0, 1, len(m)), m.angles[:, JOINT_INDEX["wrist"], 0])
+        u = np.linspace(0, 1, len(m))
+        wrist = np.interp(np.linspace(0, 1, 200), u, m.angles[:, JOINT_INDEX["wrist"], 0])
         return np.concatenate([finger_curves(m).ravel(), wrist])
 
-    templates = {a: np.mean([signature(generate_gesture(a, "neutral", p, s)) for p in range(4) for s in range(3)],
-                            axis=0) for a in ACTIONS}
+    templates = {a: np.mean([signature(generate_gesture(a, "neutral", p, s))
+                             for p in range(4) for s in range(3)], axis=0) for a in ACTIONS}
     correct = total = 0
     for a in ACTIONS:
         for p in range(4, 8):

@@ -87,3 +87,11 @@ def test_times_from_durations():
 def test_non_increasing_times_are_bad_input():
     with pytest.raises(BadInput, match="increasing"):
         keyframe_velocities(np.zeros((3, 2)), np.array([0.0, 0.0, 1.0]))
+
+
+def test_max_duration_caps_an_interval_with_vanishing_velocities():
+    times, values = keys_with_durations([0.2, 0.3, 0.4], channels=5, seed=6)
+    v = keyframe_velocities(values, times)
+    v[2] *= 1e-4  # the pose moves but the velocities say almost nothing does
+    assert durations_from_velocities(values, v)[1] == pytest.approx(3000.0)
+    assert durations_from_velocities(values, v, max_duration_s=1.5)[1] == 1.5

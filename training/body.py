@@ -18,8 +18,10 @@ a model trained without it transfers the content's neutral take to every emotion
 mean joint speed of the real takes and of the transferred clips, whether each transferred clip moves
 from the neutral input in the same direction as the real take (the acceptance test), whether the
 speed ordering angry > happy > neutral > sad holds, and an emotion classifier (softmax regression on
-speed, acceleration, range and posture features, trained on the real takes of the other contents)
-judging the held-out real takes and the transferred clips.
+speed, acceleration, range and posture features of 1 s windows, each minus the mean of the same content's
+neutral take, trained on the real takes of the other contents) judging the held-out real takes and the
+transferred clips (whose reference is their neutral input, the same take); the unchanged neutral input,
+judged against each target label, is the identity baseline.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ from realtime.body.clips import (
 )
 from realtime.body.metrics import clip_features, mean_joint_speed
 from realtime.body.representation import BodyCodec, body_joints, choose_k, keyframe_window
-from realtime.body.transfer import DEFAULT_BODY_MODEL, BodyTransfer
+from realtime.body.transfer import DEFAULT_BODY_MODEL, OUTPUT_MODES, BodyTransfer
 from training.stargan import StarGANConfig
 
 DEFAULT_DATASET = Path("/work/shared/datasets/bandai-namco-1-emotion")
@@ -61,6 +63,8 @@ class BodyTrainConfig:
     g_channels: int = 16
     g_res_blocks: int = 2
     d_channels: int = 32
+    normalization: str = "channel"
+    residual_output: bool = True  # the generator adds to its input: the identity from the first step
     iterations: int = 1200
     batch_size: int = 16
     seed: int = 0
@@ -69,6 +73,7 @@ class BodyTrainConfig:
     def stargan(self, image_shape: tuple[int, int, int], n_labels: int) -> StarGANConfig:
         return StarGANConfig(image_shape=image_shape, n_labels=n_labels, g_channels=self.g_channels,
                              g_res_blocks=self.g_res_blocks, d_channels=self.d_channels,
+                             residual_output=self.residual_output,
                              iterations=self.iterations, batch_size=self.batch_size, seed=self.seed,
                              threads=self.threads, log_every=100)
 
@@ -87,10 +92,11 @@ class BodyModel:
     seconds: float = 0.0
     n_samples: int = 0
 
-    def transfer(self) -> BodyTransfer:
+    def transfer(self, mode: str = "delta") -> BodyTransfer:
         from training.stargan import translate
 
-        return BodyTransfer(self.codec, lambda im, c: translate(self.generator, im, c), BODY_EMOTIONS)
+        return BodyTransfer(self.codec, lambda im, c: translate(self.generator, im, c), BODY_EMOTIONS,
+                            mode=mode)
 
 
 def labelled_clips(clips: Sequence[BodyClip]) -> list[BodyClip]:
@@ -127,7 +133,7 @@ def build_samples(clips: Sequence[BodyClip], k: int, config: BodyTrainConfig,
             windows.append(keyframe_window(c.positions[a:b, joints], c.frame_time, k))
             labels.append(BODY_EMOTIONS.index(c.emotion))
     if codec is None:
-        codec = BodyCodec.fit(names, windows, clips[0].frame_time)
+        codec = BodyCodec.fit(names, windows, clips[0].frame_time, config.normalization)
     images = np.stack([codec.encode(w) for w in windows])
     labels_arr = np.array(labels)
     # Balance: repeat each emotion's windows up to the largest emotion's count (seeded).
@@ -188,6 +194,25 @@ def write_attribution(path: Path, contents: Sequence[str]) -> Path:
 
 
 # --- evaluation ---------------------------------------------------------------------------------
+def _neutral_reference(positions: np.ndarray, joints: list[int], frame_time: float) -> np.ndarray:
+    """Mean window features of a content's neutral take: the point its emotional takes are judged from."""
+    return clip_features(positions[:, joints], frame_time).mean(axis=0)
+
+
+def _relative_classifier(train: Sequence[BodyClip], joints: list[int], frame_time: float):
+    """Softmax regression on window features minus the same content's neutral reference."""
+    from training.classifiers import SoftmaxClassifier
+
+    refs = {c.content: _neutral_reference(c.positions, joints, frame_time)
+            for c in train if c.emotion == "neutral"}
+    x, y = [], []
+    for c in train:
+        f = clip_features(c.positions[:, joints], frame_time) - refs[c.content]
+        x.append(f)
+        y += [c.emotion] * len(f)
+    return SoftmaxClassifier(BODY_EMOTIONS, l2=1e-1).fit(np.concatenate(x), y)
+
+
 def _speed(clip_positions: np.ndarray, joints: list[int], frame_time: float) -> float:
     return mean_joint_speed(clip_positions[:, joints], frame_time)
 
@@ -198,102 +223,122 @@ def evaluate_body(
     contents: Sequence[str] | None = None,
     train_fn: Callable[[Sequence[BodyClip]], BodyModel] | None = None,
     progress: bool = True,
+    modes: Sequence[str] = OUTPUT_MODES,
 ) -> dict:
-    """Leave-content-out evaluation (module docstring); returns a JSON-ready report."""
-    from training.classifiers import SoftmaxClassifier, confusion_matrix
+    """Leave-content-out evaluation (module docstring); returns a JSON-ready report.
+
+    Every output mode of :class:`BodyTransfer` ("delta", the default, and the paper's "raw") is measured
+    with the same trained models; the top-level figures are the first mode's.
+    """
+    from training.classifiers import confusion_matrix
 
     train_fn = train_fn or (lambda cs: train_body(cs, config, progress=progress))
     labelled = labelled_clips(clips)
     contents = list(contents or sorted({c.content for c in labelled}))
     joints = body_joints(labelled[0].motion)
     ft = labelled[0].frame_time
-    per_content, agree, total = {}, 0, 0
-    truth_real, pred_real, truth_tr, pred_tr, truth_id, pred_id = [], [], [], [], [], []
+    per_content: dict[str, dict] = {}
+    judged_all: dict[str, list[tuple[str, str, str]]] = {m: [] for m in modes}  # (truth, real, transferred)
     t0 = time.perf_counter()
     for content in contents:
         train = [c for c in labelled if c.content != content]
         held = {c.emotion: c for c in labelled if c.content == content}
         model = train_fn(train)
-        bt = model.transfer()
         neutral = held["neutral"]
         real_speed = {e: _speed(held[e].positions, joints, ft) for e in BODY_EMOTIONS}
-        outputs = {e: bt.transfer(neutral.motion, e) for e in BODY_EMOTIONS}
-        tr_speed = {e: _speed(outputs[e].positions, joints, ft) for e in BODY_EMOTIONS}
-        directions = {}
-        for e in BODY_EMOTIONS:
-            if e == "neutral":
-                continue
-            real_dir = np.sign(real_speed[e] - real_speed["neutral"])
-            tr_dir = np.sign(tr_speed[e] - tr_speed["neutral"])
-            directions[e] = {"real": int(real_dir), "transferred": int(tr_dir),
-                             "agree": bool(real_dir == tr_dir)}
-            agree += int(real_dir == tr_dir)
-            total += 1
-        # Classifier trained on the real takes of the other contents only.
-        x, y = [], []
-        for c in train:
-            f = clip_features(c.positions[:, joints], ft)
-            x.append(f)
-            y += [c.emotion] * len(f)
-        clf = SoftmaxClassifier(BODY_EMOTIONS, l2=1e-1).fit(np.concatenate(x), y)
+        # Classifier trained on the real takes of the other contents only, on features relative to the
+        # same content's neutral take (a content's own speed scale would otherwise swamp the emotion).
+        clf = _relative_classifier(train, joints, ft)
+        reference = _neutral_reference(neutral.positions, joints, ft)
 
-        def judge(positions: np.ndarray, clf: SoftmaxClassifier = clf) -> str:
-            p = clf.predict_proba(clip_features(positions[:, joints], ft)).mean(axis=0)
+        def judge(positions: np.ndarray, clf=clf, reference=reference) -> str:
+            p = clf.predict_proba(clip_features(positions[:, joints], ft) - reference).mean(axis=0)
             return BODY_EMOTIONS[int(np.argmax(p))]
 
-        judged = {}
-        for e in BODY_EMOTIONS:
-            judged[e] = {"real": judge(held[e].positions), "transferred": judge(outputs[e].positions)}
-            truth_real.append(e)
-            pred_real.append(judged[e]["real"])
-            truth_tr.append(e)
-            pred_tr.append(judged[e]["transferred"])
-            truth_id.append(e)
-            pred_id.append(judge(neutral.positions))
-        order = lambda s: [e for e, _ in sorted(s.items(), key=lambda kv: -kv[1])]  # noqa: E731
-        per_content[content] = {
-            "k": model.codec.k, "train_seconds": round(model.seconds, 1),
-            "neutral_frames": neutral.n_frames,
-            "real_speed": {e: round(v, 2) for e, v in real_speed.items()},
-            "transferred_speed": {e: round(v, 2) for e, v in tr_speed.items()},
-            "transferred_frames": {e: len(o.positions) for e, o in outputs.items()},
-            "skeleton_fit_error": {e: round(o.skeleton_fit_error, 3) for e, o in outputs.items()},
-            "direction": directions,
-            "real_order": order(real_speed), "transferred_order": order(tr_speed),
-            "judged": judged,
-        }
+        entry: dict = {"k": model.codec.k, "train_seconds": round(model.seconds, 1),
+                       "neutral_frames": neutral.n_frames,
+                       "real_speed": {e: round(v, 2) for e, v in real_speed.items()},
+                       "real_order": _order(real_speed),
+                       "real_judged": {e: judge(held[e].positions) for e in BODY_EMOTIONS},
+                       "identity_judged": judge(neutral.positions)}
+        for mode in modes:
+            bt = model.transfer(mode)
+            outputs = {e: bt.transfer(neutral.motion, e) for e in BODY_EMOTIONS}
+            tr_speed = {e: _speed(outputs[e].positions, joints, ft) for e in BODY_EMOTIONS}
+            directions = {}
+            for e in BODY_EMOTIONS:
+                if e != "neutral":
+                    real_dir = int(np.sign(real_speed[e] - real_speed["neutral"]))
+                    tr_dir = int(np.sign(tr_speed[e] - tr_speed["neutral"]))
+                    directions[e] = {"real": real_dir, "transferred": tr_dir, "agree": real_dir == tr_dir}
+            judged = {e: judge(outputs[e].positions) for e in BODY_EMOTIONS}
+            judged_all[mode] += [(e, entry["real_judged"][e], judged[e]) for e in BODY_EMOTIONS]
+            entry[mode] = {
+                "transferred_speed": {e: round(v, 2) for e, v in tr_speed.items()},
+                "transferred_order": _order(tr_speed),
+                "transferred_frames": {e: len(o.positions) for e, o in outputs.items()},
+                "skeleton_fit_error": {e: round(o.skeleton_fit_error, 3) for e, o in outputs.items()},
+                "direction": directions, "judged": judged,
+            }
+        per_content[content] = entry
         if progress:
-            print(f"[body evaluate] {content}: real {per_content[content]['real_speed']} "
-                  f"transferred {per_content[content]['transferred_speed']}", flush=True)
-    paper_order = list(BODY_EMOTIONS)  # angry > happy > neutral > sad, the paper's §4.2.3 ordering
+            print(f"[body evaluate] {content}: real {entry['real_speed']} transferred "
+                  f"{entry[modes[0]]['transferred_speed']}", flush=True)
 
-    def ordering_stats(key: str) -> dict:
-        orders = [v[key] for v in per_content.values()]
-        return {"full_order_matches": sum(o == paper_order for o in orders),
-                "angry_fastest": sum(o[0] == "angry" for o in orders),
-                "sad_slowest": sum(o[-1] == "sad" for o in orders), "of": len(orders)}
+    def acc(pairs: list[tuple[str, str]]) -> float:
+        return round(float(np.mean([a == b for a, b in pairs])), 3)
 
-    def acc(t: list[str], p: list[str]) -> float:
-        return round(float(np.mean([a == b for a, b in zip(t, p, strict=True)])), 3)
+    def summary(mode: str) -> dict:
+        dirs = [d for v in per_content.values() for d in v[mode]["direction"].values()]
+        agree = sum(d["agree"] for d in dirs)
+        rows = judged_all[mode]
+        return {
+            "direction_agreement": {"agree": agree, "of": len(dirs),
+                                    "fraction": round(agree / max(len(dirs), 1), 3)},
+            "speed_ordering": _ordering_stats([v[mode]["transferred_order"] for v in per_content.values()]),
+            "classifier_accuracy": acc([(t, p) for t, _, p in rows]),
+            "confusion": confusion_matrix([t for t, _, _ in rows], [p for _, _, p in rows],
+                                          BODY_EMOTIONS).tolist(),
+            "skeleton_fit_error_mean": round(float(np.mean(
+                [x for v in per_content.values() for x in v[mode]["skeleton_fit_error"].values()])), 3),
+        }
 
+    rows = judged_all[modes[0]]
+    by_mode = {m: summary(m) for m in modes}
     return {
-        "protocol": "leave-content-out; input = held-out content's neutral take",
+        "protocol": "leave-content-out; input = the held-out content's neutral take; speeds in file units/s",
         "contents": contents,
-        "direction_agreement": {"agree": agree, "of": total, "fraction": round(agree / max(total, 1), 3)},
-        "speed_ordering": {"real": ordering_stats("real_order"),
-                           "transferred": ordering_stats("transferred_order")},
+        "mode": modes[0],
+        "direction_agreement": by_mode[modes[0]]["direction_agreement"],
+        "speed_ordering": {"real": _ordering_stats([v["real_order"] for v in per_content.values()]),
+                           "transferred": by_mode[modes[0]]["speed_ordering"]},
         "classifier": {
-            "real_accuracy": acc(truth_real, pred_real),
-            "transferred_accuracy": acc(truth_tr, pred_tr),
-            "identity_accuracy": acc(truth_id, pred_id),
-            "real_confusion": confusion_matrix(truth_real, pred_real, BODY_EMOTIONS).tolist(),
-            "transferred_confusion": confusion_matrix(truth_tr, pred_tr, BODY_EMOTIONS).tolist(),
             "classes": list(BODY_EMOTIONS),
+            "real_accuracy": acc([(t, r) for t, r, _ in rows]),
+            "transferred_accuracy": by_mode[modes[0]]["classifier_accuracy"],
+            "identity_accuracy": acc([(e, v["identity_judged"]) for v in per_content.values()
+                                      for e in BODY_EMOTIONS]),
+            "real_confusion": confusion_matrix([t for t, _, _ in rows], [r for _, r, _ in rows],
+                                               BODY_EMOTIONS).tolist(),
+            "transferred_confusion": by_mode[modes[0]]["confusion"],
         },
+        "modes": by_mode,
         "per_content": per_content,
         "config": config.to_dict(),
         "seconds": round(time.perf_counter() - t0, 1),
     }
+
+
+def _order(speeds: dict[str, float]) -> list[str]:
+    """Emotions from fastest to slowest."""
+    return [e for e, _ in sorted(speeds.items(), key=lambda kv: -kv[1])]
+
+
+def _ordering_stats(orders: list[list[str]]) -> dict:
+    paper = list(BODY_EMOTIONS)  # angry > happy > neutral > sad, the paper's §4.2.3 ordering
+    return {"full_order_matches": sum(o == paper for o in orders),
+            "angry_fastest": sum(o[0] == "angry" for o in orders),
+            "sad_slowest": sum(o[-1] == "sad" for o in orders), "of": len(orders)}
 
 
 def train_and_export(dataset: str | Path = DEFAULT_DATASET, out: str | Path = DEFAULT_BODY_MODEL,

@@ -1,6 +1,6 @@
 """Multi-process training under torchrun: DistributedDataParallel with the gloo backend (CPU).
 
-    torchrun --standalone --nproc_per_node 2 -m training.ddp --out model.onnx --seed 0 [emoglove train options]
+    torchrun --standalone --nproc_per_node 2 -m training.ddp --out model.onnx --seed 0 [train options]
 
 Every rank builds the same data (seeded), draws its own batches, and DDP averages the gradients, so N
 processes train one model on N times the batches per step; rank 0 writes the model and the log.
@@ -16,7 +16,8 @@ import sys
 
 import torch.distributed as dist
 
-from training.train import add_train_arguments, train_from_args
+from training.options import add_train_arguments
+from training.train import train_from_args
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def launch(nproc: int, argv: list[str]) -> int:
-    """Run :func:`main` in ``nproc`` processes with torch.distributed.run (torchrun); returns its exit code."""
+    """Run :func:`main` in ``nproc`` processes with torch.distributed.run (torchrun); its exit code."""
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={nproc}",
            "-m", "training.ddp", *argv]
     env = dict(os.environ)

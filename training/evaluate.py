@@ -65,6 +65,20 @@ class EvalSpec:
         return hashlib.sha1(blob.encode()).hexdigest()[:12]
 
 
+def spec_for_setup(setup: str, pairs: bool | None = None, performers: tuple[int, ...] = (0, 1, 2),
+                   **overrides) -> EvalSpec:
+    """The :class:`EvalSpec` of a named setup (``training.train.setup_config``); overrides its config."""
+    from training.train import setup_config
+
+    config, layout, use_pairs = setup_config(setup, **overrides)
+    width = 54 if layout == "angles+velocity" else 27
+    config.image_shape = (3, 9, width)
+    use_pairs = use_pairs if pairs is None else pairs
+    if use_pairs and config.lambda_pair == 0:
+        config.lambda_pair = 10.0
+    return EvalSpec(name=setup, config=config, layout=layout, performers=performers, use_pairs=use_pairs)
+
+
 def _confusion(truth, predicted, emotions, targets) -> list[list[float]]:
     """Rows: the target emotions; columns: every emotion the judge can answer."""
     return confusion_matrix(truth, predicted, list(emotions))[[emotions.index(t) for t in targets]].tolist()
@@ -78,7 +92,19 @@ def gt_error_deg(motion: HandMotion, truth: HandMotion, frames: int = 100) -> fl
 
 def _round_trip(codec, motions: Sequence[HandMotion]) -> list[HandMotion]:
     """Every motion the judges see goes through the same keyframe representation."""
-    return [decode_like(codec, np.clip(codec.encode(m), 0, 1), m) for m in motions]
+    return [decode_like(codec, np.clip(codec.encode(_densify(m, 4 * codec.k)), 0, 1), m) for m in motions]
+
+
+def _densify(motion: HandMotion, min_frames: int) -> HandMotion:
+    """A generated gesture can be very short (a few frames): resample it finer, same times and duration."""
+    if len(motion) >= min_frames:
+        return motion
+    t = np.linspace(motion.times[0], motion.times[-1] if len(motion) > 1 else motion.times[0] + 1e-3,
+                    min_frames)
+    u = motion.times if len(motion) > 1 else np.array([t[0], t[-1]])
+    flat = motion.flat if len(motion) > 1 else np.repeat(motion.flat, 2, axis=0)
+    out = np.stack([np.interp(t, u, flat[:, c]) for c in range(flat.shape[1])], axis=1)
+    return HandMotion(t, out.reshape(min_frames, 27, 3), motion.left_hand, meta=dict(motion.meta))
 
 
 def _neutral_references(motions: Sequence[HandMotion], judged: Sequence[HandMotion]) -> list[HandMotion]:

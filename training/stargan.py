@@ -305,7 +305,7 @@ def train_stargan(
             g_rec = (x_real - x_rec).abs().mean()
             g_loss = g_fake + config.lambda_rec * g_rec + config.lambda_cls * g_cls
             if use_pairs:
-                tgt = np.array([pairs[i, t] if pairs[i, t] >= 0 else i for i, t in zip(idx, y_trg_np)])
+                tgt = np.array([pairs[i, t] if pairs[i, t] >= 0 else i for i, t in zip(idx, y_trg_np, strict=True)])
                 mask = torch.from_numpy((pairs[idx, y_trg_np] >= 0).astype(np.float32))[:, None, None, None]
                 g_pair = ((x_fake - x_all[tgt]).abs() * mask).mean()
                 g_loss = g_loss + config.lambda_pair * g_pair

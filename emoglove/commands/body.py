@@ -153,11 +153,15 @@ def _evaluate(args: argparse.Namespace) -> int:
         s = report["speed_ordering"][key]
         print(f"{key:11s} speed ordering angry>happy>neutral>sad: {s['full_order_matches']}/{s['of']}, "
               f"angry fastest {s['angry_fastest']}/{s['of']}, sad slowest {s['sad_slowest']}/{s['of']}")
+    for mode, m in report["modes"].items():
+        d = m["direction_agreement"]
+        print(f"  mode {mode}: direction {d['agree']}/{d['of']}, classifier {m['classifier_accuracy']:.2f}, "
+              f"skeleton fit {m['skeleton_fit_error_mean']:.2f} units")
     c = report["classifier"]
     print(f"emotion classifier accuracy: real {c['real_accuracy']:.2f}, transferred "
           f"{c['transferred_accuracy']:.2f}, unchanged input {c['identity_accuracy']:.2f}")
     for content, r in report["per_content"].items():
-        speeds = " ".join(f"{e} {r['real_speed'][e]:.0f}/{r['transferred_speed'][e]:.0f}"
+        speeds = " ".join(f"{e} {r['real_speed'][e]:.0f}/{r[report['mode']]['transferred_speed'][e]:.0f}"
                           for e in r["real_speed"])
         print(f"  {content:11s} speed real/transferred: {speeds}")
     return 0

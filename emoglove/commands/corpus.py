@@ -1,11 +1,8 @@
-"""Build or plot the synthetic emotional hand-motion corpus.
-
-  emoglove corpus build --out DIR --seed N [--performers P] [--takes T]
-      every (performer, action, take) performed in all five emotions (ground-truth pairs), written
-      to DIR as clips.npz + labels.csv + manifest.json (versioned, content-hashed: the same seed
-      gives the same manifest hash)
-  emoglove corpus plot --out DIR [--action A] [--performer P] [--seed N]
-      one figure per emotion of one action's finger curves, and one with all five side by side
+"""Build or plot the synthetic emotional hand-motion corpus. `build --out DIR --seed N [--performers P]
+[--takes T]` performs every (performer, action, take) in all five emotions (ground-truth pairs) and
+writes DIR/clips.npz, labels.csv and a versioned, content-hashed manifest.json (the same seed gives
+the same manifest hash). `plot --out DIR [--action A]` writes one figure per emotion of one action's
+finger curves, and one with all five side by side.
 """
 
 from __future__ import annotations

@@ -1,13 +1,70 @@
-"""Not built yet (placeholder for the owning issue)."""
+"""Evaluate a hand StarGAN setup leave-one-action-out (paper §4) against the identity and PCA baselines.
+
+Seven folds: a StarGAN is trained on six actions and transfers the seventh's neutral gestures to every
+other emotion; classifiers trained on captured motions only judge emotion and action; the error against
+the ground-truth emotional performance is measured in degrees (time-normalised). Fold models are short
+trainings (--iterations) cached on disk (--cache), so a second run only evaluates.
+`--json` prints one JSON object; `--report DIR` writes it and the plots to DIR.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+from pathlib import Path
+
+DEFAULT_CACHE = Path.home() / ".cache" / "emoglove" / "eval"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    pass
+    from training.options import SETUPS
+
+    parser.add_argument("--setup", choices=SETUPS, default="shipped", help="the StarGAN setup to evaluate")
+    parser.add_argument("--iterations", type=int, help="critic steps per fold model (default: the setup's)")
+    parser.add_argument("--pairs", action=argparse.BooleanOptionalAction, default=None,
+                        help="train fold models with the ground-truth pair loss (default: the setup's)")
+    parser.add_argument("--performers", type=int, default=3, help="synthetic performers")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=2, help="torch threads")
+    parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="fold model cache directory")
+    parser.add_argument("--no-cache", action="store_true", help="train every fold model afresh")
+    parser.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    parser.add_argument("--report", type=Path, help="write evaluation.json and plots to this directory")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def run(args: argparse.Namespace) -> int:
-    raise SystemExit("emoglove: this subcommand is not built yet")
+    from training.evaluate import spec_for_setup, evaluate
+    from training.report import write_report
+
+    overrides = {"seed": args.seed, "threads": args.threads}
+    if args.iterations is not None:
+        overrides["iterations"] = args.iterations
+    spec = spec_for_setup(args.setup, pairs=args.pairs, performers=tuple(range(args.performers)), **overrides)
+    result = evaluate(spec, cache_dir=None if args.no_cache else args.cache, progress=not args.quiet,
+                      keep_examples=args.report is not None)
+    if args.report is not None:
+        write_report(result, args.report)
+    clean = {k: v for k, v in result.items() if not k.startswith("_")}
+    if args.json:
+        print(json.dumps(clean))
+    else:
+        print(format_summary(clean))
+    return 0
+
+
+def format_summary(r: dict) -> str:
+    tr, cap = r["transferred"], r["captured"]
+    lines = [
+        f"setup {r['setup']} ({r['protocol']['folds']} folds, {r['protocol']['transfers']} transfers, "
+        f"{r['protocol']['fold_iterations']} critic steps per fold)",
+        f"  captured    emotion accuracy {cap['emotion_accuracy']:.3f}",
+        f"  transferred emotion accuracy {tr['emotion_accuracy']:.3f}  action accuracy "
+        f"{tr['action_accuracy']:.3f}  gt error {tr['gt_error_deg']:.2f} deg",
+        f"  identity    emotion accuracy {r['identity']['emotion_accuracy']:.3f}  gt error "
+        f"{r['identity']['gt_error_deg']:.2f} deg",
+        f"  pca         emotion accuracy {r['pca']['emotion_accuracy']:.3f}  gt error "
+        f"{r['pca']['gt_error_deg']:.2f} deg",
+        "  targets: " + ", ".join(f"{k} {'ok' if v else 'MISSED'}" for k, v in r["targets_met"].items()),
+    ]
+    return "\n".join(lines)

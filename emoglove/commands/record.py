@@ -1,13 +1,105 @@
-"""Not built yet (placeholder for the owning issue)."""
+"""Record a device to MCAP until Ctrl-C or --duration, with live stats and a summary.
+
+The file stays readable if the process is killed (at most the last 0.25 s chunk is lost).
+Examples: emoglove record --device sim:// --out take1.mcap --duration 30
+          emoglove record --device serial:///dev/ttyUSB0?baud=921600 --out take2.mcap
+"""
 
 from __future__ import annotations
 
 import argparse
+import signal
+import sys
+import threading
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    pass
+    parser.add_argument("--device", required=True, metavar="URL",
+                        help="device URL, e.g. sim://, replay://take.mcap?speed=1, serial:///dev/ttyUSB0")
+    parser.add_argument("--out", required=True, metavar="FILE.mcap", help="the recording to write")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="stop after S seconds (default: until Ctrl-C)")
 
 
 def run(args: argparse.Namespace) -> int:
-    raise SystemExit("emoglove: this subcommand is not built yet")
+    from glove_io.device import open_device
+    from glove_io.errors import BadInput
+    from glove_io.recording.recorder import RecordProgress, record_device
+
+    if not args.out.lower().endswith(".mcap"):
+        raise BadInput(f"{args.out}: recordings are MCAP files; expected a name ending in .mcap")
+    if args.duration is not None and args.duration <= 0:
+        raise BadInput(f"--duration must be positive, got {args.duration:g}")
+    device = open_device(args.device)  # DeviceOpenError -> exit 2 naming the device
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    show = _LiveLine() if sys.stderr.isatty() else _PlainLines()
+    until = "Ctrl-C to stop" if args.duration is None else f"for {args.duration:g} s"
+    print(f"recording {args.device} to {args.out} ({until})", file=sys.stderr, flush=True)
+    try:
+        with show:
+            final: RecordProgress = record_device(device, args.out, duration_s=args.duration, stop=stop,
+                                                  progress=show.update)
+    finally:
+        device.close()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    print(_summary(final), flush=True)
+    return 0
+
+
+def _status(p) -> str:
+    s = p.stats
+    state = "" if s.connected else "  [reconnecting]"
+    return (f"{p.recorded_s:7.1f} s  {p.frames} frames  {s.frames_per_s:6.1f} frames/s  dropped {s.dropped}  "
+            f"errors {s.errors}  reconnects {s.reconnects}{state}")
+
+
+def _summary(p) -> str:
+    s = p.stats
+    why = {"stop": "stopped", "duration": "duration reached", "finished": "source finished"}.get(
+        p.stopped_by, p.stopped_by)
+    lines = [
+        f"wrote {p.path} ({p.file_bytes / 1e6:.2f} MB): {p.frames} frames, {p.recorded_s:.2f} s, "
+        f"{p.mean_rate:.1f} frames/s ({why})",
+        f"device {p.device_url}: dropped {s.dropped}, errors {s.errors}, reconnects {s.reconnects}"
+        + (f", last error: {s.last_error}" if s.last_error else ""),
+    ]
+    return "\n".join(lines)
+
+
+class _LiveLine:
+    """One status line redrawn in place (a terminal)."""
+
+    def __enter__(self):
+        from rich.console import Console
+        from rich.live import Live
+
+        self._live = Live("", console=Console(stderr=True), refresh_per_second=4, transient=True)
+        self._live.__enter__()
+        return self
+
+    def update(self, progress) -> None:
+        self._live.update(_status(progress))
+
+    def __exit__(self, *exc) -> None:
+        self._live.__exit__(*exc)
+
+
+class _PlainLines:
+    """A status line per second (a pipe or a log file)."""
+
+    def __init__(self, every_s: float = 1.0) -> None:
+        self._every_s = every_s
+        self._next_s = every_s
+
+    def __enter__(self):
+        return self
+
+    def update(self, progress) -> None:
+        if progress.elapsed_s >= self._next_s:
+            self._next_s = progress.elapsed_s + self._every_s
+            print(_status(progress), file=sys.stderr, flush=True)
+
+    def __exit__(self, *exc) -> None:
+        pass

@@ -1,13 +1,62 @@
-"""Not built yet (placeholder for the owning issue)."""
+"""Play a recording through the live pipeline (segmentation, transfer, playback) and print stats.
+
+--speed 0 replays as fast as possible, synchronously (the same gestures and output on every run; what
+the replay regression tests use) and prints the gestures found, the real-time factor and the latency.
+--speed X > 0 plays the file as a replay:// device at X times its recorded pace through the threaded
+live path, printing stats every second like `emoglove run`.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    pass
+    parser.add_argument("file", metavar="FILE.mcap",
+                        help="a recording (.mcap; .csv and .bvh work at speed 0)")
+    parser.add_argument("--speed", type=float, default=0.0, metavar="X",
+                        help="playback speed (default 0: as fast as possible)")
+    parser.add_argument("--to", metavar="EMOTION", dest="emotion", default="angry",
+                        help="emotion to transfer each gesture to (default angry)")
+    parser.add_argument("--strength", type=float, default=1.0, metavar="F", help="emotion strength 0..1")
+    parser.add_argument("--model", metavar="M.onnx", default=None,
+                        help="model file (default: the shipped one)")
+    parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
 
 
 def run(args: argparse.Namespace) -> int:
-    raise SystemExit("emoglove: this subcommand is not built yet")
+    from pathlib import Path
+
+    from glove_io.errors import BadInput
+    from glove_io.labels import check_emotion
+    from realtime.headless import replay_recording, run_live
+
+    check_emotion(args.emotion)
+    if not 0.0 <= args.strength <= 1.0:
+        raise BadInput(f"--strength must be between 0 and 1, got {args.strength}")
+    if args.speed < 0:
+        raise BadInput(f"--speed must be 0 (as fast as possible) or positive, got {args.speed}")
+    if not Path(args.file).is_file():
+        raise BadInput(f"{args.file}: no such file")
+    if args.speed > 0:
+        result = run_live(f"replay://{Path(args.file).resolve()}?speed={args.speed:g}", args.emotion,
+                          args.strength, model_path=args.model,
+                          report=None if args.json else (lambda line: print(line, flush=True)))
+        if args.json:
+            print(json.dumps({"file": args.file, "frames": result.frames, "gestures": len(result.gestures),
+                              "latency_ms_p99": result.latency_ms_p99, "frames_lost": result.frames_lost}))
+        return 0
+    result = replay_recording(args.file, emotion=args.emotion, strength=args.strength, model_path=args.model)
+    summary = result.summary()
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    for g in summary["gesture_list"]:
+        print(f"gesture {g['index']}: {g['start_s']:8.3f} - {g['end_s']:8.3f} s ({g['reason']}) -> "
+              f"{g['emotion']} {g['output_duration_s']:.2f} s, transfer {g['latency_ms']:.2f} ms")
+    print(f"{args.file}: {summary['frames']} frames, {summary['duration_s']:.1f} s, "
+          f"{summary['gestures']} gestures, {summary['realtime_factor']:.0f}x real time, "
+          f"gesture-end-to-output latency p50 {summary['latency_ms_p50']:.2f} ms "
+          f"p99 {summary['latency_ms_p99']:.2f} ms")
+    return 0

@@ -1,4 +1,9 @@
-"""Not built yet (placeholder for the owning issue)."""
+"""The live pipeline, headless: read a device, re-perform each gesture with an emotion as it ends.
+
+Prints a stats line every second (frames/s, frames, dropped, gestures, gesture-end-to-output latency)
+and a summary at the end. With --out, the session is recorded to MCAP: raw frames, gesture segments
+and the transferred output. Runs until Ctrl-C, --duration seconds, or the end of a replay:// device.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +11,29 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    pass
+    parser.add_argument("--device", required=True, metavar="URL",
+                        help="device URL, e.g. sim://, serial:///dev/ttyUSB0, replay://take.mcap?speed=1")
+    parser.add_argument("--to", required=True, metavar="EMOTION", dest="emotion",
+                        help="angry, happy, neutral, sad or fearful")
+    parser.add_argument("--strength", type=float, default=1.0, metavar="F", help="emotion strength 0..1")
+    parser.add_argument("--out", metavar="FILE.mcap", default=None, help="record the session to MCAP")
+    parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
+    parser.add_argument("--model", metavar="M.onnx", default=None,
+                        help="model file (default: the shipped one)")
 
 
 def run(args: argparse.Namespace) -> int:
-    raise SystemExit("emoglove: this subcommand is not built yet")
+    from glove_io.errors import BadInput
+    from glove_io.labels import check_emotion
+    from realtime.headless import run_live
+
+    check_emotion(args.emotion)
+    if not 0.0 <= args.strength <= 1.0:
+        raise BadInput(f"--strength must be between 0 and 1, got {args.strength}")
+    if args.duration is not None and args.duration <= 0:
+        raise BadInput(f"--duration must be positive, got {args.duration}")
+    if args.out is not None and not str(args.out).lower().endswith(".mcap"):
+        raise BadInput(f"{args.out}: --out must be an .mcap file")
+    run_live(args.device, args.emotion, args.strength, args.out, args.duration, args.model,
+             report=lambda line: print(line, flush=True))
+    return 0

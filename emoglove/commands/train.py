@@ -1,4 +1,10 @@
-"""Not built yet (placeholder for the owning issue)."""
+"""Train the hand StarGAN on the synthetic corpus (and your labelled recordings) and export it to ONNX.
+
+The shipped model: `emoglove train --out realtime/models/hand_stargan.onnx --seed 0`.
+The paper's setup: add `--setup paper`. Your recordings: `--labels labels.csv` (columns
+file,emotion[,action,start_s,end_s,pair]; paths relative to the CSV), with or without the synthetic corpus.
+`--nproc N` trains with N processes under torchrun (DistributedDataParallel, gloo).
+"""
 
 from __future__ import annotations
 
@@ -6,8 +12,39 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    pass
+    from training.options import add_train_arguments
+
+    add_train_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
-    raise SystemExit("emoglove: this subcommand is not built yet")
+    if args.nproc > 1:
+        from training.ddp import launch
+
+        return launch(args.nproc, _rebuild_argv(args))
+    from training.train import train_from_args
+
+    outcome = train_from_args(args)
+    print(f"wrote {outcome.model} in {outcome.seconds:.0f} s; losses in {outcome.log}, "
+          f"summary in {outcome.summary}")
+    return 0
+
+
+def _rebuild_argv(args: argparse.Namespace) -> list[str]:
+    """The options of ``args`` as a command line for training.ddp (everything but --nproc)."""
+    out: list[str] = []
+    for key, value in vars(args).items():
+        if key.startswith("_") or key in ("command", "nproc") or value is None:
+            continue
+        flag = "--" + key.replace("_", "-")
+        if value is False:
+            if key == "pairs":  # a BooleanOptionalAction: False was asked for explicitly
+                out.append("--no-pairs")
+        elif value is True:
+            out.append(flag)
+        elif isinstance(value, list):
+            for v in value:
+                out += [flag, str(v)]
+        else:
+            out += [flag, str(value)]
+    return out

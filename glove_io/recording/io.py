@@ -24,9 +24,9 @@ def _extension(path: Path) -> str:
     return ext
 
 
-def load_motion(path: str | os.PathLike) -> HandMotion:
+def load_motion(path: str | os.PathLike, *, strict: bool = False) -> HandMotion:
     """The hand motion in a recording (MCAP: the raw frames; a truncated file is recovered and
-    ``meta["truncated"]``/``meta["recovery"]`` say so). Raises :class:`BadRecording`."""
+    ``meta["truncated"]``/``meta["recovery"]`` say so, unless ``strict``). Raises :class:`BadRecording`."""
     path = Path(path)
     ext = _extension(path)
     if not path.is_file():
@@ -34,7 +34,7 @@ def load_motion(path: str | os.PathLike) -> HandMotion:
     if ext == ".mcap":
         from glove_io.recording.mcap_io import read_recording
 
-        motion = read_recording(path).motion
+        motion = read_recording(path, strict=strict).motion
     elif ext == ".csv":
         from glove_io.recording.csv_io import read_csv
 
@@ -81,3 +81,14 @@ def _save_mcap(path: Path, motion: HandMotion) -> None:
         for i in range(n):
             writer.write_frame(Frame(motion.angles[i], int(seq[i]), int(device_us[i]),
                                      float(motion.times[i]), motion.left_hand))
+
+
+def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False) -> HandMotion:
+    """Convert between .mcap, .csv and .bvh by extension; returns the motion that was written."""
+    src, dst = Path(src), Path(dst)
+    _extension(dst)  # fail before reading a large input
+    if src.resolve() == dst.resolve():
+        raise BadRecording(f"{dst}: the output would overwrite the input")
+    motion = load_motion(src, strict=strict)
+    save_motion(dst, motion)
+    return motion

@@ -16,6 +16,7 @@ import os
 import struct
 import time
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
-from glove_io.errors import BadRecording
+from glove_io.errors import BadInput, BadRecording
 from glove_io.frame import Frame
 from glove_io.motion import HandMotion
 from glove_io.recording import mcap_schema as ms
@@ -35,20 +36,14 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 _U32 = 1 << 32
 
 
-def _jsonable(value: object) -> object:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)
-
-
 class RecordingWriter:
     """Writes one session: raw frames, gesture segments, transferred frames, metadata.
 
     ``log_time`` of every message is wall-clock nanoseconds: the writer maps the host monotonic
     clock (``Frame.host_time_s``) to the wall clock at open, so Foxglove shows real times.
     ``host_time_base_s``/``epoch_ns`` override that mapping (converting a file: times from 0).
+    Chunks end at least every ``flush_interval_s`` seconds of ``clock`` (checked on every write and
+    on :meth:`flush_if_due`), each followed by an fsync.
     Use from one thread; ``close()`` is idempotent; also a context manager.
     """
 
@@ -62,8 +57,10 @@ class RecordingWriter:
         time_origin_s: float = 0.0,
         host_time_base_s: float | None = None,
         epoch_ns: int | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.path = Path(path)
+        self._clock = clock  # what the flush timer reads (a test can drive it)
         self.device_url = device_url
         self.flush_interval_s = flush_interval_s
         self.frames_written = 0
@@ -75,7 +72,10 @@ class RecordingWriter:
         self._closed = False
         self._epoch_ns = time.time_ns() if epoch_ns is None else int(epoch_ns)
         self._host_base_s = time.monotonic() if host_time_base_s is None else float(host_time_base_s)
-        self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        try:
+            self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        except OSError as exc:
+            raise BadInput(f"{self.path}: cannot write: {exc.strerror or exc}") from None
         # chunk_size is only a ceiling here: chunks end on the flush timer long before.
         self._writer = Writer(self._file, chunk_size=4 << 20, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library=f"emoglove {ms.app_version()}")
@@ -95,7 +95,7 @@ class RecordingWriter:
         if meta:
             self._writer.add_metadata(ms.USER_METADATA, ms.to_metadata_values(meta))
         self._pending = 0
-        self._last_flush = time.monotonic()
+        self._last_flush = clock()
         self._sync()
 
     # -- messages ---------------------------------------------------------------------------
@@ -151,7 +151,7 @@ class RecordingWriter:
     # -- durability -------------------------------------------------------------------------
     def flush_if_due(self) -> None:
         """End the chunk in progress if it is older than ``flush_interval_s`` (call it when idle too)."""
-        if self._pending and time.monotonic() - self._last_flush >= self.flush_interval_s:
+        if self._pending and self._clock() - self._last_flush >= self.flush_interval_s:
             self.flush()
 
     def flush(self) -> None:
@@ -159,16 +159,14 @@ class RecordingWriter:
         self._writer.flush()
         self._sync()
         self._pending = 0
-        self._last_flush = time.monotonic()
+        self._last_flush = self._clock()
 
     def close(self) -> None:
         if self._closed:
             return
         self._closed = True
         if self._device_stats is not None:
-            self._writer.add_metadata(ms.DEVICE_STATS_METADATA, ms.to_metadata_values(
-                {k: _jsonable(v) if isinstance(v, np.generic | np.ndarray) else v
-                 for k, v in self._device_stats.items()}))
+            self._writer.add_metadata(ms.DEVICE_STATS_METADATA, ms.to_metadata_values(self._device_stats))
         self._writer.finish()
         self._sync()
         self._file.close()
@@ -182,7 +180,7 @@ class RecordingWriter:
     def _add(self, topic: str, host_time_s: float, payload: dict, sequence: int) -> None:
         if self._closed:
             raise ValueError(f"{self.path}: recording already closed")
-        data = json.dumps(payload, separators=(",", ":"), default=_jsonable).encode()
+        data = json.dumps(payload, separators=(",", ":"), default=ms.jsonable).encode()
         log_time = max(0, self._epoch_ns + round((host_time_s - self._host_base_s) * 1e9))
         self._writer.add_message(self._channels[topic], log_time, data, log_time, sequence & 0xFFFFFFFF)
         self._pending += 1
@@ -327,10 +325,12 @@ def _scan(path: Path, f, file_bytes: int) -> _Scan:
         except StopIteration:
             scan.recovery.complete = scan.footer
             if not scan.footer:
-                scan.recovery.fault = f"ends at byte {file_bytes} without a footer"
+                scan.recovery.fault = f"truncated at byte {file_bytes}: no footer"
             break
         except _READ_FAULTS as exc:
-            scan.recovery.fault = _describe_fault(exc, start, file_bytes, f.tell())
+            scan.recovery.fault = (f"truncated at byte {file_bytes}: the closing magic after the footer "
+                                   "is missing (all data present)" if scan.footer
+                                   else _describe_fault(exc, start, file_bytes, f.tell()))
             break
         if isinstance(record, Chunk):
             try:
@@ -384,15 +384,21 @@ def _checked_frame(path: Path, payload: dict, offset: int, topic: str) -> dict:
     if not isinstance(angles, list) or len(angles) != N_CHANNELS or "host_time_s" not in payload:
         raise BadRecording(f"{path}: a {topic} message in the chunk at byte {offset} lacks host_time_s "
                            f"or {N_CHANNELS} angles; expected schema {ms.FRAME_SCHEMA_NAME}")
+    try:  # an array now: a list of 81 Python floats costs four times the memory
+        payload["angles"] = np.asarray(angles, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise BadRecording(f"{path}: a {topic} message in the chunk at byte {offset} has non-numeric "
+                           "angles") from None
     return payload
 
 
 def _describe_fault(exc: BaseException, start: int, file_bytes: int, position: int) -> str:
+    if start >= file_bytes:
+        return f"truncated at byte {file_bytes}: the file ends without its summary and footer"
     # A record whose length runs past the end of the file (the reader's size limit is the file
     # size) is a truncation too, not damage.
-    if start >= file_bytes or position >= file_bytes or isinstance(exc, RecordLengthLimitExceeded):
-        where = "inside the record" if start < file_bytes else "before the footer"
-        return f"truncated at byte {file_bytes} ({where} that starts at byte {start}; no summary or footer)"
+    if position >= file_bytes or isinstance(exc, RecordLengthLimitExceeded):
+        return f"truncated at byte {file_bytes}, inside the record that starts at byte {start}"
     return f"damaged record at byte {start} ({_short(exc)})"
 
 

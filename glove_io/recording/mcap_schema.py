@@ -15,6 +15,8 @@ from __future__ import annotations
 import json
 from importlib.metadata import PackageNotFoundError, version
 
+import numpy as np
+
 from glove_io.skeleton import (
     BVH_ROTATION_ORDER,
     CHANNEL_NAMES,
@@ -139,6 +141,15 @@ def recording_metadata(device_url: str, started_utc: str, time_origin_s: float) 
     }
 
 
+def jsonable(value: object) -> object:
+    """``json.dumps`` default: numpy scalars and arrays as numbers and lists, anything else as text."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
 def to_metadata_values(values: dict) -> dict[str, str]:
     """Free-form values as MCAP metadata strings (non-strings as JSON)."""
-    return {str(k): v if isinstance(v, str) else json.dumps(v, default=str) for k, v in values.items()}
+    return {str(k): v if isinstance(v, str) else json.dumps(v, default=jsonable) for k, v in values.items()}

@@ -30,7 +30,7 @@ from glove_io.labels import EMOTIONS, check_emotion
 from glove_io.skeleton import JOINT_INDEX, N_JOINTS
 from glove_io.synth.actions import PARTS
 from glove_io.synth.hand import ACTIVE_CHANNELS, LONG_FINGERS, X, Y
-from glove_io.synth.shapes import envelope, hold
+from glove_io.synth.shapes import envelope, hold, ramp
 
 _FLEX_JOINTS = np.array([JOINT_INDEX[f"{f}_{p}"] for f in LONG_FINGERS for p in ("proximal", "intermediate")])
 
@@ -47,7 +47,7 @@ class EmotionStyle:
     sharpen: float = 1.0  # exponent < 1 widens peaks: abrupt, snapped strokes
     smooth_scale: float = 1.0  # x the performer's smoothing
     posture: np.ndarray = field(default_factory=lambda: np.zeros((N_JOINTS, 3)))  # held offsets
-    posture_grows: bool = False  # sad: the posture sinks further as the gesture goes on
+    fatigue: np.ndarray = field(default_factory=lambda: np.zeros((N_JOINTS, 3)))  # sad: sinking further
     part_lag: np.ndarray = field(default_factory=lambda: np.zeros(len(PARTS)))  # fraction of gesture
     part_jitter: np.ndarray = field(default_factory=lambda: np.zeros(len(PARTS)))  # warp amplitude
     bounce_deg: float = 0.0
@@ -69,32 +69,42 @@ def _posture(fingers_mcp: float, fingers_pip: float, wrist_x: float = 0.0, thumb
     return p
 
 
+#: Each emotion's held hand posture (offsets from the relaxed pose), kept at rest too: the clenched
+#: angry hand, the open happy hand with the wrist up, the drooping sad wrist and limp fingers, the
+#: guarded fearful hand (fingers drawn in, thumb tucked).
+EMOTION_POSTURE: dict[str, np.ndarray] = {
+    "angry": _posture(9.0, 12.0, thumb_flex=6.0),
+    "happy": _posture(-6.5, -8.0, wrist_x=-8.0, thumb_abd=5.5),
+    "neutral": _posture(0.0, 0.0),
+    "sad": _posture(6.5, 8.0, wrist_x=15.0, thumb_abd=-4.0, elbow_x=4.5),
+    "fearful": _posture(6.5, 9.5, wrist_x=4.0, thumb_abd=-6.5),
+}
+for _p in EMOTION_POSTURE.values():
+    _p.flags.writeable = False
+
+
 def sample_style(emotion: str, rng: np.random.Generator) -> EmotionStyle:
     """The expressive parameters of one performance of ``emotion`` (ranges in the module table)."""
     check_emotion(emotion)
     u = rng.uniform
+    posture = EMOTION_POSTURE[emotion] * u(0.75, 1.25)  # this performance's own degree of it
     if emotion == "angry":
         return EmotionStyle(emotion, duration_scale=u(0.55, 0.70), range_scale=u(1.40, 1.60),
-                            sharpen=u(0.60, 0.75), smooth_scale=0.6,
-                            posture=_posture(u(4, 8), u(6, 10), thumb_flex=u(3, 6)))
+                            sharpen=u(0.60, 0.75), smooth_scale=0.6, posture=posture)
     if emotion == "happy":
         return EmotionStyle(emotion, duration_scale=u(0.80, 0.90), range_scale=u(1.22, 1.38),
-                            smooth_scale=0.8, bounce_deg=u(3.0, 5.0), bounce_hz=u(2.5, 3.5),
-                            posture=_posture(-u(3, 5), -u(4, 6), wrist_x=-u(3, 6), thumb_abd=u(2, 4)))
+                            smooth_scale=0.8, bounce_deg=u(3.0, 5.0), bounce_hz=u(2.5, 3.5), posture=posture)
     if emotion == "sad":
         return EmotionStyle(emotion, duration_scale=u(1.30, 1.60), range_scale=u(0.60, 0.72),
                             range_end=u(0.65, 0.80), extension_scale=u(0.4, 0.6), smooth_scale=1.6,
-                            posture=_posture(u(4, 7), u(5, 8), wrist_x=u(8, 12), thumb_abd=-u(2, 4),
-                                             elbow_x=u(2, 4)),
-                            posture_grows=True)
+                            posture=posture, fatigue=_posture(u(1, 3), u(2, 4), wrist_x=u(4, 7)))
     if emotion == "fearful":
         span = u(0.10, 0.18)
         lag = rng.uniform(0.0, 1.0, len(PARTS))
         lag = (lag - lag.min()) / max(np.ptp(lag), 1e-9) * span  # the full span is always used
         return EmotionStyle(emotion, duration_scale=u(0.95, 1.10), range_scale=u(0.60, 0.72),
                             part_lag=lag, part_jitter=rng.uniform(-0.3, 0.3, len(PARTS)),
-                            tremor_deg=u(0.6, 1.0), tremor_hz=u(8.0, 12.0),
-                            posture=_posture(u(3, 5), u(5, 8), wrist_x=u(2, 5), thumb_abd=-u(3, 6)))
+                            tremor_deg=u(0.6, 1.0), tremor_hz=u(8.0, 12.0), posture=posture)
     return EmotionStyle(emotion)
 
 
@@ -112,14 +122,21 @@ def shape_deltas(deltas: np.ndarray, u: np.ndarray, style: EmotionStyle) -> np.n
     return out
 
 
-def posture_offsets(u: np.ndarray, style: EmotionStyle) -> np.ndarray:
-    """The emotion's held posture (N, 27, 3), faded in and out so the gesture ends where it began."""
-    if not style.posture.any():
-        return np.zeros((len(u), N_JOINTS, 3))
-    weight = hold(u, (0.0, 0.25), (0.85, 1.0))
-    if style.posture_grows:
-        weight = weight * (0.5 + 0.5 * u)  # tiredness: sinking further as the gesture goes on
-    return weight[:, None, None] * style.posture
+def posture_offsets(u: np.ndarray, style: EmotionStyle, start_emotion: str | None = None) -> np.ndarray:
+    """The emotion's posture over the gesture (N, 27, 3): its held posture (:data:`EMOTION_POSTURE`,
+    also the rest before and after), this performance's own degree of it faded in and out, and for
+    sad a fatigue sinking further as the gesture goes on. With ``start_emotion`` the gesture begins
+    in that emotion's posture and settles into its own during its first third (a change of mood
+    happens while moving, never at rest)."""
+    rest = EMOTION_POSTURE[style.emotion]
+    weight = hold(u, (0.0, 0.25), (0.85, 1.0))[:, None, None]
+    out = rest[None] + weight * (style.posture - rest)[None]
+    if style.fatigue.any():
+        out += (weight[:, :, :] * u[:, None, None]) * style.fatigue[None]
+    if start_emotion is not None and start_emotion != style.emotion:
+        before = EMOTION_POSTURE[check_emotion(start_emotion)]
+        out += (1.0 - ramp(u, 0.0, 0.35))[:, None, None] * (before - rest)[None]
+    return out
 
 
 def expressive_oscillations(t: np.ndarray, u: np.ndarray, style: EmotionStyle,

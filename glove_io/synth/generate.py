@@ -20,6 +20,7 @@ from glove_io.skeleton import JOINT_NAMES, N_JOINTS
 from glove_io.synth.actions import ACTION_SPECS, PARTS
 from glove_io.synth.emotions import (
     EMOTION_INDEX,
+    EMOTION_POSTURE,
     expressive_oscillations,
     posture_offsets,
     sample_style,
@@ -61,9 +62,11 @@ def _check(seed: int, performer: int, rate: float) -> None:
         raise BadInput(f"rate must be between 1 and 2000 Hz, got {rate}")
 
 
-def render_clean(action: str, emotion: str, performer: int = 0, seed: int = 0,
-                 rate: float = 120.0) -> np.ndarray:
-    """The true joint angles (N, 27, 3) of one gesture, before the glove's noise."""
+def render_clean(action: str, emotion: str, performer: int = 0, seed: int = 0, rate: float = 120.0,
+                 start_emotion: str | None = None) -> np.ndarray:
+    """The true joint angles (N, 27, 3) of one gesture, before the glove's noise. It starts and
+    ends at :func:`rest_pose` of ``emotion`` (or starts at ``start_emotion``'s, for a stream whose
+    emotion just changed)."""
     action, emotion = check_action(action), check_emotion(emotion)
     _check(seed, performer, rate)
     spec, who = ACTION_SPECS[action], get_performer(performer)
@@ -91,7 +94,7 @@ def render_clean(action: str, emotion: str, performer: int = 0, seed: int = 0,
     deltas = shape_deltas(deltas, u, style)
     sigma = who.smoothness_s * style.smooth_scale * rate
     deltas = gaussian_filter1d(deltas, sigma, axis=0, mode="nearest")
-    deltas += posture_offsets(u, style)
+    deltas += posture_offsets(u, style, start_emotion)
     osc_rng = _rng(seed, performer, action, _STREAM_EMOTION, EMOTION_INDEX[emotion], 1)
     deltas += expressive_oscillations(t, u, style, osc_rng)
     angles = who.relaxed[None] + deltas
@@ -125,11 +128,13 @@ class GestureTruth:
     emotion: str
 
 
-def rest_pose(performer: int, n: int) -> np.ndarray:
-    """The performer's quiet relaxed hand held for ``n`` frames (N, 27, 3), before glove noise."""
-    relaxed = get_performer(performer).relaxed.copy()
-    couple_dip(relaxed[None], get_performer(performer).dip_ratio)
-    return np.broadcast_to(soft_limit(relaxed), (n, N_JOINTS, 3)).copy()
+def rest_pose(performer: int, n: int, emotion: str = "neutral") -> np.ndarray:
+    """The performer's quiet hand between gestures, in ``emotion``'s posture, held for ``n`` frames
+    (N, 27, 3), before glove noise."""
+    who = get_performer(performer)
+    pose = (who.relaxed + EMOTION_POSTURE[check_emotion(emotion)])[None]
+    couple_dip(pose, who.dip_ratio)
+    return np.broadcast_to(soft_limit(pose[0]), (n, N_JOINTS, 3)).copy()
 
 
 def generate_session(actions: list[str] | tuple[str, ...], emotion: str, performer: int = 0,
@@ -151,7 +156,7 @@ def generate_session(actions: list[str] | tuple[str, ...], emotion: str, perform
     def rest() -> None:
         nonlocal n
         k = int(round(session_rng.uniform(*REST_RANGE_S) * rate))
-        pieces.append(rest_pose(performer, k))
+        pieces.append(rest_pose(performer, k, emotion))
         n += k
 
     rest()

@@ -52,6 +52,7 @@ class SimulatedPerformer:
         self._frames_made = 0  # frames generated so far (the start of the next segment)
         self._gestures = 0
         self._next_is_rest = True
+        self._posture_emotion = self._emotion  # the emotion the hand's posture is in now
         #: The latest gestures performed (times in seconds from the stream's first frame).
         self.truths: deque[GestureTruth] = deque(maxlen=history)
 
@@ -106,12 +107,14 @@ class SimulatedPerformer:
     def _make_segment(self) -> None:
         if self._next_is_rest:
             n = int(round(self._rng.uniform(*REST_RANGE_S) * self.rate))
-            clean = rest_pose(self.performer, n)
+            clean = rest_pose(self.performer, n, self._posture_emotion)
             label = {"segment": "rest", "action": None, "emotion": None, "gesture": None}
         else:
             i = self._gestures
             action = self._action or ACTIONS[i % len(ACTIONS)]
-            clean = render_clean(action, self._emotion, self.performer, self.seed * 1000 + i, self.rate)
+            clean = render_clean(action, self._emotion, self.performer, self.seed * 1000 + i, self.rate,
+                                 start_emotion=self._posture_emotion)
+            self._posture_emotion = self._emotion
             label = {"segment": "gesture", "action": action, "emotion": self._emotion, "gesture": i}
             start = self._frames_made / self.rate
             self.truths.append(GestureTruth(start, start + (len(clean) - 1) / self.rate, action,

@@ -17,9 +17,11 @@ Root travel (modelled, in a per-window frame)
 Image (3, k, 2J), channels x, y, z (Eq. 4 in float, ``realtime.motion_image``)
     column 0: the hips' position in the window frame; columns 1..J-1: the other joints minus the hips;
     columns J..2J-1: every joint's velocity between adjacent keyframes (Eq. 3, ``realtime.timing``, on the
-    window-frame positions; row 0 is zero). Normalisation mode "group", one p_min/p_max per group (hips,
-    pose, velocity): the paper's single range would give travel (metres), posture (centimetres) and
-    velocity (cm/s) one scale and leave the pose a few grey levels.
+    window-frame positions; row 0 is zero). Normalisation (``realtime.motion_image``) by default per plane
+    and column ("channel"): the paper's single range would give travel (metres), posture (centimetres)
+    and velocity (cm/s) one scale and leave the pose a few grey levels, and a generator's error of a
+    fraction of a grey level then costs each joint in proportion to its own range only. "group" (one
+    range for the hips, the pose and the velocities) is the alternative.
 
 Durations (Eq. 6)
     ``realtime.timing.durations_from_velocities`` (least squares over all joints' channels), then clamped
@@ -201,10 +203,11 @@ class BodyCodec:
         return (3, self.k, 2 * self.n_joints)
 
     @classmethod
-    def fit(cls, joint_names: list[str], windows: list[KeyedWindow], frame_time: float) -> BodyCodec:
-        """p_min/p_max per column group over the training windows."""
+    def fit(cls, joint_names: list[str], windows: list[KeyedWindow], frame_time: float,
+            mode: str = "channel") -> BodyCodec:
+        """p_min/p_max over the training windows, per plane and column ("channel") or per group."""
         feats = np.stack([window_features(w) for w in windows])
-        norm = fit_normalization(feats, "group", column_groups(len(joint_names)))
+        norm = fit_normalization(feats, mode, column_groups(len(joint_names)))
         return cls(tuple(joint_names), len(windows[0].times), norm, frame_time)
 
     def encode(self, window: KeyedWindow) -> np.ndarray:

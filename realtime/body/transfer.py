@@ -7,7 +7,11 @@ Steps (:meth:`BodyTransfer.transfer`):
    windows share their boundary frame; a clip up to 1.5 windows long is one window), each keyframed
    (``k`` from the model) and encoded as an image in its own window frame (:mod:`representation`).
 3. All windows go through the generator in one batch with the target condition (strength mixes the
-   neutral and the target label, as the hand runtime does).
+   neutral and the target label, as the hand runtime does). In ``"delta"`` mode (the default) they also
+   go through with the source (neutral) condition and the output is ``x + G(x, target) - G(x, source)``:
+   what the label changes, without the generator's label-independent reconstruction error (a small CPU
+   model leaves several cm of it, which would otherwise show as jitter and extra speed). ``"raw"`` is
+   the paper's ``G(x, target)``. Strength 0 is then exactly the input.
 4. Each output image gives key positions and, from its velocities, key durations (Eq. 6). Windows are
    chained: window n+1 starts where window n's output hips ended (so a faster gait travels further),
    and the pose jump at the boundary is faded out over the next window's keys. One spline
@@ -40,6 +44,7 @@ from realtime.body.representation import (
 
 DEFAULT_BODY_MODEL = Path(__file__).resolve().parent.parent / "models" / "body_stargan.onnx"
 WINDOW_FRAMES = 30
+OUTPUT_MODES = ("delta", "raw")
 
 #: images (B, 3, k, W), conditions (B, E) -> images (B, 3, k, W)
 Generator = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -82,14 +87,18 @@ class BodyTransfer:
     """The body model: a generator (ONNX by default) and its :class:`BodyCodec`."""
 
     def __init__(self, codec: BodyCodec, generator: Generator, emotions: tuple[str, ...] = BODY_EMOTIONS,
-                 source: str = "neutral") -> None:
+                 source: str = "neutral", mode: str = "delta") -> None:
+        if mode not in OUTPUT_MODES:
+            raise ValueError(f"mode must be one of {OUTPUT_MODES}, got {mode!r}")
         self.codec = codec
         self.generator = generator
         self.emotions = tuple(emotions)
         self.source = source
+        self.mode = mode
 
     @classmethod
-    def from_onnx(cls, model_path: str | Path | None = None, threads: int = 2) -> BodyTransfer:
+    def from_onnx(cls, model_path: str | Path | None = None, threads: int = 2,
+                  mode: str = "delta") -> BodyTransfer:
         """Load a body model (default: the shipped ``realtime/models/body_stargan.onnx``)."""
         from realtime.transfer import EmotionTransfer
 
@@ -105,7 +114,7 @@ class BodyTransfer:
         if codec.image_shape != runtime.image_shape:
             raise BadModel(f"{path}: codec image {codec.image_shape} is not the model's "
                            f"{runtime.image_shape}")
-        return cls(codec, runtime.transfer_images, runtime.emotions)
+        return cls(codec, runtime.transfer_images, runtime.emotions, mode=mode)
 
     def condition(self, emotion: str, strength: float = 1.0) -> np.ndarray:
         """(E,) float32: ``(1 - strength) * source + strength * emotion``."""
@@ -116,6 +125,17 @@ class BodyTransfer:
         c[self.emotions.index(self.source)] += 1.0 - strength
         c[self.emotions.index(emotion)] += strength
         return c
+
+    def generate(self, images: np.ndarray, condition: np.ndarray) -> np.ndarray:
+        """Generated images for (n, 3, k, 2J) ``images`` under one condition (E,), per :attr:`mode`."""
+        n = len(images)
+        if self.mode == "raw":
+            return np.asarray(self.generator(images, np.repeat(condition[None], n, axis=0)))
+        src = self.condition(self.source, 1.0)
+        both = np.asarray(self.generator(np.concatenate([images, images]),
+                                         np.concatenate([np.repeat(condition[None], n, 0),
+                                                         np.repeat(src[None], n, 0)])))
+        return np.clip(images + both[:n] - both[n:], 0.0, 1.0)
 
     def joint_indices(self, motion: BvhMotion, where: str = "input") -> list[int]:
         names = motion.names
@@ -147,8 +167,7 @@ class BodyTransfer:
         self.joint_indices(motion, where)
         positions = forward_kinematics(motion)[0]
         images, inputs, key_frames = self.encode_clip(motion, positions, window_frames)
-        cond = np.repeat(self.condition(emotion, strength)[None], len(images), axis=0)
-        outputs = np.asarray(self.generator(images, cond))
+        outputs = self.generate(images, self.condition(emotion, strength))
         windows = [self.codec.decode(img, w.origin, w.duration / (self.codec.k - 1))
                    for img, w in zip(outputs, inputs, strict=True)]
         key_pos, key_t, key_src = _chain(windows, key_frames)

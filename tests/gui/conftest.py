@@ -91,9 +91,9 @@ def open_window(qtbot, transfer_model):
         session = LiveSession(url, transfer=transfer_model, emotion=emotion)
         window = MainWindow(session, use_gl=use_gl, device_url=url)
         qtbot.addWidget(window)
-        window.show()
-        window.activateWindow()  # shortcuts (R, 1-5, P) go to the active window
-        qtbot.waitActive(window)
+        with qtbot.waitActive(window, timeout=5000):  # shortcuts (R, 1-5, P) need the active window
+            window.show()
+            window.activateWindow()
         windows.append(window)
         return window
 

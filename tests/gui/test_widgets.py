@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from gui_images import VIEW_BACKGROUND, image_rgb, pixels_near
 from PySide6.QtCore import Qt
 
 from glove_io.device import DeviceStats
 from glove_io.labels import EMOTIONS
 from glove_io.skeleton import JOINT_INDEX, N_JOINTS, forward_kinematics
 from gui.hand_geometry import BONES, HandGeometry
-
-BACKGROUND = (20, 22, 28)
 
 
 def flexed_pose(degrees: float) -> np.ndarray:
@@ -23,11 +22,8 @@ def flexed_pose(degrees: float) -> np.ndarray:
 
 def foreground_pixels(image) -> int:
     """Pixels of a QImage that differ from the hand views' background colour."""
-    image = image.convertToFormat(image.Format.Format_RGB888)
-    width, height = image.width(), image.height()
-    data = np.frombuffer(image.constBits(), dtype=np.uint8, count=image.sizeInBytes())
-    rows = data.reshape(height, image.bytesPerLine())[:, : width * 3].reshape(height, width, 3)
-    return int(np.any(np.abs(rows.astype(int) - BACKGROUND) > 30, axis=2).sum())
+    rgb = image_rgb(image)
+    return rgb.shape[0] * rgb.shape[1] - pixels_near(rgb, VIEW_BACKGROUND, tolerance=30)
 
 
 def test_geometry_segments_join_each_joint_to_its_parent():
@@ -135,6 +131,11 @@ def test_device_picker_composes_urls_and_shows_stats(qtbot):
     picker.kind.setCurrentIndex(picker.kind.findData("replay"))
     picker.replay_path.setText("/data/take 1.mcap")
     assert picker.url() == "replay:///data/take 1.mcap?speed=1"
+    picker.kind.setCurrentIndex(picker.kind.findData("hid"))  # lists HID devices (none here is fine)
+    assert picker.url().startswith("hid://")
+    picker.kind.setCurrentIndex(picker.kind.findData("serial"))  # lists serial ports
+    picker.serial_port.setCurrentText("/dev/ttyACM3")
+    assert picker.url() == "serial:///dev/ttyACM3?baud=921600&protocol=binary"
     picker.set_url("serial:///dev/ttyUSB0?baud=115200&protocol=senso")
     assert picker.kind.currentData() == "serial"
     with qtbot.waitSignal(picker.connect_requested) as signal:

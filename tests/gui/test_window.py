@@ -56,8 +56,12 @@ def test_a_gesture_ends_and_the_transferred_hand_replays_it(open_window, qtbot):
     assert max(np.abs(o - live).max() for o, live in samples) > 1.0  # and is not the live hand
     assert "playing gesture 1" in window.message or window.message.startswith("replaying")
 
-    window.timeline.cellClicked.emit(0, 0)  # click the gesture: it plays again
-    assert window.message == "replaying gesture 1 as angry"
+    window.timeline.cellClicked.emit(0, 0)  # click the gesture: it plays again, its input beside it
+    qtbot.waitUntil(lambda: window.message == "replaying gesture 1 as angry", timeout=1000)
+    assert window.output_view.ghost.visible()
+    original = forward_kinematics(window.session.gestures[0].segment.motion.angles)
+    ghost = window.output_view.ghost_hand.joints
+    assert np.abs(original - ghost).max(axis=(1, 2)).min() < 1e-3  # a frame of the recorded gesture
 
 
 def test_switching_emotion_changes_the_next_transferred_gesture(open_window, qtbot):
@@ -110,6 +114,11 @@ def test_record_then_stop_writes_a_readable_mcap(open_window, qtbot, tmp_path):
     recording = read_recording(target)
     assert len(recording.motion) > 60 and not recording.truncated
     assert recording.device_url == QUICK_SIM
+
+    window.open_recording(str(target))  # and play it back through the pipeline
+    qtbot.waitUntil(lambda: window.session.snapshot().device_url.startswith("replay://"), timeout=5000)
+    qtbot.waitUntil(lambda: frames_seen(window) > 30, timeout=5000)
+    assert window.device_picker.kind.currentData() == "replay"
 
 
 def test_a_provider_that_dies_shows_its_error_without_freezing(open_window, qtbot):
@@ -166,3 +175,17 @@ def test_export_writes_the_transferred_output(open_window, qtbot, tmp_path):
     qtbot.waitUntil(lambda: window.message.startswith("export"), timeout=5000)
     assert window.message == f"exported {target}"
     assert len(load_motion(target)) > 60
+
+
+def test_the_next_window_remembers_device_strength_and_plots(open_window, qtbot):
+    first = open_window(QUICK_SIM, use_gl=False)
+    qtbot.waitUntil(lambda: frames_seen(first) > 0, timeout=10000)  # connected: the URL is remembered
+    first.emotion_panel.set_strength(0.3)
+    first.plots.choosers[0].setCurrentText("thumb_distal_x")
+    first.close()
+
+    second = open_window(None, use_gl=False)  # no URL given: the remembered one
+    assert second.device_picker.url() == QUICK_SIM
+    assert second.emotion_panel.strength == pytest.approx(0.3)
+    assert second.plots.channels[0] == "thumb_distal_x"
+    assert second.width() == first.width() and second.height() == first.height()

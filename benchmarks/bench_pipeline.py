@@ -1,0 +1,157 @@
+"""The live pipeline's speed and memory: gesture end -> transferred motion ready, replay speed, RSS growth.
+
+- ``gesture_to_output_ms_p99``: per gesture, from the segmenter closing it to the transferred motion
+  (all emotions in one ONNX batch, the chosen one decoded) being ready to play; 99th percentile over the
+  gestures of 200 s of the simulated glove's stream (median over three streams), delivered in 12-frame
+  blocks as a 120 Hz device read every 0.1 s delivers them (the pipeline driven synchronously, so the
+  figure is the pipeline's own, not thread scheduling). The same figure from the flood below is
+  ``..._under_flood``.
+- ``replay_realtime_factor``: the sample sessions in ``recordings/`` replayed through the whole pipeline
+  as fast as possible (``realtime.headless.replay_recording``): seconds of motion per second of wall time
+  (median of repeats, after a warm-up).
+- ``rss_growth_mb_per_hour``: an hour of simulated glove input (the simulated performer's stream, 120 Hz,
+  gestures with rests) fed as fast as possible through the threaded live path (a feeder thread calling
+  ``Pipeline.feed_arrays`` in 12-frame blocks, the pipeline thread consuming); resident memory after the
+  first quarter (by then the bounded gesture history, 100 gestures, is full) versus at the end, scaled to
+  an hour of input.
+
+Uses the shipped model; until it exists, a small random model in the shipped format (said in
+``model``). ``python benchmarks/bench_pipeline.py`` prints the figures as JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+RATE = 120.0
+HOUR_S = 3600.0
+BLOCK = 12
+
+
+def _rss_mb() -> float:
+    with open(f"/proc/{os.getpid()}/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
+
+
+def _model():
+    from realtime.pipeline import LIVE_MODEL_THREADS
+    from realtime.transfer import DEFAULT_MODEL, EmotionTransfer
+
+    if DEFAULT_MODEL.is_file():
+        return EmotionTransfer(threads=LIVE_MODEL_THREADS), str(DEFAULT_MODEL.name)
+    from tests.pipeline_helpers import small_onnx_model
+
+    path = small_onnx_model(Path(tempfile.mkdtemp()) / "small.onnx")
+    return EmotionTransfer(path, threads=LIVE_MODEL_THREADS), "small random model (shipped model missing)"
+
+
+def _replay_factor(transfer, repeats: int = 3) -> dict:
+    from realtime import golden
+    from realtime.headless import replay_recording
+
+    factors = []
+    for _ in range(repeats):
+        motion_s = wall_s = 0.0
+        for sample in golden.SAMPLES:
+            r = replay_recording(golden.recording_path(sample), transfer, sample.target, sample.strength)
+            motion_s += r.motion.duration
+            wall_s += r.wall_s
+        factors.append(motion_s / wall_s)
+    return {"replay_realtime_factor": float(np.median(factors)),
+            "replay_realtime_factor_spread": float(np.max(factors) - np.min(factors))}
+
+
+def _hour_of_input(transfer, seconds: float = HOUR_S) -> dict:
+    from glove_io.synth import SimulatedPerformer
+    from realtime.pipeline import Pipeline
+
+    performer = SimulatedPerformer(None, "neutral", performer=2, seed=5, rate=RATE)
+    # a 5-minute stretch of the endless stream, fed over and over with the clock running on
+    loop_angles, _ = performer.read(int(300 * RATE))
+    n_total = int(seconds * RATE)
+    pipe = Pipeline(transfer, "angry")
+    pipe.warm_up()
+    pipe.start()
+    rss = {}
+
+    def feed() -> None:
+        sent = 0
+        while sent < n_total:
+            if pipe.input.written - pipe.stats().frames_processed > pipe.input.capacity // 2:
+                time.sleep(0.0005)  # let the pipeline catch up (a real glove cannot outrun it)
+                continue
+            i = sent % len(loop_angles)
+            k = min(BLOCK, n_total - sent, len(loop_angles) - i)
+            pipe.feed_arrays(np.arange(sent, sent + k) / RATE, loop_angles[i:i + k])
+            sent += k
+            if "start" not in rss and sent >= n_total // 4:
+                rss["start"], rss["start_sent"] = _rss_mb(), sent
+
+    t0 = time.perf_counter()
+    feeder = threading.Thread(target=feed)
+    feeder.start()
+    feeder.join()
+    while pipe.stats().frames_processed + pipe.stats().frames_lost < n_total:
+        time.sleep(0.01)
+    pipe.stop()
+    wall = time.perf_counter() - t0
+    stats = pipe.stats()
+    fed_hours = (n_total - rss["start_sent"]) / RATE / HOUR_S
+    lat = np.array([g.latency_ms for g in pipe.gestures])
+    return {
+        "gesture_to_output_ms_p99_under_flood": stats.latency_ms_p99,
+        "gesture_to_output_ms_max_under_flood": float(lat.max()) if lat.size else 0.0,
+        "hour_gestures": stats.gestures,
+        "rss_growth_mb_per_hour": (_rss_mb() - rss["start"]) / fed_hours,
+        "rss_mb": _rss_mb(),
+        "hour_frames": n_total,
+        "hour_frames_lost": stats.frames_lost,
+        "hour_wall_s": wall,
+        "live_path_realtime_factor": seconds / wall,
+    }
+
+
+def _latency(transfer, seconds: float = 200.0, repeats: int = 3) -> dict:
+    from glove_io.motion import HandMotion
+    from glove_io.synth import SimulatedPerformer
+    from realtime.headless import replay_motion
+
+    p99, p50, worst, count = [], [], [], 0
+    for k in range(repeats):
+        angles, _ = SimulatedPerformer(None, "neutral", performer=1, seed=9 + k, rate=RATE).read(
+            int(seconds * RATE))
+        motion = HandMotion(np.arange(len(angles)) / RATE, angles)
+        lat = np.array([g.latency_ms for g in replay_motion(motion, transfer, "sad", block=BLOCK).gestures])
+        p99.append(np.percentile(lat, 99))
+        p50.append(np.percentile(lat, 50))
+        worst.append(lat.max())
+        count += lat.size
+    return {"gesture_to_output_ms_p99": float(np.median(p99)),
+            "gesture_to_output_ms_p99_spread": float(np.max(p99) - np.min(p99)),
+            "gesture_to_output_ms_p50": float(np.median(p50)),
+            "gesture_to_output_ms_max": float(np.max(worst)), "latency_gestures": count}
+
+
+def bench(seconds: float = HOUR_S) -> dict:
+    """The three pipeline figures (plus spreads and context); keep to a couple of minutes."""
+    transfer, model = _model()
+    out = {"model": model, "cores": os.cpu_count()}
+    out.update(_replay_factor(transfer))
+    out.update(_latency(transfer))
+    out.update(_hour_of_input(transfer, seconds))
+    return out
+
+
+if __name__ == "__main__":
+    print(json.dumps(bench(float(sys.argv[1]) if len(sys.argv) > 1 else HOUR_S), indent=1))

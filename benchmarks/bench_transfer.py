@@ -1,0 +1,71 @@
+"""ONNX transfer of one gesture in every emotion (batch 5) against the same generator in torch eager.
+
+BRIEF §10: a few milliseconds on 2 cores and several times faster than torch eager. The ONNX side is the
+shipped model in ``realtime.transfer.EmotionTransfer`` (one warmed session, 2 intra-op threads); the torch
+side is ``training.stargan.Generator`` built from the model's own config metadata (same architecture and
+size; timing does not depend on the weight values), run under ``torch.no_grad`` with 2 threads.
+Figures are medians over ``repeats`` runs after warm-up, with interquartile spreads.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+
+def _iqr(values: list[float]) -> float:
+    if len(values) < 2:
+        return 0.0
+    q1, _, q3 = statistics.quantiles(values, n=4)
+    return q3 - q1
+
+
+def _time_ms(fn, repeats: int) -> list[float]:
+    for _ in range(5):
+        fn()
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append((time.perf_counter() - t0) * 1e3)
+    return out
+
+
+def bench(repeats: int = 50, model_path: str | None = None) -> dict:
+    from realtime.transfer import EmotionTransfer
+
+    et = EmotionTransfer(model_path)
+    n = len(et.emotions)
+    image = np.random.default_rng(0).random(et.image_shape, dtype=np.float32)
+    images = np.repeat(image[None], n, axis=0)
+    conds = np.stack([et.condition(e) for e in et.emotions])
+    onnx_ms = _time_ms(lambda: et.transfer_images(images, conds), repeats)
+    result = {"transfer_ms": statistics.median(onnx_ms), "transfer_ms_spread": _iqr(onnx_ms)}
+    try:
+        import torch
+
+        from training.stargan import Generator, StarGANConfig
+    except ImportError:  # torch is the [train] extra
+        return result
+    torch.set_num_threads(2)
+    gen = Generator(StarGANConfig.from_dict(et.metadata["config"])).eval()
+    x, c = torch.from_numpy(images), torch.from_numpy(conds)
+
+    def eager() -> None:
+        with torch.no_grad():
+            gen(x, c)
+
+    eager_ms = _time_ms(eager, repeats)
+    result.update(torch_eager_ms=statistics.median(eager_ms), torch_eager_ms_spread=_iqr(eager_ms))
+    result["torch_over_onnx"] = result["torch_eager_ms"] / result["transfer_ms"]
+    return result
+
+
+if __name__ == "__main__":
+    r = bench()
+    print(f"onnxruntime: {r['transfer_ms']:.2f} ms per gesture x {5} emotions (IQR {r['transfer_ms_spread']:.2f})")
+    if "torch_eager_ms" in r:
+        print(f"torch eager: {r['torch_eager_ms']:.2f} ms (IQR {r['torch_eager_ms_spread']:.2f}); "
+              f"onnxruntime is {r['torch_over_onnx']:.1f}x faster")

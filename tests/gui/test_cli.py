@@ -1,0 +1,55 @@
+"""``emoglove gui``: argument checks (exit 2, one line) and the real ``--screenshot`` run in a subprocess."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+from gui_images import VIEW_BACKGROUND, image_rgb, pixels_near, rgb255
+
+from emoglove.cli import main
+from gui.app import LIVE_COLOUR, PASS_THROUGH_COLOUR
+from gui.emotion_panel import EMOTION_COLOURS
+
+
+@pytest.mark.parametrize("argv, fault", [
+    (["gui", "--device", "bogus://x"], "unknown device scheme"),
+    (["gui", "--screenshot", "shot.jpg"], "must be a .png"),
+    (["gui", "--screenshot", "no/such/folder/shot.png"], "does not exist"),
+    (["gui", "--screenshot", "shot.png", "--after", "0"], "positive"),
+    (["gui", "--model", "missing.onnx"], "model file not found"),
+])
+def test_bad_arguments_exit_2_with_one_line(argv, fault, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("emoglove gui: error: ") and fault in err and err.count("\n") == 1
+
+
+def test_no_display_is_bad_input(monkeypatch, capsys):
+    for name in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM"):
+        monkeypatch.delenv(name, raising=False)
+    assert main(["gui"]) == 2
+    assert "xvfb-run" in capsys.readouterr().err
+
+
+@pytest.mark.gl
+def test_screenshot_shows_both_hands_and_the_plots(tmp_path):
+    from PySide6.QtGui import QImage
+
+    shot = tmp_path / "out.png"
+    env = {**os.environ, "XDG_CONFIG_HOME": str(tmp_path / "config")}  # fresh settings
+    command = [sys.executable, "-m", "emoglove", "gui", "--screenshot", str(shot), "--after", "3"]
+    done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    rgb = image_rgb(QImage(str(shot)))
+    height, width = rgb.shape[:2]
+    assert width >= 800 and height >= 500
+    # Layout: live hand, transferred hand, then the side panel, left to right; the plots below.
+    top, third = rgb[: int(height * 0.6)], width // 3
+    assert pixels_near(top[:, :third], rgb255(LIVE_COLOUR)) > 300  # the live hand's bones
+    output_colours = [PASS_THROUGH_COLOUR, *EMOTION_COLOURS.values()]
+    assert sum(pixels_near(top[:, third : 2 * third], rgb255(c)) for c in output_colours) > 300
+    plot_area = rgb[int(height * 0.7):, : 2 * third]
+    assert pixels_near(plot_area, VIEW_BACKGROUND, tolerance=6) > 10000  # the plot

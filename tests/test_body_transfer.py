@@ -1,0 +1,177 @@
+"""realtime.body.transfer and `emoglove body transfer`: whole clips through a generator to BVH/positions.
+
+Generators here are plain functions on the image (identity; one that doubles every velocity column),
+so the pipeline's own behaviour (windows, Eq. 6 timing, chaining of the root's travel, IK, writing) is
+checked apart from any trained model; the shipped ONNX model is tested at the end. bvhio is the
+independent BVH reader.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import bvhio
+import numpy as np
+import pytest
+
+from glove_io.bvh import forward_kinematics, read_bvh
+from glove_io.errors import BadInput
+from realtime.body.clips import load_dataset
+from realtime.body.metrics import mean_joint_speed
+from realtime.body.output import write_result
+from realtime.body.representation import BodyCodec, body_joints, keyframe_window
+from realtime.body.transfer import DEFAULT_BODY_MODEL, BodyTransfer, split_windows
+
+FIXTURES = Path(__file__).parent / "fixtures" / "body"
+BANDAI = FIXTURES / "bandai"
+WALK = BANDAI / "data" / "dataset-1_walk_normal_001.bvh"
+
+
+@pytest.fixture(scope="module")
+def codec() -> BodyCodec:
+    clips = load_dataset(BANDAI)
+    joints = body_joints(clips[0].motion)
+    windows = [keyframe_window(c.positions[a:a + 20, joints], c.frame_time, 8)
+               for c in clips for a in range(0, c.n_frames - 20, 5)]
+    return BodyCodec.fit([clips[0].motion.names[j] for j in joints], windows, clips[0].frame_time)
+
+
+def _velocity_scaler(codec: BodyCodec, factor: float):
+    """A stand-in generator that makes every joint `factor` times faster (velocity columns scaled)."""
+    def generate(images: np.ndarray, conditions: np.ndarray) -> np.ndarray:
+        out = images.copy()
+        for i, img in enumerate(images):
+            pos, vel = codec.decode_keys(img)
+            lo, hi = codec.norm.p_min[:, codec.n_joints:], codec.norm.p_max[:, codec.n_joints:]
+            v = (vel * factor).transpose(2, 0, 1)  # (3, k, J)
+            out[i, :, :, codec.n_joints:] = (v - lo[:, None]) / (hi - lo)[:, None]
+        return out
+    return generate
+
+
+def bvhio_positions(path: Path, frames: list[int]) -> np.ndarray:
+    root = bvhio.readAsHierarchy(str(path))
+    out = []
+    for f in frames:
+        root.loadPose(f, recursive=True)
+        out.append([np.array(j.PositionWorld) for j, _, _ in root.layout()])
+    return np.array(out)
+
+
+def test_split_windows_share_boundaries() -> None:
+    assert split_windows(40, 30) == [(0, 40)]
+    w = split_windows(100, 30)
+    assert w[0][0] == 0 and w[-1][1] == 100
+    assert all(a[1] - 1 == b[0] for a, b in zip(w[:-1], w[1:], strict=True))
+    assert all(15 <= b - a <= 45 for a, b in w)
+
+
+def test_identity_generator_gives_the_input_back(codec: BodyCodec) -> None:
+    m = read_bvh(WALK)
+    pos, _ = forward_kinematics(m)
+    r = BodyTransfer(codec, lambda im, c: im).transfer(m, "angry", window_frames=15)
+    assert abs(len(r.positions) - m.n_frames) <= 1
+    n = min(len(r.positions), m.n_frames)
+    j = body_joints(m)
+    assert np.linalg.norm(r.positions[:n, j] - pos[:n, j], axis=-1).mean() < 1.0
+    np.testing.assert_allclose(r.positions[n - 1, 1], pos[n - 1, 1], atol=2.0)  # travel restored
+    assert r.motion.names == m.names
+
+
+def test_faster_velocities_make_a_shorter_faster_clip_that_travels_as_far(codec: BodyCodec) -> None:
+    m = read_bvh(WALK)
+    pos, _ = forward_kinematics(m)
+    r = BodyTransfer(codec, _velocity_scaler(codec, 2.0), mode="raw").transfer(m, "angry", window_frames=15)
+    assert len(r.positions) == pytest.approx(m.n_frames / 2, abs=3)  # Eq. 6: twice the speed, half the time
+    j = body_joints(m)
+    ratio = mean_joint_speed(r.positions[:, j], m.frame_time) / mean_joint_speed(pos[:, j], m.frame_time)
+    assert 1.7 < ratio < 2.3
+    travel_in = np.linalg.norm(pos[-1, 1, [0, 2]] - pos[0, 1, [0, 2]])
+    travel_out = np.linalg.norm(r.positions[-1, 1, [0, 2]] - r.positions[0, 1, [0, 2]])
+    assert travel_out == pytest.approx(travel_in, rel=0.05)
+
+
+def test_outputs_load_in_bvhio_with_input_names_and_fk_within_1cm(codec: BodyCodec, tmp_path: Path) -> None:
+    m = read_bvh(WALK)
+    r = BodyTransfer(codec, _velocity_scaler(codec, 0.6), mode="raw").transfer(m, "sad", window_frames=15)
+    bvh = write_result(tmp_path / "out.bvh", r)
+    root = bvhio.readAsHierarchy(str(bvh))
+    assert [j.Name for j, _, _ in root.layout()] == m.names
+    frames = [0, len(r.positions) // 2, len(r.positions) - 1]
+    got = bvhio_positions(bvh, frames)
+    assert np.abs(got - r.positions[frames]).max() < 1.0
+    npz = np.load(write_result(tmp_path / "out.npz", r))
+    np.testing.assert_allclose(npz["positions"], r.positions)
+    assert list(npz["joint_names"]) == m.names and "CC BY-NC" in str(npz["attribution"])
+    csv = write_result(tmp_path / "out.csv", r)
+    header = csv.read_text().splitlines()[0].split(",")
+    assert header[:4] == ["time_s", "joint_Root_x", "joint_Root_y", "joint_Root_z"]
+    table = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert table.shape == (len(r.positions), 1 + 3 * m.n_joints)
+    with pytest.raises(BadInput, match="unknown output type"):
+        write_result(tmp_path / "out.txt", r)
+
+
+def test_delta_mode_keeps_only_what_the_label_changes(codec: BodyCodec) -> None:
+    """x + G(x, target) - G(x, neutral): a label-blind change (here: doubled speed) cancels out."""
+    m = read_bvh(WALK)
+    images = BodyTransfer(codec, lambda im, c: im).encode_clip(m, window_frames=15)[0]
+    blind = BodyTransfer(codec, _velocity_scaler(codec, 2.0), mode="delta")
+    np.testing.assert_allclose(blind.generate(images, blind.condition("angry")), images, atol=1e-6)
+
+    def angry_is_faster(ims: np.ndarray, conds: np.ndarray) -> np.ndarray:
+        fast = _velocity_scaler(codec, 1.5)(ims, conds)
+        return np.where(conds[:, :1, None, None] > 0.5, fast, ims)  # column 0 of the condition is angry
+
+    bt = BodyTransfer(codec, angry_is_faster, mode="delta")
+    expected = np.clip(_velocity_scaler(codec, 1.5)(images, None), 0.0, 1.0)
+    np.testing.assert_allclose(bt.generate(images, bt.condition("angry")), expected, atol=1e-6)
+    np.testing.assert_allclose(bt.generate(images, bt.condition("angry", strength=0.0)), images, atol=1e-6)
+
+
+def test_bad_inputs(codec: BodyCodec) -> None:
+    bt = BodyTransfer(codec, lambda im, c: im)
+    with pytest.raises(BadInput, match="unknown emotion"):
+        bt.transfer(read_bvh(WALK), "fearful")
+    with pytest.raises(BadInput, match="lacks joint"):
+        bt.transfer(read_bvh(FIXTURES / "xyz_arm.bvh"), "angry", where="xyz_arm.bvh")
+
+
+# --- the shipped model and the CLI ------------------------------------------------------------------
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "emoglove", "body", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_shipped_model_is_there_with_its_attribution() -> None:
+    assert DEFAULT_BODY_MODEL.is_file()
+    note = DEFAULT_BODY_MODEL.with_name("body_stargan_ATTRIBUTION.md").read_text()
+    assert "CC BY-NC 4.0" in note and "Bandai Namco" in note
+    bt = BodyTransfer.from_onnx()
+    assert bt.emotions == ("angry", "happy", "neutral", "sad")
+    assert bt.codec.joint_names[0] == "Hips" and bt.codec.n_joints == 21
+
+
+def test_cli_transfer_writes_a_bvh_that_bvhio_loads(tmp_path: Path) -> None:
+    out = tmp_path / "angry.bvh"
+    res = _cli("transfer", str(WALK), "--to", "angry", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    assert "mean joint speed" in res.stdout
+    root = bvhio.readAsHierarchy(str(out))
+    assert [j.Name for j, _, _ in root.layout()] == read_bvh(WALK).names
+    res = _cli("transfer", str(WALK), "--to", "sad", "--out", str(tmp_path / "sad.npz"), "--strength", "0.5")
+    assert res.returncode == 0, res.stderr
+    assert np.load(tmp_path / "sad.npz")["positions"].shape[1:] == (22, 3)
+
+
+def test_cli_bad_input_exits_2_with_one_line(tmp_path: Path) -> None:
+    res = _cli("transfer", str(WALK), "--to", "fearful", "--out", str(tmp_path / "x.bvh"))
+    assert res.returncode == 2 and "unknown emotion" in res.stderr and len(res.stderr.splitlines()) == 1
+    broken = tmp_path / "broken.bvh"
+    broken.write_text(WALK.read_text()[:5000])
+    res = _cli("transfer", str(broken), "--to", "angry", "--out", str(tmp_path / "x.bvh"))
+    assert res.returncode == 2 and "broken.bvh" in res.stderr and len(res.stderr.splitlines()) == 1
+    res = _cli("transfer", str(WALK), "--to", "angry", "--out", str(tmp_path / "x.txt"))
+    assert res.returncode == 2 and "unknown output type" in res.stderr
