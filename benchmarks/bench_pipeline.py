@@ -108,7 +108,7 @@ def _hour_of_input(transfer, seconds: float = HOUR_S) -> dict:
     wall = time.perf_counter() - t0
     stats = pipe.stats()
     fed_hours = (n_total - rss["start_sent"]) / RATE / HOUR_S
-    lat = np.array([g.latency_ms for g in pipe.gestures])
+    lat = pipe.latencies_ms
     return {
         "gesture_to_output_ms_p99_under_flood": stats.latency_ms_p99,
         "gesture_to_output_ms_max_under_flood": float(lat.max()) if lat.size else 0.0,

@@ -65,7 +65,8 @@ def bench(repeats: int = 50, model_path: str | None = None) -> dict:
 
 if __name__ == "__main__":
     r = bench()
-    print(f"onnxruntime: {r['transfer_ms']:.2f} ms per gesture x {5} emotions (IQR {r['transfer_ms_spread']:.2f})")
+    print(f"onnxruntime: {r['transfer_ms']:.2f} ms per gesture in all emotions "
+          f"(IQR {r['transfer_ms_spread']:.2f})")
     if "torch_eager_ms" in r:
         print(f"torch eager: {r['torch_eager_ms']:.2f} ms (IQR {r['torch_eager_ms_spread']:.2f}); "
               f"onnxruntime is {r['torch_over_onnx']:.1f}x faster")

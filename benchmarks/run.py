@@ -35,8 +35,12 @@ TARGETS: list[tuple[str, str, object, str]] = [
     ("bench_pipeline", "rss_growth_mb_per_hour", 20.0, "<="),
     ("bench_keyframes", "keyframes_ms", 5.0, "<="),
     ("bench_gui", "gui_fps", 60.0, ">="),
+    ("bench_recording", "record_frames_per_s", None, ""),
+    ("bench_recording", "record_over_1khz", 1.0, ">="),
 ]
-MODULES = ["bench_decode", "bench_keyframes", "bench_transfer", "bench_pipeline", "bench_gui"]
+MODULES = [
+    "bench_decode", "bench_keyframes", "bench_transfer", "bench_pipeline", "bench_recording", "bench_gui",
+]
 
 
 def run_all(skip: set[str]) -> dict:

@@ -122,7 +122,7 @@ def run_live(device_url: str, emotion: str, strength: float = 1.0, out: str | Pa
             session.start_recording(out)
         while True:
             now = time.monotonic()
-            snap = session.snapshot()
+            snap = session.snapshot(traces=False)
             if duration_s is not None and now - t0 >= duration_s:
                 break
             if snap.status == "finished" or (stop is not None and stop()):
@@ -131,13 +131,13 @@ def run_live(device_url: str, emotion: str, strength: float = 1.0, out: str | Pa
             if report is not None and now >= next_report:
                 report(stats_line(now - t0, snap))
                 next_report += interval_s
-            time.sleep(0.02)
+            time.sleep(0.05)
     except KeyboardInterrupt:
         pass  # Ctrl-C ends the run like --duration does; the recording is closed below
     finally:
         path = session.stop_recording() if out is not None else None
         session.stop()
-    snap = session.snapshot()
+    snap = session.snapshot(traces=False)
     elapsed = time.monotonic() - t0
     p = snap.pipeline
     result = LiveRunResult(elapsed, p.frames_in if p else 0, snap.gestures,

@@ -89,8 +89,10 @@ def transfer_batch(transfer, motion: HandMotion, emotion: str, strength: float) 
     image = transfer.codec.encode(motion)
     conditions = np.stack([transfer.condition(e, strength) for e in emotions])
     images = transfer.transfer_images(np.repeat(image[None], len(emotions), axis=0), conditions)
-    timing = _timing_only(motion)
-    outputs = LazyOutputs(emotions, images, lambda img, e: transfer._decode(img, timing, e))
+    # velocity layouts decode their timing from the image; the paper's angle-only layout needs the input's
+    # keyframe times, so it keeps the input frames
+    keep = motion if not getattr(transfer.codec, "has_velocity", True) else _timing_only(motion)
+    outputs = LazyOutputs(emotions, images, lambda img, e: transfer._decode(img, keep, e))
     outputs[emotion]  # noqa: B018 (decode the one that plays now)
     return outputs
 
@@ -382,6 +384,11 @@ class Pipeline:
                 self._last_error = f"{type(exc).__name__}: {exc}"
 
     # -- read-outs ----------------------------------------------------------------------------------
+
+    @property
+    def latencies_ms(self) -> np.ndarray:
+        """Segmenter-closed -> transferred-ready times of the last 2000 gestures, oldest first."""
+        return np.array(self._latencies)
 
     def stats(self) -> PipelineStats:
         lat = np.array(self._latencies) if self._latencies else np.zeros(1)

@@ -5,8 +5,8 @@ Motion energy
 The energy of a frame is the hand's *joint angular speed*: the root mean square, over the 81 angle
 channels, of each channel's speed in degrees per second. Speeds come from angles low-passed with a
 one-pole filter (``smoothing_s``) and the energy is low-passed again (``energy_smoothing_s``), so a
-glove's sensor noise (a few tenths of a degree per frame) stays well under the thresholds and a single
-glitched sample cannot start a gesture (and if it does, the minimum length throws it away).
+glove's white sensor noise (up to 0.1 degree per sample at 120 Hz) stays under the start threshold and a
+single glitched sample cannot start a gesture (and if it did, the minimum length would drop it).
 
 Thresholds (hysteresis, all in deg/s of that RMS speed)
 ------------------------------------------------------
@@ -26,8 +26,9 @@ trigger and the ``hold_s`` after it, are looked at again with zero-phase smoothi
 (``boundary_smoothing_s``) and the glove's noise floor (measured in that window, subtracted in
 quadrature): from the first and last frames that clearly move (over the idle threshold) the boundaries
 are moved out to where the motion fades under ``boundary_threshold_deg_s`` (0.4), plus
-``boundary_pad_s``. On the synthetic sessions this puts boundaries within 100 ms of where the motion
-really starts and stops. Gestures shorter than ``min_length_s`` are dropped (counted in
+``boundary_pad_s``. On the synthetic sessions this puts boundaries within 100 ms (and a frame) of where
+the motion really starts and stops; the generator's clips can begin with up to 0.2 s of no motion at
+all, which no motion-based cut can see. Gestures shorter than ``min_length_s`` are dropped (counted in
 ``rejected``); one longer than ``max_length_s`` is cut there and the rest continues as a new gesture
 (reason ``"max_length"``). A hole in the frame times longer than ``gap_s`` (a glove that stopped
 sending) closes the open gesture at the last frame before the hole (reason ``"gap"``);

@@ -6,7 +6,9 @@ own thread) and, while recording, a :class:`glove_io.recording.RecordingWriter`.
 - The device thread only reads the device and hands frames to the pipeline's ring (never waits on the
   pipeline, the model or the disk).
 - The pipeline thread segments, transfers and plays back, and writes the recording (raw frames, gesture
-  segments, transferred frames), so the writer is used from one thread only.
+  segments, transferred frames), so the writer is used from one thread only. Frames reach the recording
+  through the ring: were the pipeline ever to fall a whole ring (8192 frames, 68 s at 120 Hz) behind, the
+  overwritten frames would be missing from it too, and counted in ``PipelineStats.frames_lost``.
 - :meth:`LiveSession.snapshot` copies out what a display needs (live and output pose, device and
   pipeline stats, gestures, recent traces, status) under short locks; it never waits for a gesture's
   transfer or a disk write.
@@ -250,7 +252,8 @@ class LiveSession:
 
     # -- read-out -----------------------------------------------------------------------------------
 
-    def snapshot(self) -> SessionSnapshot:
+    def snapshot(self, traces: bool = True) -> SessionSnapshot:
+        """A copy of the session's state; ``traces=False`` skips the recent-frames traces (cheaper)."""
         pipe = self.pipeline
         device = self.device
         dev_stats = None
@@ -261,8 +264,9 @@ class LiveSession:
                 dev_stats = DeviceStats(last_error=str(exc))
         empty = np.zeros((0, N_CHANNELS))
         if pipe is not None:
-            inp = pipe.input.last(self.trace_frames)
-            out = pipe.output.last(self.trace_frames)
+            n = self.trace_frames if traces else 1
+            inp = pipe.input.last(n)
+            out = pipe.output.last(n)
             live = inp.angles[-1].copy() if len(inp) else None
             output = out.angles[-1].copy() if len(out) else None
             stats = pipe.stats()

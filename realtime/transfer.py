@@ -168,7 +168,8 @@ class EmotionTransfer:
 
     def _decode(self, image: np.ndarray, motion: HandMotion, emotion: str) -> HandMotion:
         out = decode_like(self.codec, image, motion)
-        out.meta = {**motion.meta, **out.meta, "emotion": emotion, "transferred_from": motion.meta.get("emotion")}
+        out.meta = {**motion.meta, **out.meta, "emotion": emotion,
+                    "transferred_from": motion.meta.get("emotion")}
         return out
 
     def transfer_gesture(self, motion: HandMotion, emotion: str | Mapping[str, float],
@@ -186,7 +187,7 @@ class EmotionTransfer:
         image = self.codec.encode(motion)
         conds = np.stack([self.condition(e, strength, source) for e in self.emotions])
         outs = self.transfer_images(np.repeat(image[None], len(self.emotions), axis=0), conds)
-        return {e: self._decode(o, motion, e) for e, o in zip(self.emotions, outs)}
+        return {e: self._decode(o, motion, e) for e, o in zip(self.emotions, outs, strict=True)}
 
 
 def _decode_value(value: str):

@@ -55,7 +55,8 @@ def test_pca_baseline_moves_toward_the_target_class_mean():
     moved = pca.transfer(a[:3], [0, 0, 0], [1, 1, 1])
     assert np.abs(moved.mean() - 0.7) < 0.05
     np.testing.assert_allclose(pca.transfer(a[:3], [0] * 3, [0] * 3), a[:3], atol=1e-6)
-    np.testing.assert_array_equal(IdentityBaseline().transfer(a[:2], [0, 0], [1, 1]), a[:2].astype(np.float32))
+    same = IdentityBaseline().transfer(a[:2], [0, 0], [1, 1])
+    np.testing.assert_array_equal(same, a[:2].astype(np.float32))
 
 
 def test_a_tiny_leave_one_action_out_run_has_the_documented_figures(tmp_path):

@@ -212,3 +212,20 @@ def test_feeding_never_waits_for_a_transfer_in_progress():
         release.set()
         pipe.stop()
     assert pipe.stats().frames_processed == pipe.input.written and pipe.stats().frames_lost == 0
+
+
+def test_the_batched_lazy_decode_gives_what_transfer_all_gives(tmp_path):
+    """With the real runtime (a small random model in the shipped format): one batch, the played emotion
+    decoded at once and the others on first use, equal to EmotionTransfer.transfer_all."""
+    from realtime.pipeline import transfer_batch
+    from realtime.transfer import EmotionTransfer
+    from tests.pipeline_helpers import small_onnx_model
+
+    transfer = EmotionTransfer(small_onnx_model(tmp_path / "small.onnx"))
+    motion, _ = bump_session(durations=(1.2,), rest_s=0.2)
+    expected = transfer.transfer_all(motion, strength=0.6)
+    got = transfer_batch(transfer, motion, "sad", 0.6)
+    assert set(got) == set(expected)
+    for emotion in expected:
+        np.testing.assert_allclose(got[emotion].angles, expected[emotion].angles, atol=1e-9)
+        np.testing.assert_allclose(got[emotion].times, expected[emotion].times, atol=1e-12)

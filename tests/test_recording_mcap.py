@@ -166,3 +166,25 @@ def test_the_host_clock_is_used_when_the_device_clock_stands_still(tmp_path):
             f.device_time_us = 0
             writer.write_frame(f)
     np.testing.assert_allclose(read_recording(path).motion.times, np.arange(10) / 120, atol=1e-9)
+
+
+def test_damaged_bytes_give_a_recovered_prefix_or_bad_recording_never_a_crash(tmp_path):
+    whole = tmp_path / "whole.mcap"
+    writer = _write_session(whole, n=240, clock=FakeClock(), close=False)
+    writer.close()
+    data = whole.read_bytes()
+    damaged = tmp_path / "damaged.mcap"
+    outcomes = set()
+    for position in np.linspace(0, len(data) - 1, 80).astype(int):
+        flipped = bytearray(data)
+        flipped[position] ^= 0x5A
+        damaged.write_bytes(flipped)
+        try:
+            rec = read_recording(damaged)
+        except BadRecording as exc:
+            assert str(damaged) in str(exc)
+            outcomes.add("refused")
+            continue
+        assert len(rec.motion) <= 240
+        outcomes.add("damaged" if rec.truncated else "intact")
+    assert {"refused", "damaged"} <= outcomes

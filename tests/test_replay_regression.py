@@ -50,6 +50,18 @@ def test_sample_sessions_are_small_different_and_have_rests():
 
 
 @pytest.mark.parametrize("sample", golden.SAMPLES, ids=lambda s: s.name)
+def test_a_replay_finds_the_sessions_gestures(sample):
+    from glove_io.recording import read_recording
+    from tests.pipeline_helpers import TableOneStandIn
+
+    truth = read_recording(golden.recording_path(sample)).motion.meta["truth"]
+    result = golden.replay_sample(sample, TableOneStandIn())
+    assert len(result.gestures) == len(truth)
+    for g, t in zip(result.gestures, truth, strict=True):
+        assert abs(g.segment.start_s - t["start_s"]) < 0.25 and abs(g.segment.end_s - t["end_s"]) < 0.25
+
+
+@pytest.mark.parametrize("sample", golden.SAMPLES, ids=lambda s: s.name)
 def test_a_replay_matches_golden_files_made_from_the_same_model(workspace, sample):
     root, _, transfer, sha = workspace
     assert golden.check_sample(sample, transfer, sha, root, root / "golden") == []

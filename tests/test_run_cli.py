@@ -92,7 +92,7 @@ def test_run_live_library_call_stops_on_request():
     lines = []
     calls = iter(range(10**9))
     result = run_live("sim://?rate=120", "happy", transfer=TableOneStandIn(), report=lines.append,
-                      interval_s=0.5, stop=lambda: next(calls) > 60)  # ~1.2 s of 20 ms polls
+                      interval_s=0.5, stop=lambda: next(calls) > 24)  # ~1.2 s of 50 ms polls
     assert result.status == "stopped" and result.frames > 60 and result.recording is None
     assert lines[-1].startswith("done:")
 

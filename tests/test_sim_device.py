@@ -78,8 +78,9 @@ def test_set_emotion_changes_the_next_gesture():
             gestures.setdefault(lab["gesture"], []).append(f)
     assert {f.extras["sim"]["emotion"] for f in gestures[0]} == {"neutral"}  # not changed mid-gesture
     assert {f.extras["sim"]["emotion"] for f in gestures[1]} == {"angry"}
-    # gesture 1 is the angry rendering of the stream's performance seed 3 * 1000 + 1
-    angry = render_clean("patting", "angry", 2, 3001)
+    # gesture 1 is the angry rendering of the stream's performance seed 3 * 1000 + 1, starting from
+    # the neutral posture the hand was in
+    angry = render_clean("patting", "angry", 2, 3001, start_emotion="neutral")
     assert len(gestures[1]) == len(angry)
     got = np.stack([f.angles for f in gestures[1]])
     assert np.abs(got - angry).max() < 2.0  # glove noise and drift only
@@ -150,3 +151,24 @@ def test_set_emotion_rejects_unknown_names():
     with pytest.raises(BadInput, match="unknown emotion"):
         d.set_emotion("bored")
     d.close()
+
+
+def test_the_hand_never_jumps_when_the_emotion_changes():
+    """Each emotion holds its own posture (sad wrist drooping, happy hand open), also at rest; a
+    change of emotion moves the hand into the new posture during the next gesture, never by a jump."""
+    d = open_device("sim://?action=all&rate=120&realtime=0&batch=60&seed=1")
+    frames = []
+    for emotion in ("sad", "happy", "fearful", "angry", "neutral", "sad"):
+        d.set_emotion(emotion)
+        for _ in range(60):
+            frames.extend(d.read())
+    d.close()
+    angles = np.stack([f.angles for f in frames])
+    kinds = [f.extras["sim"]["segment"] for f in frames]
+    edges = [i for i in range(1, len(frames)) if kinds[i] != kinds[i - 1]]
+    assert len(edges) > 20
+    for i in edges:  # where a gesture meets a rest the hand is still: only glove noise between frames
+        assert np.abs(angles[i] - angles[i - 1]).max() < 1.0, (i, kinds[i])
+    rests = [f for f in frames if f.extras["sim"]["segment"] == "rest"]
+    wrist = np.array([f.angles[1, 0] for f in rests])
+    assert wrist.max() - wrist.min() > 15  # the sad droop and the happy wrist-up are both held at rest

@@ -9,16 +9,17 @@ from training.stargan import Discriminator, Generator, StarGANConfig, count_para
 SMALL = dict(g_channels=8, g_res_blocks=1, d_channels=8, threads=1, log_every=5)
 
 
-@pytest.mark.parametrize("shape,labels", [((3, 9, 27), 5), ((3, 9, 54), 5), ((3, 13, 132), 4), ((3, 8, 8), 2)])
+@pytest.mark.parametrize("shape,labels", [((3, 9, 27), 5), ((3, 9, 54), 5), ((3, 13, 132), 4),
+                                          ((3, 8, 8), 2)])
 def test_generator_keeps_the_image_shape_and_range(shape, labels):
     cfg = StarGANConfig(image_shape=shape, n_labels=labels, **SMALL)
     gen, disc = Generator(cfg).eval(), Discriminator(cfg)
     x = torch.rand(3, *shape)
     with torch.no_grad():
         y = gen(x, torch.eye(labels)[:3] if labels >= 3 else torch.ones(3, labels) / labels)
+        src, cls = disc(x)
     assert y.shape == x.shape
     assert float(y.min()) >= 0.0 and float(y.max()) <= 1.0
-        src, cls = disc(x)
     assert src.shape[:2] == (3, 1) and src.shape[2] >= 2
     assert cls.shape == (3, labels)
 
@@ -40,8 +41,10 @@ def test_instance_norm_keeps_no_running_statistics():
 
 def test_paper_setup_is_the_original_generator_size():
     cfg = StarGANConfig.paper(image_shape=(3, 9, 27))
-    assert (cfg.g_channels, cfg.g_res_blocks, cfg.label_at_bottleneck, cfg.quantize_input) == (64, 6, False, True)
-    assert (cfg.lambda_cls, cfg.lambda_rec, cfg.lambda_gp, cfg.n_critic, cfg.lr_g, cfg.beta1) == (1, 10, 10, 5, 1e-4, 0.5)
+    assert (cfg.g_channels, cfg.g_res_blocks, cfg.label_at_bottleneck, cfg.quantize_input) == (
+        64, 6, False, True)
+    assert (cfg.lambda_cls, cfg.lambda_rec, cfg.lambda_gp, cfg.n_critic, cfg.lr_g, cfg.beta1) == (
+        1, 10, 10, 5, 1e-4, 0.5)
     # about 8.4 M parameters, as BRIEF §12 measured for the paper-sized generator
     assert 8.0e6 < count_parameters(Generator(cfg)) < 8.8e6
 
@@ -62,7 +65,8 @@ def test_a_few_steps_give_finite_losses_and_change_the_weights():
         assert all(np.isfinite(v) for v in row.values())
     assert {"d_real", "d_fake", "d_cls", "d_gp", "g_fake", "g_cls", "g_rec"} <= set(result.log[-1])
     after = result.generator.state_dict()
-    changed = [k for k in before if before[k].dtype.is_floating_point and not torch.equal(before[k], after[k])]
+    changed = [k for k in before
+               if before[k].dtype.is_floating_point and not torch.equal(before[k], after[k])]
     assert len(changed) > len(before) // 2
 
 

@@ -75,7 +75,7 @@ def test_gestures_start_and_end_at_rest_and_last_1_to_4_s_at_neutral(action):
         assert 1.0 <= m.duration <= 4.0
         for emotion in EMOTIONS:
             m = generate_gesture(action, emotion, performer, 7)
-            rest = rest_pose(performer, 1)[0]
+            rest = rest_pose(performer, 1, emotion)[0]  # the emotion's posture is held at rest too
             for frame in (m.angles[0], m.angles[-1]):
                 assert np.abs(frame - rest).max() < 2.0  # glove noise and drift only
 

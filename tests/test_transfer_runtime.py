@@ -93,3 +93,42 @@ def test_a_foreign_onnx_model_is_bad_model(tmp_path):
     onnx.save(model, str(path))
     with pytest.raises(BadModel, match="not an emoglove StarGAN model"):
         EmotionTransfer(path)
+
+
+def _codec_model(path, layout="angles+velocity"):
+    from glove_io.synth import generate_gesture
+    from realtime.codec import HandGestureCodec
+
+    clips = [generate_gesture(a, e, 0, 0) for a in ("crawling", "pointing") for e in EMOTIONS]
+    codec = HandGestureCodec(k=9, layout=layout).fit(clips)
+    _export(path, shape=codec.image_shape, codec=codec.to_dict())
+    return clips
+
+
+def test_transfer_all_gives_every_emotion_as_a_hand_motion(tmp_path):
+    clips = _codec_model(tmp_path / "m.onnx")
+    et = EmotionTransfer(tmp_path / "m.onnx")
+    neutral = clips[EMOTIONS.index("neutral")]
+    outs = et.transfer_all(neutral)
+    assert list(outs) == list(EMOTIONS)
+    for emotion, m in outs.items():
+        assert m.angles.shape[1:] == (27, 3) and len(m) >= 2 and m.duration > 0
+        assert m.meta["emotion"] == emotion and m.meta["transferred_from"] == "neutral"
+    one = et.transfer_gesture(neutral, {"angry": 1, "sad": 1}, strength=0.5)
+    assert one.angles.shape[1:] == (27, 3)
+
+
+def test_angle_only_model_keeps_the_input_timing(tmp_path):
+    clips = _codec_model(tmp_path / "m.onnx", layout="angles")
+    et = EmotionTransfer(tmp_path / "m.onnx")
+    assert et.image_shape == (3, 9, 27)
+    out = et.transfer_gesture(clips[0], "sad")
+    assert out.duration == pytest.approx(clips[0].duration, rel=0.02)
+
+
+def test_bad_codec_metadata_is_bad_model(tmp_path):
+    _codec_model(tmp_path / "m.onnx")
+    _set_meta(tmp_path / "m.onnx", "codec", '{"format": "something-else"}')
+    et = EmotionTransfer(tmp_path / "m.onnx")
+    with pytest.raises(BadModel, match="codec"):
+        et.codec

@@ -11,7 +11,7 @@ k: per content, the smallest k in 4..16 whose PCHIP reconstruction of its 30-fra
 of these over the training contents.
 
 Generator and schedule: engineer E's generic :func:`training.stargan.train_stargan` with a small
-configuration (16 generator channels, 2 residual blocks; 1200 critic steps, batch 16), seeded.
+configuration (16 generator channels, 2 residual blocks; 1500 critic steps, batch 16), seeded.
 
 Evaluation (leave-content-out, as the paper holds whole motion types out): for each labelled content,
 a model trained without it transfers the content's neutral take to every emotion. Figures per content:
@@ -65,7 +65,7 @@ class BodyTrainConfig:
     d_channels: int = 32
     normalization: str = "channel"
     residual_output: bool = True  # the generator adds to its input: the identity from the first step
-    iterations: int = 1200
+    iterations: int = 1500
     batch_size: int = 16
     seed: int = 0
     threads: int = 1  # one thread: on two shared cores a second torch thread mostly waits (8x slower here)

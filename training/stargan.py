@@ -40,10 +40,10 @@ class StarGANConfig:
 
     image_shape: tuple[int, int, int] = (3, 9, 54)
     n_labels: int = 5
-    g_channels: int = 32
+    g_channels: int = 24
     g_res_blocks: int = 3
     label_at_bottleneck: bool = True
-    residual_output: bool = False
+    residual_output: bool = True
     d_channels: int = 32
     d_layers: int | None = None  # None: as many stride-2 layers as the padded image allows (>= 3 rows left)
     quantize_input: bool = False  # the paper's 8-bit BMP images: round inputs to 1/255
@@ -305,7 +305,8 @@ def train_stargan(
             g_rec = (x_real - x_rec).abs().mean()
             g_loss = g_fake + config.lambda_rec * g_rec + config.lambda_cls * g_cls
             if use_pairs:
-                tgt = np.array([pairs[i, t] if pairs[i, t] >= 0 else i for i, t in zip(idx, y_trg_np, strict=True)])
+                tgt = np.array([pairs[i, t] if pairs[i, t] >= 0 else i
+                                for i, t in zip(idx, y_trg_np, strict=True)])
                 mask = torch.from_numpy((pairs[idx, y_trg_np] >= 0).astype(np.float32))[:, None, None, None]
                 g_pair = ((x_fake - x_all[tgt]).abs() * mask).mean()
                 g_loss = g_loss + config.lambda_pair * g_pair

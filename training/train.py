@@ -42,7 +42,7 @@ def setup_config(setup: str, image_shape: tuple[int, int, int] = (3, 9, 54), **o
 
 
 #: Whether the shipped setup adds the L1 loss to ground-truth pairs (kept only if the evaluation says so).
-SHIPPED_PAIRS = False
+SHIPPED_PAIRS = True
 
 
 @dataclass

@@ -34,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from training.evaluate import spec_for_setup, evaluate
+    from training.evaluate import evaluate, spec_for_setup
     from training.report import write_report
 
     overrides = {"seed": args.seed, "threads": args.threads}

@@ -221,9 +221,9 @@ def canonical_joint(name: str, numbered_has_zero: bool = False) -> tuple[str | N
     tokens = _tokens(name)
     side = next((_SIDE_WORDS[t] for t in tokens if t in _SIDE_WORDS), "")
     words = [t for t in tokens if t not in _SIDE_WORDS]
+    if "_".join(words) in JOINT_INDEX:  # our own names, any case or separator
+        return "_".join(words), side
     joined = "".join(words)
-    if joined in JOINT_INDEX:
-        return joined, side
     finger_at = next((i for i, t in enumerate(words) if t in _FINGER_WORDS), None)
     if finger_at is None:
         if joined in ("elbow", "forearm", "lowerarm"):

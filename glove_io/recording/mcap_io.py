@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import zstandard  # a dependency of mcap; its errors mark a damaged chunk
 from mcap.exceptions import McapError, RecordLengthLimitExceeded
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
@@ -232,7 +233,9 @@ class Recording:
                 f"of {r.file_bytes})")
 
 
-_READ_FAULTS = (McapError, EOFError, struct.error, ValueError, zlib.error, MemoryError, KeyError, TypeError)
+# What mcap's parsers raise on damaged bytes (lz4 raises RuntimeError); any of them ends the scan.
+_READ_FAULTS = (McapError, EOFError, struct.error, ValueError, zlib.error, zstandard.ZstdError, RuntimeError,
+                MemoryError, KeyError, TypeError)
 
 
 def read_recording(path: str | os.PathLike, *, strict: bool = False) -> Recording:

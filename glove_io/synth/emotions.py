@@ -8,13 +8,16 @@ angry      exaggerated, fast, large range of motion    duration x0.55-0.70, rang
 happy      energetic, large range of motion            duration x0.80-0.90, range x1.22-1.38,
                                                        a 2.5-3.5 Hz bounce, hand more open
 neutral    (the reference)                             unchanged
-sad        sign of tiredness, small range of motion    duration x1.30-1.60, range x0.60-0.72
+sad        sign of tiredness, small range of motion    duration x1.30-1.60, range x0.65-0.78
                                                        sagging further over the gesture, less
                                                        finger extension, wrist drooping
 fearful    asynchronous finger movements, small range  per-finger lags (10-18 % of the gesture)
                                                        and jitter, range x0.60-0.72, tremor
                                                        8-12 Hz, fingers guarded
 =========  ==========================================  =========================================
+
+Each emotion also holds its own hand posture (:data:`EMOTION_POSTURE`), at rest as well as while
+moving, and each performance has its own degree of it; the range factors act on the movement.
 
 The paper's §4.2.1 adds that happy is "faster ... although less exaggerated than angry" and sad is
 "slower"; the duration factors follow that order (angry < happy < neutral < sad).
@@ -95,8 +98,8 @@ def sample_style(emotion: str, rng: np.random.Generator) -> EmotionStyle:
         return EmotionStyle(emotion, duration_scale=u(0.80, 0.90), range_scale=u(1.22, 1.38),
                             smooth_scale=0.8, bounce_deg=u(3.0, 5.0), bounce_hz=u(2.5, 3.5), posture=posture)
     if emotion == "sad":
-        return EmotionStyle(emotion, duration_scale=u(1.30, 1.60), range_scale=u(0.60, 0.72),
-                            range_end=u(0.65, 0.80), extension_scale=u(0.4, 0.6), smooth_scale=1.6,
+        return EmotionStyle(emotion, duration_scale=u(1.30, 1.60), range_scale=u(0.65, 0.78),
+                            range_end=u(0.75, 0.88), extension_scale=u(0.5, 0.7), smooth_scale=1.6,
                             posture=posture, fatigue=_posture(u(1, 3), u(2, 4), wrist_x=u(4, 7)))
     if emotion == "fearful":
         span = u(0.10, 0.18)
