@@ -22,15 +22,6 @@ WARM_UP_S = 1.5
 SIM_URL = "sim://?rate=120"
 
 
-class _PassThrough:
-    """Used only when no model is shipped yet: every emotion's output is the input gesture."""
-
-    emotions = ("angry", "happy", "neutral", "sad", "fearful")
-
-    def transfer_all(self, motion, strength=1.0):
-        return {e: motion.slice(0, len(motion)) for e in self.emotions}
-
-
 def bench(seconds: float = 5) -> dict:
     """Median of one-second windows over ``seconds``; keys all start with ``gui_``."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -40,13 +31,11 @@ def bench(seconds: float = 5) -> dict:
     from gui.app import MainWindow, make_application, wait_until
     from gui.settings import GuiSettings, use_settings_folder
     from realtime.session import LiveSession
-    from realtime.transfer import DEFAULT_MODEL
 
     with tempfile.TemporaryDirectory() as settings_dir:
         use_settings_folder(settings_dir)  # the user's remembered window size must not change the figure
         make_application()
-        shipped = DEFAULT_MODEL.is_file()
-        session = LiveSession(SIM_URL, transfer=None if shipped else _PassThrough())
+        session = LiveSession(SIM_URL)  # the shipped model
         window = MainWindow(session, GuiSettings(), device_url=SIM_URL)
         window.show()
         try:
@@ -71,7 +60,6 @@ def bench(seconds: float = 5) -> dict:
                 "gui_pipeline_frames_lost": snap.pipeline.frames_lost if snap.pipeline else 0,
                 "gui_window": f"{window.width()}x{window.height()}",
                 "gui_renderer": window.renderer_text,
-                "gui_model": "shipped" if shipped else "pass-through (no shipped model yet)",
             }
         finally:
             window.close()

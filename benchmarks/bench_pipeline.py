@@ -5,7 +5,8 @@
   gestures of 200 s of the simulated glove's stream (median over three streams), delivered in 12-frame
   blocks as a 120 Hz device read every 0.1 s delivers them (the pipeline driven synchronously, so the
   figure is the pipeline's own, not thread scheduling). The same figure from the flood below is
-  ``..._under_flood``.
+  ``..._under_flood``; with ``Pipeline(played_first=False)`` (all five emotions in one batch before
+  the clip is queued) ``..._one_batch``.
 - ``replay_realtime_factor``: the sample sessions in ``recordings/`` replayed through the whole pipeline
   as fast as possible (``realtime.headless.replay_recording``): seconds of motion per second of wall time
   (median of repeats, after a warm-up).
@@ -122,7 +123,7 @@ def _hour_of_input(transfer, seconds: float = HOUR_S) -> dict:
     }
 
 
-def _latency(transfer, seconds: float = 200.0, repeats: int = 3) -> dict:
+def _latency(transfer, seconds: float = 200.0, repeats: int = 3, played_first: bool = True) -> dict:
     from glove_io.motion import HandMotion
     from glove_io.synth import SimulatedPerformer
     from realtime.headless import replay_motion
@@ -132,7 +133,8 @@ def _latency(transfer, seconds: float = 200.0, repeats: int = 3) -> dict:
         angles, _ = SimulatedPerformer(None, "neutral", performer=1, seed=9 + k, rate=RATE).read(
             int(seconds * RATE))
         motion = HandMotion(np.arange(len(angles)) / RATE, angles)
-        lat = np.array([g.latency_ms for g in replay_motion(motion, transfer, "sad", block=BLOCK).gestures])
+        result = replay_motion(motion, transfer, "sad", block=BLOCK, played_first=played_first)
+        lat = np.array([g.latency_ms for g in result.gestures])
         p99.append(np.percentile(lat, 99))
         p50.append(np.percentile(lat, 50))
         worst.append(lat.max())
@@ -149,6 +151,8 @@ def bench(seconds: float = HOUR_S) -> dict:
     out = {"model": model, "cores": os.cpu_count()}
     out.update(_replay_factor(transfer))
     out.update(_latency(transfer))
+    single = _latency(transfer, played_first=False)
+    out.update({f"{k}_one_batch": v for k, v in single.items() if k.startswith("gesture_to_output_ms_p")})
     out.update(_hour_of_input(transfer, seconds))
     return out
 

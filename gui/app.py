@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QByteArray, Qt, QTimer
+from PySide6.QtCore import QByteArray, QSize, Qt, QTimer
 from PySide6.QtGui import QImage, QKeySequence, QShortcut
 from PySide6.QtWidgets import (
     QApplication,
@@ -101,10 +101,8 @@ class MainWindow(QMainWindow):
         self.plots.channels_changed.connect(self._on_channels)
 
         geometry = self.settings.window_geometry
-        if geometry:
-            self.restoreGeometry(QByteArray(geometry))
-        else:
-            self.resize(1400, 860)
+        if not (geometry and self.restoreGeometry(QByteArray(geometry))):
+            self.resize(*default_window_size(self.screen().availableGeometry().size()))
         url = device_url or self.settings.device_url or DEFAULT_DEVICE
         self.device_picker.set_url(url)
 
@@ -227,11 +225,15 @@ class MainWindow(QMainWindow):
 
     def stop_recording(self) -> str | None:
         try:
-            saved = str(self.session.stop_recording())
+            path = self.session.stop_recording()
         except (BadInput, OSError) as exc:
             self._say(f"recording failed: {_one_line(exc)}")
             self.recording_panel.set_recording(False)
             return None
+        self.recording_panel.set_recording(False)
+        if path is None:  # nothing was being recorded
+            return None
+        saved = str(path)
         self._say(f"saved {saved}")
         self.recording_panel.set_recording(False, path=saved)
         self.recording_panel.next_file(saved)
@@ -364,7 +366,7 @@ class MainWindow(QMainWindow):
         self._pending = still
 
     # --- shutdown ----------------------------------------------------------------------------
-    def closeEvent(self, event) -> None:  # noqa: N802 (Qt name)
+    def closeEvent(self, event) -> None:
         self.timer.stop()
         self.settings.window_geometry = bytes(self.saveGeometry())
         if self.recording_panel.recording:
@@ -375,6 +377,11 @@ class MainWindow(QMainWindow):
         self.settings.sync()
         self.session.stop()
         super().closeEvent(event)
+
+
+def default_window_size(screen: QSize) -> tuple[int, int]:
+    """1400x860, or less where the screen is smaller (xvfb-run's default screen is 1280x1024)."""
+    return min(1400, int(screen.width() * 0.94)), min(860, int(screen.height() * 0.9))
 
 
 def gesture_row(row: int, gesture: dict) -> tuple[str, ...]:

@@ -99,7 +99,7 @@ class HandView2D(pg.PlotWidget):
     def grab_image(self):
         return self.grab().toImage()
 
-    def paintEvent(self, ev) -> None:  # noqa: N802 (Qt name)
+    def paintEvent(self, ev) -> None:
         super().paintEvent(ev)
         self.frames_drawn += 1
 

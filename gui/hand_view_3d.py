@@ -91,7 +91,7 @@ class HandView3D(GLViewMixin, QOpenGLWindow):
         self.has_pose = False
         self._colour = colour
 
-    def devicePixelRatioF(self) -> float:  # noqa: N802 (the QWidget name GLViewMixin calls)
+    def devicePixelRatioF(self) -> float:  # the QWidget method GLViewMixin calls
         return self.devicePixelRatio()
 
     def set_colour(self, colour: tuple[float, float, float, float]) -> None:
@@ -136,11 +136,11 @@ class HandView3D(GLViewMixin, QOpenGLWindow):
         super().pan(dx, dy, dz, relative)
         self.camera_changed.emit()
 
-    def wheelEvent(self, ev) -> None:  # noqa: N802 (Qt name)
+    def wheelEvent(self, ev) -> None:
         super().wheelEvent(ev)
         self.camera_changed.emit()
 
-    def paintGL(self) -> None:  # noqa: N802 (Qt name)
+    def paintGL(self) -> None:
         super().paintGL()
         self.frames_drawn += 1
 

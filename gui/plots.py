@@ -23,7 +23,7 @@ Y_RANGE_EVERY_N_UPDATES = 15  # ~4 times a second at 60 Hz
 
 def _output_shade(colour: tuple[int, int, int]) -> tuple[int, int, int]:
     """The output curve's colour: the input's, darker, so each pair reads as one channel."""
-    return tuple(int(c * 0.55) for c in colour)
+    return tuple(int(c * 0.6) for c in colour)
 
 
 class AnglePlots(QWidget):
@@ -64,6 +64,10 @@ class AnglePlots(QWidget):
             self.input_curves.append(self.plot.plot(pen=pg.mkPen(colour, width=1), name="in"))
             output_pen = pg.mkPen(_output_shade(colour), width=1)
             self.output_curves.append(self.plot.plot(pen=output_pen, name="out"))
+        # The input on top: between gestures the output is the live pose and hides under it, so the
+        # dark output curve shows exactly where the transferred gesture differs.
+        for curve in self.input_curves:
+            curve.setZValue(1)
         chooser_row.addStretch(1)
         self._legend_names()
         layout = QVBoxLayout(self)

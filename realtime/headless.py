@@ -51,10 +51,10 @@ class ReplayResult:
 
 def replay_motion(motion: HandMotion, transfer, emotion: str = "angry", strength: float = 1.0,
                   segmenter: SegmenterConfig | None = None, block: int = REPLAY_BLOCK,
-                  path: str = "") -> ReplayResult:
+                  path: str = "", played_first: bool = True) -> ReplayResult:
     """Push ``motion`` through a fresh pipeline as fast as possible; deterministic."""
     pipe = Pipeline(transfer, emotion, strength, segmenter=segmenter,
-                    ring_capacity=max(8192, 4 * block))
+                    ring_capacity=max(8192, 4 * block), played_first=played_first)
     pipe.warm_up()
     t0 = time.perf_counter()
     gestures = pipe.run_motion(motion, block=block)

@@ -7,9 +7,9 @@ preallocated :class:`~realtime.ring_buffer.FrameRing` and sets an event; it neve
 pipeline. The pipeline thread (:meth:`Pipeline.start`), or a caller driving it synchronously
 (:meth:`Pipeline.process`, as replay and the tests do), reads everything new from the ring, runs the
 :class:`~realtime.segmenter.GestureSegmenter`, and for each ended gesture calls the transfer model
-once, with all emotions in one batch (``transfer.transfer_all(motion, strength)``: keyframes -> motion
-image -> ONNX -> keyframes -> timing -> spline). The chosen emotion's result is queued on a
-:class:`~realtime.playback.ClipPlayer` that plays it right after the gesture, blended in and out of
+for all emotions (keyframes -> motion image -> ONNX -> keyframes -> timing -> spline; see below). The
+chosen emotion's result is queued on a :class:`~realtime.playback.ClipPlayer` that plays it right
+after the gesture, blended in and out of
 the live pose, which passes through between gestures. Output poses are written, one per input frame,
 into a second ring for whoever draws them.
 
@@ -18,6 +18,13 @@ read them (``frames_lost``) and transferred gestures dropped because too many we
 (``clips_dropped``). ``latency_ms`` is measured per gesture from the moment the segmenter closed it
 to the transferred motion being ready to play; ``end_to_ready_ms`` also counts the wait in the ring
 (from the closing frame's arrival on the host).
+
+Every emotion of every gesture is computed; by default
+(``played_first=True``) the emotion that plays now runs alone first (a batch of one) and the other four
+in one batch right after its clip is queued, off the latency path. On the shipped model a batch of five
+costs about seven times a batch of one on CPU (9.4 vs 1.3 ms median), so this halves the gesture-end to
+output latency (7.7 vs 15.8 ms median, 15.7 vs 27.6 ms p99, measured on the loaded 2-core machine).
+``played_first=False`` runs all five in a single batch before the clip is queued.
 
 ``transfer`` is any object with ``emotions`` and ``transfer_all(motion, strength=...) -> {emotion:
 HandMotion}``, normally :class:`realtime.transfer.EmotionTransfer`.
@@ -56,43 +63,62 @@ class TransferModel(Protocol):
 
 
 class LazyOutputs(Mapping):
-    """{emotion: HandMotion} whose motions are decoded from the model's output images on first use, so
-    only the emotion that plays now is decoded on the latency path (the rest when replayed/compared)."""
+    """{emotion: HandMotion} of one gesture, computed on demand: :meth:`compute` runs the model once, in
+    one batch, for the emotions not run yet; a motion is decoded from its image on first use. So only
+    what plays now sits on the latency path."""
 
-    def __init__(self, emotions: tuple[str, ...], images: np.ndarray, decode) -> None:
-        self._images = dict(zip(emotions, images, strict=True))
-        self._decode = decode
+    def __init__(self, emotions: tuple[str, ...], run, decode) -> None:
+        self._emotions = emotions
+        self._run = run  # list of emotions -> their output images (one batch)
+        self._decode = decode  # (image, emotion) -> HandMotion
+        self._images: dict[str, np.ndarray] = {}
         self._done: dict[str, HandMotion] = {}
 
+    def compute(self, emotions: tuple[str, ...] | list[str] | None = None) -> None:
+        todo = [e for e in (emotions or self._emotions) if e not in self._images]
+        if todo:
+            self._images.update(zip(todo, self._run(todo), strict=True))
+
     def __getitem__(self, emotion: str) -> HandMotion:
+        if emotion not in self._emotions:
+            raise KeyError(emotion)
         if emotion not in self._done:
-            self._done[emotion] = self._decode(self._images[emotion], emotion)  # KeyError if unknown
+            if emotion not in self._images:
+                self.compute()  # the rest in one batch
+            self._done[emotion] = self._decode(self._images[emotion], emotion)
         return self._done[emotion]
 
     def __iter__(self):
-        return iter(self._images)
+        return iter(self._emotions)
 
     def __len__(self) -> int:
-        return len(self._images)
+        return len(self._emotions)
 
 
-def transfer_batch(transfer, motion: HandMotion, emotion: str, strength: float) -> Mapping[str, HandMotion]:
-    """Every emotion of a gesture in one model batch; ``emotion``'s motion decoded at once, the rest lazily.
+def transfer_batch(transfer, motion: HandMotion, emotion: str, strength: float,
+                   played_first: bool = False) -> Mapping[str, HandMotion]:
+    """A gesture in every emotion; ``emotion``'s motion decoded at once, the others on first use.
 
-    Uses :class:`realtime.transfer.EmotionTransfer`'s steps (codec, condition, transfer_images, decode)
-    where the object has them, else its ``transfer_all``.
+    All emotions run in one model batch; with ``played_first`` only ``emotion`` runs now (a batch of
+    one: about a seventh of the work of five on the shipped model) and the others in one batch when
+    :meth:`LazyOutputs.compute` is called or one of them is used. Uses
+    :class:`realtime.transfer.EmotionTransfer`'s steps (codec, condition, transfer_images, decode) where
+    the object has them, else its ``transfer_all``.
     """
     steps = ("codec", "condition", "transfer_images", "_decode")
     if not all(hasattr(transfer, name) for name in steps):
         return transfer.transfer_all(motion, strength=strength)
-    emotions = tuple(transfer.emotions)
     image = transfer.codec.encode(motion)
-    conditions = np.stack([transfer.condition(e, strength) for e in emotions])
-    images = transfer.transfer_images(np.repeat(image[None], len(emotions), axis=0), conditions)
+
+    def run(emotions: list[str]) -> np.ndarray:
+        conditions = np.stack([transfer.condition(e, strength) for e in emotions])
+        return transfer.transfer_images(np.repeat(image[None], len(emotions), axis=0), conditions)
+
     # velocity layouts decode their timing from the image; the paper's angle-only layout needs the input's
     # keyframe times, so it keeps the input frames
     keep = motion if not getattr(transfer.codec, "has_velocity", True) else _timing_only(motion)
-    outputs = LazyOutputs(emotions, images, lambda img, e: transfer._decode(img, keep, e))
+    outputs = LazyOutputs(tuple(transfer.emotions), run, lambda img, e: transfer._decode(img, keep, e))
+    outputs.compute([emotion] if played_first else None)
     outputs[emotion]  # noqa: B018 (decode the one that plays now)
     return outputs
 
@@ -187,7 +213,7 @@ class Pipeline:
     def __init__(self, transfer: TransferModel, emotion: str = "angry", strength: float = 1.0,
                  segmenter: GestureSegmenter | SegmenterConfig | None = None, ring_capacity: int = 8192,
                  blend_s: float = 0.15, max_queued: int = 4, history: int = 100,
-                 output_capacity: int | None = None) -> None:
+                 output_capacity: int | None = None, played_first: bool = True) -> None:
         self.transfer = transfer
         self._emotion = check_emotion(emotion, tuple(transfer.emotions))
         self._strength = _check_strength(strength)
@@ -214,6 +240,7 @@ class Pipeline:
         self.on_gesture = None  # optional callback(GestureResult), called from the pipeline thread
         self.on_chunk = None  # optional callback(RingSlice) with every block of input frames consumed
         self.keep_input = False  # keep each gesture's input frames in the history (offline tools, tests)
+        self.played_first = played_first
 
     # -- controls (any thread) ----------------------------------------------------------------------
 
@@ -316,7 +343,7 @@ class Pipeline:
         emotion, strength = self._emotion, self._strength
         error = ""
         try:
-            outputs = transfer_batch(self.transfer, seg.motion, emotion, strength)
+            outputs = transfer_batch(self.transfer, seg.motion, emotion, strength, self.played_first)
         except Exception as exc:  # a model fault must not take the live path down: pass the hand through
             outputs, error = {}, f"{type(exc).__name__}: {exc}"
             self._errors += 1
@@ -331,6 +358,8 @@ class Pipeline:
         if result.output is not None:
             clip = self.player.schedule(result.output, play_at_s, seg.index)
             result.play_start_s = clip.start_s if clip else None
+        if isinstance(outputs, LazyOutputs):
+            outputs.compute()  # played_first: the other emotions, in one batch, off the latency path
         self._latencies.append(latency)
         self._end_to_ready.append(end_to_ready)
         self.gestures.append(result)

@@ -69,6 +69,9 @@ def small_onnx_model(path):
     from training.stargan import Generator, StarGANConfig
 
     torch.manual_seed(0)
-    config = StarGANConfig(image_shape=(3, 9, 54), n_labels=len(EMOTIONS), g_channels=8, g_res_blocks=1)
+    # not residual: a residual generator starts as the identity, and a model that changes nothing
+    # would let a test of "a changed model is noticed" pass vacuously
+    config = StarGANConfig(image_shape=(3, 9, 54), n_labels=len(EMOTIONS), g_channels=8, g_res_blocks=1,
+                           residual_output=False)
     gen = Generator(config).eval()
     return export_onnx(gen, path, {"emotions": list(EMOTIONS), "codec": HandGestureCodec().to_dict()})

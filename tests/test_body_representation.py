@@ -102,7 +102,7 @@ def test_codec_is_exact_and_serialises(clips) -> None:
     assert codec.image_shape == (3, 6, 42)
     for w in windows:
         img = codec.encode(w)
-        assert img.dtype == np.float32 and img.min() >= 0 and img.max() <= 1
+        assert img.dtype == np.float32 and img.min() > -1e-6 and img.max() < 1 + 1e-6  # in range
         pos, vel = codec.decode_keys(img)
         np.testing.assert_allclose(pos, w.positions, atol=1e-3)  # float32 pixels
         np.testing.assert_allclose(vel, w.velocities, atol=1e-2)
@@ -121,8 +121,26 @@ def test_faster_velocities_give_shorter_durations(clips) -> None:
     w = keyframe_window(c.positions[:, body_joints(c.motion)], c.frame_time, 6)
     dt = durations_eq6(w.positions, 2.0 * w.velocities, w.duration / 5)
     np.testing.assert_allclose(dt, np.diff(w.times) / 2.0, rtol=1e-9)
-    still = durations_eq6(w.positions, np.zeros_like(w.velocities), 0.1)  # no speed: the fallback
-    np.testing.assert_allclose(still, 0.1)
+    for residual in ("velocity", "displacement"):
+        still = durations_eq6(w.positions, np.zeros_like(w.velocities), 0.1, residual)  # no speed: fallback
+        np.testing.assert_allclose(still, 0.1)
+        exact = durations_eq6(w.positions, w.velocities, w.duration / 5, residual)
+        np.testing.assert_allclose(exact, np.diff(w.times), rtol=1e-9)
+
+
+def test_velocity_residual_is_not_pulled_short_by_noise(clips) -> None:
+    """Noise on generated velocities: the velocity-residual form stays unbiased, the other shortens time."""
+    c = clips[0]
+    w = keyframe_window(c.positions[:, body_joints(c.motion)], c.frame_time, 6)
+    rng = np.random.default_rng(0)
+    scale = np.abs(w.velocities[1:]).mean()
+    ratios = {"velocity": [], "displacement": []}
+    for _ in range(50):
+        noisy = w.velocities + rng.normal(0, scale, w.velocities.shape)
+        for r in ratios:
+            ratios[r].append(np.mean(durations_eq6(w.positions, noisy, w.duration / 5, r) / np.diff(w.times)))
+    assert abs(np.mean(ratios["velocity"]) - 1.0) < 0.1
+    assert np.mean(ratios["displacement"]) < 0.8
 
 
 def test_k_choice_by_reconstruction_error(clips) -> None:

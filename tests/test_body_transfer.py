@@ -126,9 +126,19 @@ def test_delta_mode_keeps_only_what_the_label_changes(codec: BodyCodec) -> None:
         return np.where(conds[:, :1, None, None] > 0.5, fast, ims)  # column 0 of the condition is angry
 
     bt = BodyTransfer(codec, angry_is_faster, mode="delta")
-    expected = np.clip(_velocity_scaler(codec, 1.5)(images, None), 0.0, 1.0)
+    expected = _velocity_scaler(codec, 1.5)(images, None)
     np.testing.assert_allclose(bt.generate(images, bt.condition("angry")), expected, atol=1e-6)
     np.testing.assert_allclose(bt.generate(images, bt.condition("angry", strength=0.0)), images, atol=1e-6)
+
+    def angry_is_noisy(ims: np.ndarray, conds: np.ndarray) -> np.ndarray:
+        noise = np.random.default_rng(0).normal(0, 0.05, ims.shape).astype(np.float32)
+        return ims + noise * (conds[:, :1, None, None] > 0.5)
+
+    posture = BodyTransfer(codec, angry_is_noisy, mode="posture")
+    out = posture.generate(images, posture.condition("angry"))
+    shift = (out - images)[:, :, :, :codec.n_joints]  # positions: one shift per window, joint and plane
+    np.testing.assert_allclose(shift, np.broadcast_to(shift[:, :, :1], shift.shape), atol=1e-6)
+    assert np.abs((out - images)[:, :, :, codec.n_joints:]).max() > 0.01  # velocities change key by key
 
 
 def test_bad_inputs(codec: BodyCodec) -> None:

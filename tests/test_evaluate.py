@@ -74,9 +74,32 @@ def test_a_tiny_leave_one_action_out_run_has_the_documented_figures(tmp_path):
     assert set(r["transferred"]["duration_ratio"]) == {e for e in EMOTIONS if e != "neutral"}
     assert r["ground_truth"]["duration_ratio"]["sad"] > 1.0 > r["ground_truth"]["duration_ratio"]["angry"]
     assert len(list(tmp_path.glob("tiny-*.pt"))) == 3  # fold models cached
+    from emoglove.commands.evaluate import format_summary
     from training.report import write_report
+
+    assert "gt error" in format_summary(r) and "targets:" in format_summary(r)
 
     files = write_report(r, tmp_path / "report")
     assert (tmp_path / "report" / "evaluation.json").is_file()
     assert any(f.name.startswith("confusion_") for f in files)
     assert any(f.name.startswith("curves_") for f in files)
+
+
+def test_evaluate_json_prints_one_object(monkeypatch, capsys):
+    """The CLI shell: --json prints exactly one JSON object (evaluate() itself is faked for speed)."""
+    import json
+
+    import training.evaluate as ev
+    from emoglove.cli import main
+
+    seen = {}
+
+    def fake_evaluate(spec, cache_dir=None, progress=True, keep_examples=False):
+        seen["spec"] = spec
+        return {"setup": spec.name, "captured": {"emotion_accuracy": 1.0}, "_examples": {}}
+
+    monkeypatch.setattr(ev, "evaluate", fake_evaluate)
+    assert main(["evaluate", "--json", "--quiet", "--iterations", "7", "--setup", "paper", "--no-cache"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 1 and json.loads(out[0])["captured"]["emotion_accuracy"] == 1.0
+    assert seen["spec"].config.iterations == 7 and seen["spec"].layout == "angles"

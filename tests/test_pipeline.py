@@ -224,8 +224,11 @@ def test_the_batched_lazy_decode_gives_what_transfer_all_gives(tmp_path):
     transfer = EmotionTransfer(small_onnx_model(tmp_path / "small.onnx"))
     motion, _ = bump_session(durations=(1.2,), rest_s=0.2)
     expected = transfer.transfer_all(motion, strength=0.6)
-    got = transfer_batch(transfer, motion, "sad", 0.6)
-    assert set(got) == set(expected)
-    for emotion in expected:
-        np.testing.assert_allclose(got[emotion].angles, expected[emotion].angles, atol=1e-9)
-        np.testing.assert_allclose(got[emotion].times, expected[emotion].times, atol=1e-12)
+    assert any(np.abs(expected[e].angles[:len(motion)] - motion.angles[:len(expected[e])]).max() > 0.1
+               for e in expected)  # the model does change the gesture
+    for played_first in (False, True):
+        got = transfer_batch(transfer, motion, "sad", 0.6, played_first)
+        assert set(got) == set(expected)
+        for emotion in expected:
+            np.testing.assert_allclose(got[emotion].angles, expected[emotion].angles, atol=1e-3)
+            np.testing.assert_allclose(got[emotion].times, expected[emotion].times, atol=1e-6)

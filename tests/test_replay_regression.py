@@ -86,10 +86,12 @@ def test_a_changed_segmenter_fails_the_comparison_visibly(workspace):
 def test_a_changed_model_fails_the_comparison_visibly(workspace, tmp_path):
     root, model_path, _, _ = workspace
     model = onnx.load(str(model_path))
-    weight = next(t for t in model.graph.initializer if t.data_type == onnx.TensorProto.FLOAT
-                  and np.prod(t.dims) > 100)
-    values = onnx.numpy_helper.to_array(weight) * 1.3
-    weight.CopyFrom(onnx.numpy_helper.from_array(values.astype(np.float32), weight.name))
+    rng = np.random.default_rng(0)
+    for weight in model.graph.initializer:  # every weight moved by 10 % of itself, at random
+        if weight.data_type == onnx.TensorProto.FLOAT and np.prod(weight.dims) > 1:
+            values = onnx.numpy_helper.to_array(weight)
+            values = values * (1.0 + 0.1 * rng.standard_normal(values.shape))
+            weight.CopyFrom(onnx.numpy_helper.from_array(values.astype(np.float32), weight.name))
     perturbed = tmp_path / "perturbed.onnx"
     onnx.save(model, str(perturbed))
     sample = golden.SAMPLES[0]

@@ -224,11 +224,13 @@ def evaluate_body(
     train_fn: Callable[[Sequence[BodyClip]], BodyModel] | None = None,
     progress: bool = True,
     modes: Sequence[str] = OUTPUT_MODES,
+    cache_dir: str | Path | None = None,
 ) -> dict:
     """Leave-content-out evaluation (module docstring); returns a JSON-ready report.
 
     Every output mode of :class:`BodyTransfer` ("delta", the default, and the paper's "raw") is measured
-    with the same trained models; the top-level figures are the first mode's.
+    with the same trained models; the top-level figures are the first mode's. ``cache_dir`` keeps each
+    fold's model (ONNX) so a re-run measures again without training again.
     """
     from training.classifiers import confusion_matrix
 
@@ -243,7 +245,7 @@ def evaluate_body(
     for content in contents:
         train = [c for c in labelled if c.content != content]
         held = {c.emotion: c for c in labelled if c.content == content}
-        model = train_fn(train)
+        model = _cached_fold(train_fn, train, content, cache_dir, config)
         neutral = held["neutral"]
         real_speed = {e: _speed(held[e].positions, joints, ft) for e in BODY_EMOTIONS}
         # Classifier trained on the real takes of the other contents only, on features relative to the
@@ -327,6 +329,29 @@ def evaluate_body(
         "config": config.to_dict(),
         "seconds": round(time.perf_counter() - t0, 1),
     }
+
+
+class _OnnxFold:
+    """A fold's model read back from the cache: the same interface as :class:`BodyModel` for evaluation."""
+
+    def __init__(self, path: Path, seconds: float) -> None:
+        self.path, self.seconds = path, seconds
+        self.codec = BodyTransfer.from_onnx(path).codec
+
+    def transfer(self, mode: str = "delta") -> BodyTransfer:
+        return BodyTransfer.from_onnx(self.path, mode=mode)
+
+
+def _cached_fold(train_fn, train, content: str, cache_dir, config: BodyTrainConfig):
+    if cache_dir is None:
+        return train_fn(train)
+    path = Path(cache_dir) / f"body_without_{content}_seed{config.seed}_it{config.iterations}.onnx"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        model = train_fn(train)
+        export_body_model(model, path, config, sorted({c.content for c in train}))
+        path.with_suffix(".seconds").write_text(str(model.seconds))
+    return _OnnxFold(path, float(path.with_suffix(".seconds").read_text()))
 
 
 def _order(speeds: dict[str, float]) -> list[str]:

@@ -133,6 +133,9 @@ class Generator(nn.Module):
             nn.ConvTranspose2d(ch * 2, ch, 4, 2, 1, bias=False), _norm(ch), nn.ReLU(inplace=True),
             nn.Conv2d(ch, c, 7, 1, 3, bias=False), nn.Tanh(),
         )
+        if self.residual_output:
+            # start as the identity map: the generator learns the emotion's change, not the whole gesture
+            nn.init.zeros_(self.decoder[6].weight)
 
     def forward(self, image: torch.Tensor, condition: torch.Tensor) -> torch.Tensor:
         _, _, h, w = image.shape

@@ -3,6 +3,7 @@
   emoglove body transfer IN.bvh --to EMOTION --out OUT.bvh|.npz|.csv [--strength F] [--model M.onnx]
   emoglove body train [--dataset DIR] [--out M.onnx] [--iterations N] [--seed S]
   emoglove body evaluate [--dataset DIR] [--contents walk,bow] [--iterations N] [--json] [--out R.json]
+                         [--cache DIR]
 
 Emotions: angry, happy, neutral, sad. The shipped model was trained on the Bandai-Namco-Research-
 Motiondataset (CC BY-NC 4.0; see realtime/models/body_stargan_ATTRIBUTION.md): non-commercial use only.
@@ -46,6 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ev.add_argument("--contents", default=None, metavar="A,B", help="held-out contents (default: all seven)")
     ev.add_argument("--json", action="store_true", help="print the report as one JSON object")
     ev.add_argument("--out", default=None, metavar="R.json", help="also write the report here")
+    ev.add_argument("--cache", default=None, metavar="DIR",
+                    help="keep each fold's model here and reuse it on the next run")
     ev.set_defaults(_body=_evaluate)
 
 
@@ -140,7 +143,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     if unknown:
         raise BadInput(f"--contents: unknown content(s) {', '.join(unknown)}; "
                        f"expected some of {', '.join(known)}")
-    report = evaluate_body(clips, cfg, contents, progress=not args.json)
+    report = evaluate_body(clips, cfg, contents, progress=not args.json, cache_dir=args.cache)
     if args.out:
         Path(args.out).write_text(json.dumps(report, indent=1))
     if args.json:

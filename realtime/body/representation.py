@@ -24,9 +24,10 @@ Image (3, k, 2J), channels x, y, z (Eq. 4 in float, ``realtime.motion_image``)
     range for the hips, the pose and the velocities) is the alternative.
 
 Durations (Eq. 6)
-    ``realtime.timing.durations_from_velocities`` (least squares over all joints' channels), then clamped
-    to [0.2, 5] times the window's nominal key spacing so a generated near-zero velocity row cannot stop
-    or explode time. Between keys: ``realtime.reconstruct`` (PCHIP, positions not unwrapped).
+    Least squares over all joints' channels (:func:`durations_eq6`; by default with the residual on the
+    generated velocities, ``realtime.timing``'s displacement form as the option), clamped to [0.2, 5]
+    times the window's nominal key spacing so a generated near-zero velocity row cannot stop or explode
+    time. Between keys: ``realtime.reconstruct`` (PCHIP, positions not unwrapped).
 
 Keyframe count
     ``k`` per content is chosen by spline reconstruction error (:func:`choose_k`); the model's image
@@ -109,14 +110,29 @@ def velocities_eq3(key_positions: np.ndarray, key_times: np.ndarray) -> np.ndarr
     return keyframe_velocities(key_positions.reshape(k, -1), key_times).reshape(key_positions.shape)
 
 
-def durations_eq6(key_positions: np.ndarray, velocities: np.ndarray, nominal_dt: float) -> np.ndarray:
-    """Eq. 6 (least squares over joints, ``realtime.timing``): the k-1 durations between keys, seconds.
+def durations_eq6(key_positions: np.ndarray, velocities: np.ndarray, nominal_dt: float,
+                  residual: str = "velocity") -> np.ndarray:
+    """Eq. 6 as least squares over joints: the k-1 durations between keys (seconds).
 
-    Clamped to [0.2, 5] x ``nominal_dt`` (the expected mean spacing).
+    ``residual="velocity"`` (default) fits ``v = d / dt`` with the error on the velocities, the generated
+    and so noisy quantity: ``dt = (d . d) / (d . v)``; noise in v then averages out, where the other
+    form, ``realtime.timing.durations_from_velocities`` (``residual="displacement"``, ``dt = (d . v) /
+    (v . v)``), is pulled towards short durations by any noise in v (it adds to ``v . v``). Both are
+    exact on consistent data. Clamped to [0.2, 5] x ``nominal_dt``; an interval without displacement or
+    with velocities against it takes ``nominal_dt``.
     """
     k = len(key_positions)
-    dt = durations_from_velocities(key_positions.reshape(k, -1), velocities.reshape(k, -1),
-                                   fallback_s=nominal_dt)
+    if residual == "displacement":
+        dt = durations_from_velocities(key_positions.reshape(k, -1), velocities.reshape(k, -1),
+                                       fallback_s=nominal_dt)
+    elif residual == "velocity":
+        d = np.diff(key_positions.reshape(k, -1), axis=0)
+        v = velocities.reshape(k, -1)[1:]
+        dd, dv = np.einsum("ij,ij->i", d, d), np.einsum("ij,ij->i", d, v)
+        ok = (dd > 1e-12) & (dv > 1e-9 * dd)
+        dt = np.where(ok, dd / np.where(ok, dv, 1.0), nominal_dt)
+    else:
+        raise ValueError(f"residual must be 'velocity' or 'displacement', got {residual!r}")
     return np.clip(dt, DT_CLAMP[0] * nominal_dt, DT_CLAMP[1] * nominal_dt)
 
 
@@ -211,10 +227,14 @@ class BodyCodec:
         return cls(tuple(joint_names), len(windows[0].times), norm, frame_time)
 
     def encode(self, window: KeyedWindow) -> np.ndarray:
-        """float32 image (3, k, 2J) in [0, 1] (values outside the training range are clipped)."""
+        """float32 image (3, k, 2J), in [0, 1] inside the training range.
+
+        Not clipped: an unseen content (walking backwards when training only walked forwards) may leave
+        the range, and clipping would bend its motion before the generator sees it.
+        """
         if window.positions.shape != (self.k, self.n_joints, 3):
             raise ValueError(f"window must be ({self.k}, {self.n_joints}, 3), got {window.positions.shape}")
-        return features_to_image(window_features(window), self.norm)
+        return features_to_image(window_features(window), self.norm, clip=False)
 
     def decode_keys(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Eq. 5: image (3, k, 2J) -> window-frame key positions (k, J, 3) and velocities (k, J, 3)."""

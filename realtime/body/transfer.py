@@ -11,7 +11,9 @@ Steps (:meth:`BodyTransfer.transfer`):
    go through with the source (neutral) condition and the output is ``x + G(x, target) - G(x, source)``:
    what the label changes, without the generator's label-independent reconstruction error (a small CPU
    model leaves several cm of it, which would otherwise show as jitter and extra speed). ``"raw"`` is
-   the paper's ``G(x, target)``. Strength 0 is then exactly the input.
+   the paper's ``G(x, target)``. Strength 0 is then exactly the input. ``"posture"`` is ``"delta"`` with
+   the position part of the change averaged over each window's keys (a posture shift per joint and
+   window; the velocities, and with them the timing, change key by key).
 4. Each output image gives key positions and, from its velocities, key durations (Eq. 6). Windows are
    chained: window n+1 starts where window n's output hips ended (so a faster gait travels further),
    and the pose jump at the boundary is faded out over the next window's keys. One spline
@@ -44,7 +46,7 @@ from realtime.body.representation import (
 
 DEFAULT_BODY_MODEL = Path(__file__).resolve().parent.parent / "models" / "body_stargan.onnx"
 WINDOW_FRAMES = 30
-OUTPUT_MODES = ("delta", "raw")
+OUTPUT_MODES = ("delta", "posture", "raw")
 
 #: images (B, 3, k, W), conditions (B, E) -> images (B, 3, k, W)
 Generator = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -135,7 +137,11 @@ class BodyTransfer:
         both = np.asarray(self.generator(np.concatenate([images, images]),
                                          np.concatenate([np.repeat(condition[None], n, 0),
                                                          np.repeat(src[None], n, 0)])))
-        return np.clip(images + both[:n] - both[n:], 0.0, 1.0)
+        delta = both[:n] - both[n:]
+        if self.mode == "posture":  # one pose shift per window and joint: no key-to-key jitter
+            j = self.codec.n_joints
+            delta[:, :, :, :j] = delta[:, :, :, :j].mean(axis=2, keepdims=True)
+        return images + delta
 
     def joint_indices(self, motion: BvhMotion, where: str = "input") -> list[int]:
         names = motion.names

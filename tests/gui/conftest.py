@@ -48,34 +48,13 @@ def _require_gl(request, qapp):
 
 
 
-class StandInTransfer:
-    """Stand-in for the shipped model, used ONLY while realtime/models/ has none (the model is being
-    trained by another issue): each emotion scales the gesture's range of motion by its own factor,
-    so the emotions' outputs differ measurably. Same interface as EmotionTransfer.transfer_all."""
-
-    emotions = ("angry", "happy", "neutral", "sad", "fearful")
-    RANGE = {"angry": 1.8, "happy": 1.5, "neutral": 1.0, "sad": 0.4, "fearful": 0.6}
-
-    def transfer_all(self, motion, strength=1.0):
-        from glove_io.motion import HandMotion
-
-        mean = motion.angles.mean(axis=0)
-        out = {}
-        for emotion, factor in self.RANGE.items():
-            scale = 1.0 + strength * (factor - 1.0)
-            out[emotion] = HandMotion(motion.times - motion.times[0], mean + (motion.angles - mean) * scale,
-                                      motion.left_hand, meta={"emotion": emotion})
-        return out
-
 
 @pytest.fixture(scope="session")
 def transfer_model():
-    """The shipped model, warmed once for the whole GUI test session (or the stand-in above)."""
-    from realtime.transfer import DEFAULT_MODEL, EmotionTransfer
+    """The shipped model, loaded and warmed once for the whole GUI test session."""
+    from realtime.transfer import EmotionTransfer
 
-    if DEFAULT_MODEL.is_file():
-        return EmotionTransfer()
-    return StandInTransfer()
+    return EmotionTransfer()
 
 
 @pytest.fixture

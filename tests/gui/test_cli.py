@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 
@@ -41,6 +42,8 @@ def test_screenshot_shows_both_hands_and_the_plots(tmp_path):
     shot = tmp_path / "out.png"
     env = {**os.environ, "XDG_CONFIG_HOME": str(tmp_path / "config")}  # fresh settings
     command = [sys.executable, "-m", "emoglove", "gui", "--screenshot", str(shot), "--after", "3"]
+    if shutil.which("xvfb-run"):  # as the acceptance command runs it: xvfb-run's default 1280x1024 screen
+        command = ["xvfb-run", "-a", *command]
     done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     rgb = image_rgb(QImage(str(shot)))
@@ -52,4 +55,7 @@ def test_screenshot_shows_both_hands_and_the_plots(tmp_path):
     output_colours = [PASS_THROUGH_COLOUR, *EMOTION_COLOURS.values()]
     assert sum(pixels_near(top[:, third : 2 * third], rgb255(c)) for c in output_colours) > 300
     plot_area = rgb[int(height * 0.7):, : 2 * third]
-    assert pixels_near(plot_area, VIEW_BACKGROUND, tolerance=6) > 10000  # the plot
+    assert pixels_near(plot_area, VIEW_BACKGROUND, tolerance=6) > 10000  # the plot's background
+    assert pixels_near(plot_area, (90, 200, 250), tolerance=30) > 200  # and its first input curve
+    right_edge = rgb[:, -40:]
+    assert pixels_near(right_edge, (255, 255, 255), tolerance=2) < right_edge.size // 6  # all on screen

@@ -78,7 +78,8 @@ def test_switching_emotion_changes_the_next_transferred_gesture(open_window, qtb
     result = window.session.gestures[0]
     sad = forward_kinematics(result.outputs["sad"].angles)
     angry = forward_kinematics(result.outputs["angry"].angles)
-    assert np.abs(sad - angry).max() > 5.0  # the two emotions really differ for this gesture
+    n = min(len(sad), len(angry))
+    assert len(sad) != len(angry) or np.abs(sad[:n] - angry[:n]).max() > 5.0  # they really differ
 
     def nearest(clip: np.ndarray, pose: np.ndarray) -> float:
         return float(np.abs(clip - pose).max(axis=(1, 2)).min())
