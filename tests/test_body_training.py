@@ -29,7 +29,7 @@ from training.body import (
 BANDAI = Path(__file__).parent / "fixtures" / "body" / "bandai"
 SHARED = Path("/work/shared/datasets/bandai-namco-1-emotion")
 TINY = BodyTrainConfig(window_lengths=(20,), stride=5, iterations=6, batch_size=4, g_channels=4,
-                       g_res_blocks=1, d_channels=4)
+                       g_res_blocks=1, d_channels=4, lambda_pair=10.0)
 
 
 def test_samples_are_balanced_and_in_range() -> None:
@@ -37,10 +37,16 @@ def test_samples_are_balanced_and_in_range() -> None:
     assert {c.emotion for c in clips} == set(BODY_EMOTIONS) and {c.content for c in clips} == {"walk"}
     table = choose_k_per_content(clips, TINY)
     assert set(table) == {"walk"} and TINY.k_range[0] <= table["walk"]["k"] <= TINY.k_range[1]
-    images, labels, codec = build_samples(clips, 6, TINY)
-    assert images.shape[1:] == (3, 6, 42) and images.min() >= 0 and images.max() <= 1
+    data = build_samples(clips, 6, TINY)
+    images, labels = data.images, data.labels
+    assert images.shape[1:] == (3, 6, 42) and images.min() > -1e-6 and images.max() < 1 + 1e-6
     counts = np.bincount(labels, minlength=4)
     assert counts.min() == counts.max() > 0
+    # Phase pairs: every sample has a partner in each emotion, of its own length, and itself in its own.
+    assert (data.pairs >= 0).all()
+    assert all(labels[data.pairs[i, e]] == e for i in range(0, len(labels), 7) for e in range(4))
+    assert all(data.pairs[i, labels[i]] == i or np.array_equal(images[data.pairs[i, labels[i]]], images[i])
+               for i in range(len(labels)))
 
 
 def test_train_export_and_run_through_onnx(tmp_path: Path) -> None:
@@ -54,7 +60,7 @@ def test_train_export_and_run_through_onnx(tmp_path: Path) -> None:
     assert "CC BY-NC 4.0" in note and "Bandai Namco Research" in note
     bt = BodyTransfer.from_onnx(path)
     assert bt.codec.joint_names == model.codec.joint_names and bt.emotions == BODY_EMOTIONS
-    images, _, _ = build_samples(labelled_clips(clips), model.codec.k, TINY, codec=model.codec)
+    images = build_samples(labelled_clips(clips), model.codec.k, TINY, codec=model.codec).images
     cond = np.eye(4, dtype=np.float32)[np.arange(len(images[:8])) % 4]
     torch_out = translate(model.generator, images[:8], cond)
     np.testing.assert_allclose(bt.generator(images[:8], cond), torch_out, atol=1e-4)
@@ -67,7 +73,7 @@ class _IdentityModel:
     """Stand-in for a trained model: the identity generator over a codec fitted on the training clips."""
 
     def __init__(self, clips, config: BodyTrainConfig) -> None:
-        self.codec = build_samples(clips, 8, config)[2]
+        self.codec = build_samples(clips, 8, config).codec
         self.seconds = 0.0
 
     def transfer(self, mode: str = "delta") -> BodyTransfer:

@@ -103,3 +103,22 @@ def test_replay_recording_library_call_is_deterministic():
     b = replay_recording(golden.recording_path(sample), TableOneStandIn(), "sad", block=7)
     assert [g.segment.as_dict() for g in a.gestures] == [g.segment.as_dict() for g in b.gestures]
     assert len(a.gestures) == len(sample.actions)
+
+
+def test_ctrl_c_ends_a_run_cleanly_and_keeps_the_recording(tmp_path, model_file):
+    import signal
+    import time
+
+    out = tmp_path / "interrupted.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "emoglove", "run", "--device", "sim://?rate=120",
+                             "--to", "happy", "--out", str(out), "--model", str(model_file)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (out.exists() and out.stat().st_size > 20_000) and time.monotonic() < deadline:
+        time.sleep(0.2)  # recording frames
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 0, stderr
+    assert stdout.strip().splitlines()[-1].startswith("done:")
+    rec = read_recording(out)
+    assert not rec.truncated and len(rec.motion) > 100

@@ -64,8 +64,10 @@ class BodyTrainConfig:
     g_res_blocks: int = 2
     d_channels: int = 32
     normalization: str = "channel"
-    residual_output: bool = True  # the generator adds to its input: the identity from the first step
-    iterations: int = 1500
+    residual_output: bool = True  # the generator adds to its input
+    lr: float = 2e-4  # generator and critic (the paper: 1e-4)
+    lambda_pair: float = 10.0  # L1 to the phase-paired real window of the target emotion (paper: 0)
+    iterations: int = 2000
     batch_size: int = 16
     seed: int = 0
     threads: int = 1  # one thread: on two shared cores a second torch thread mostly waits (8x slower here)
@@ -73,7 +75,8 @@ class BodyTrainConfig:
     def stargan(self, image_shape: tuple[int, int, int], n_labels: int) -> StarGANConfig:
         return StarGANConfig(image_shape=image_shape, n_labels=n_labels, g_channels=self.g_channels,
                              g_res_blocks=self.g_res_blocks, d_channels=self.d_channels,
-                             residual_output=self.residual_output,
+                             residual_output=self.residual_output, lr_g=self.lr, lr_d=self.lr,
+                             lambda_pair=self.lambda_pair,
                              iterations=self.iterations, batch_size=self.batch_size, seed=self.seed,
                              threads=self.threads, log_every=100)
 
@@ -120,22 +123,48 @@ def choose_k_per_content(clips: Sequence[BodyClip], config: BodyTrainConfig) -> 
     return table
 
 
+@dataclass
+class BodySamples:
+    """Training images (N, 3, k, 2J), labels (N,), phase pairs (N, E) (-1: none) and the codec."""
+
+    images: np.ndarray
+    labels: np.ndarray
+    pairs: np.ndarray
+    codec: BodyCodec
+
+
 def build_samples(clips: Sequence[BodyClip], k: int, config: BodyTrainConfig,
-                  codec: BodyCodec | None = None) -> tuple[np.ndarray, np.ndarray, BodyCodec]:
-    """(images (N, 3, k, 2J), labels (N,), codec) from every window of every clip, emotions balanced."""
+                  codec: BodyCodec | None = None) -> BodySamples:
+    """Every window of every clip as an image, emotions balanced, with phase pairs.
+
+    Pairs (for ``lambda_pair``): window i of a take is paired, in each emotion, with the window of the
+    same length in that emotion's take of the same content whose centre lies at the nearest relative
+    position in the take (the takes are one action, or steady locomotion, from start to end).
+    """
     joints = body_joints(clips[0].motion)
     names = [clips[0].motion.names[j] for j in joints]
-    windows, labels = [], []
+    windows, labels, meta = [], [], []
     for c in clips:
         if [c.motion.names[j] for j in joints] != names:
             raise ValueError(f"{c.name}: skeleton differs from {clips[0].name}")
         for a, b in cut_windows(c, config.window_lengths, config.stride):
             windows.append(keyframe_window(c.positions[a:b, joints], c.frame_time, k))
             labels.append(BODY_EMOTIONS.index(c.emotion))
+            meta.append((c.content, b - a, (a + b) / 2 / c.n_frames))
     if codec is None:
         codec = BodyCodec.fit(names, windows, clips[0].frame_time, config.normalization)
     images = np.stack([codec.encode(w) for w in windows])
     labels_arr = np.array(labels)
+    base_pairs = np.full((len(windows), len(BODY_EMOTIONS)), -1)
+    groups: dict[tuple, list[int]] = {}
+    for i, (content, length, _) in enumerate(meta):
+        groups.setdefault((content, length, labels[i]), []).append(i)
+    for i, (content, length, phase) in enumerate(meta):
+        for e in range(len(BODY_EMOTIONS)):
+            cand = groups.get((content, length, e), [])
+            if cand:
+                base_pairs[i, e] = cand[int(np.argmin([abs(meta[j][2] - phase) for j in cand]))]
+        base_pairs[i, labels[i]] = i
     # Balance: repeat each emotion's windows up to the largest emotion's count (seeded).
     rng = np.random.default_rng(config.seed)
     counts = np.bincount(labels_arr, minlength=len(BODY_EMOTIONS))
@@ -145,7 +174,9 @@ def build_samples(clips: Sequence[BodyClip], k: int, config: BodyTrainConfig,
         if len(own):
             idx.append(np.concatenate([own, rng.choice(own, counts.max() - len(own))]))
     order = np.concatenate(idx)
-    return images[order], labels_arr[order], codec
+    first = {int(base): pos for pos, base in reversed(list(enumerate(order)))}  # base index -> a row
+    pairs = np.array([[first.get(int(j), -1) if j >= 0 else -1 for j in base_pairs[i]] for i in order])
+    return BodySamples(images[order], labels_arr[order], pairs, codec)
 
 
 def train_body(clips: Sequence[BodyClip], config: BodyTrainConfig, progress: bool = True) -> BodyModel:
@@ -157,10 +188,10 @@ def train_body(clips: Sequence[BodyClip], config: BodyTrainConfig, progress: boo
         raise ValueError("no content has all four emotions")
     k_table = choose_k_per_content(train, config)
     k = max(v["k"] for v in k_table.values())
-    images, labels, codec = build_samples(train, k, config)
-    result = train_stargan(images, labels, config.stargan(codec.image_shape, len(BODY_EMOTIONS)),
-                           progress=progress)
-    return BodyModel(result.generator, codec, k_table, result.log, result.seconds, len(images))
+    data = build_samples(train, k, config)
+    gan = config.stargan(data.codec.image_shape, len(BODY_EMOTIONS))
+    result = train_stargan(data.images, data.labels, gan, progress=progress, pairs=data.pairs)
+    return BodyModel(result.generator, data.codec, k_table, result.log, result.seconds, len(data.images))
 
 
 def export_body_model(model: BodyModel, path: str | Path, config: BodyTrainConfig,

@@ -158,11 +158,16 @@ class MotionDataset:
                              [self.motions[i] for i in idx], self.codec)
 
 
-def make_codec(motions: Sequence[HandMotion], k: int = 9, layout: str = "angles+velocity"):
-    """A ``HandGestureCodec`` fitted (p_min/p_max) on ``motions``."""
+def make_codec(motions: Sequence[HandMotion], k: int = 9, layout: str = "angles+velocity",
+               norm_mode: str = "group"):
+    """A ``HandGestureCodec`` fitted (p_min/p_max) on ``motions``.
+
+    ``norm_mode``: "global" (the paper: one range for everything), "group" (angles and velocities
+    apart) or "channel" (one range per plane and joint, so small-range joints are not a few grey levels).
+    """
     from realtime.codec import HandGestureCodec
 
-    codec = HandGestureCodec(k=k, layout=layout)
+    codec = HandGestureCodec(k=k, layout=layout, norm_mode=norm_mode)
     codec.fit(list(motions))
     return codec
 

@@ -49,6 +49,7 @@ class EvalSpec:
     name: str = "shipped"
     config: StarGANConfig = field(default_factory=StarGANConfig)
     layout: str = "angles+velocity"
+    norm_mode: str = "group"
     k: int = 9
     performers: tuple[int, ...] = (0, 1, 2)
     train_seeds: tuple[int, ...] = (0, 1, 2, 3)
@@ -58,7 +59,8 @@ class EvalSpec:
     use_pairs: bool = False
 
     def fold_key(self, action: str) -> str:
-        blob = json.dumps({"config": self.config.to_dict(), "layout": self.layout, "k": self.k,
+        blob = json.dumps({"config": self.config.to_dict(), "layout": self.layout, "norm": self.norm_mode,
+                           "k": self.k,
                            "performers": self.performers, "train_seeds": self.train_seeds,
                            "actions": self.actions, "pairs": self.use_pairs, "fold": action},
                           sort_keys=True)
@@ -70,13 +72,14 @@ def spec_for_setup(setup: str, pairs: bool | None = None, performers: tuple[int,
     """The :class:`EvalSpec` of a named setup (``training.train.setup_config``); overrides its config."""
     from training.train import setup_config
 
-    config, layout, use_pairs = setup_config(setup, **overrides)
-    width = 54 if layout == "angles+velocity" else 27
-    config.image_shape = (3, 9, width)
-    use_pairs = use_pairs if pairs is None else pairs
-    if use_pairs and config.lambda_pair == 0:
-        config.lambda_pair = 10.0
-    return EvalSpec(name=setup, config=config, layout=layout, performers=performers, use_pairs=use_pairs)
+    s = setup_config(setup, **overrides)
+    use_pairs = s.pairs if pairs is None else pairs
+    if not use_pairs:
+        s.config.lambda_pair = 0.0
+    elif s.config.lambda_pair == 0:
+        s.config.lambda_pair = 10.0
+    return EvalSpec(name=setup, config=s.config, layout=s.layout, norm_mode=s.norm_mode,
+                    performers=performers, use_pairs=use_pairs)
 
 
 def _confusion(truth, predicted, emotions, targets) -> list[list[float]]:
@@ -163,7 +166,7 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
         it = tqdm(folds, desc=f"evaluate {spec.name} (folds)", unit="fold", leave=False)
     for action in it:
         fold_train = [m for m in train if m.meta["action"] != action]
-        codec = make_codec(fold_train, spec.k, spec.layout)
+        codec = make_codec(fold_train, spec.k, spec.layout, spec.norm_mode)
         data = build_dataset(fold_train, codec, emotions)
         gen = _fold_generator(spec, action, data, cache, progress)
         pca = PCABaseline().fit(data.images, data.labels, len(emotions))
@@ -191,7 +194,8 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
 
     target_labels = [r["target"] for r in rows]
     action_labels = [r["action"] for r in rows]
-    result: dict = {"setup": spec.name, "config": spec.config.to_dict(), "layout": spec.layout, "k": spec.k,
+    result: dict = {"setup": spec.name, "config": spec.config.to_dict(), "layout": spec.layout,
+                    "norm_mode": spec.norm_mode, "k": spec.k,
                     "emotions": list(emotions), "targets": targets,
                     "protocol": {"folds": len(folds), "inputs_per_fold": len(rows) // max(len(folds), 1)
                                  // len(targets), "transfers": len(rows),

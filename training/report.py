@@ -96,3 +96,35 @@ def write_report(result: dict, directory: str | Path) -> list[Path]:
         plt.close(fig)
         written.append(path)
     return written
+
+
+def comparison_table(results: dict[str, dict]) -> str:
+    """A markdown table of the headline figures, one column per setup (the README's side-by-side)."""
+    names = list(results)
+    rows = [
+        ("generator", lambda r: f"{r['config']['g_channels']} ch, {r['config']['g_res_blocks']} res blocks"
+         + (", label also at bottleneck" if r["config"]["label_at_bottleneck"] else "")
+         + (", residual" if r["config"].get("residual_output") else "")),
+        ("image layout / normalisation", lambda r: f"{r['layout']} ({r['config']['image_shape'][2]} cols), "
+         f"{r.get('norm_mode', '?')} p_min/p_max, {'8-bit' if r['config']['quantize_input'] else 'float'}"),
+        ("pair loss (L1 to ground truth)", lambda r: f"{r['config']['lambda_pair']:g}"
+         if r["protocol"]["pairs"] else "no"),
+        ("critic steps per fold model", lambda r: str(r["protocol"]["fold_iterations"])),
+        ("captured: emotion accuracy", lambda r: f"{r['captured']['emotion_accuracy']:.3f}"),
+        ("transferred: emotion accuracy", lambda r: f"{r['transferred']['emotion_accuracy']:.3f}"),
+        ("transferred: action accuracy", lambda r: f"{r['transferred']['action_accuracy']:.3f}"),
+        ("transferred: gt error (deg)", lambda r: f"{r['transferred']['gt_error_deg']:.2f}"),
+        ("identity: gt error (deg)", lambda r: f"{r['identity']['gt_error_deg']:.2f}"),
+        ("PCA: gt error (deg) / emotion accuracy", lambda r: f"{r['pca']['gt_error_deg']:.2f} / "
+         f"{r['pca']['emotion_accuracy']:.3f}"),
+        ("duration ratio angry / sad (ground truth)", _duration_cell),
+    ]
+    out = ["| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for label, fn in rows:
+        out.append(f"| {label} | " + " | ".join(fn(results[n]) for n in names) + " |")
+    return "\n".join(out)
+
+
+def _duration_cell(r: dict) -> str:
+    out, gt = r["transferred"]["duration_ratio"], r["ground_truth"]["duration_ratio"]
+    return f"{out['angry']:.2f} / {out['sad']:.2f} ({gt['angry']:.2f} / {gt['sad']:.2f})"

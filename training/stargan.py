@@ -47,7 +47,7 @@ class StarGANConfig:
     d_channels: int = 32
     d_layers: int | None = None  # None: as many stride-2 layers as the padded image allows (>= 3 rows left)
     quantize_input: bool = False  # the paper's 8-bit BMP images: round inputs to 1/255
-    iterations: int = 3000
+    iterations: int = 2000
     batch_size: int = 16
     lr_g: float = 1e-4
     lr_d: float = 1e-4

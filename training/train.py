@@ -31,18 +31,33 @@ from training.stargan import StarGANConfig, count_parameters, train_stargan
 MODEL_VERSION = "1"
 
 
-def setup_config(setup: str, image_shape: tuple[int, int, int] = (3, 9, 54), **overrides) -> tuple[
-        StarGANConfig, str, bool]:
-    """(config, codec layout, use ground-truth pairs) of a named setup; ``overrides`` replace fields."""
+@dataclass
+class Setup:
+    """A named training setup: network/schedule config, codec layout and normalisation, pair loss."""
+
+    config: StarGANConfig
+    layout: str
+    norm_mode: str
+    pairs: bool
+
+
+def setup_config(setup: str, image_shape: tuple[int, int, int] | None = None, **overrides) -> Setup:
+    """The named setup ("shipped" or "paper"); ``overrides`` replace config fields.
+
+    paper: StarGAN generator as published (64 channels, 6 residual blocks, label at the input), 8-bit
+    input, the angle-only layout with one global p_min/p_max, no pair loss.
+    shipped: a smaller generator (24 channels, 3 blocks) that adds the label again at the bottleneck and
+    learns a residual from the identity, float input, the angle+velocity layout with one p_min/p_max per
+    channel, and an L1 loss toward the ground-truth emotional version where the data has one.
+    """
     if setup == "paper":
-        return StarGANConfig.paper(image_shape=image_shape, **overrides), "angles", False
+        shape = image_shape or (3, 9, 27)
+        return Setup(StarGANConfig.paper(image_shape=shape, **overrides), "angles", "global", False)
     if setup == "shipped":
-        return StarGANConfig(image_shape=image_shape, **overrides), "angles+velocity", SHIPPED_PAIRS
+        shape = image_shape or (3, 9, 54)
+        overrides.setdefault("lambda_pair", 10.0)
+        return Setup(StarGANConfig(image_shape=shape, **overrides), "angles+velocity", "channel", True)
     raise BadInput(f"unknown setup {setup!r}; expected one of: {', '.join(SETUPS)}")
-
-
-#: Whether the shipped setup adds the L1 loss to ground-truth pairs (kept only if the evaluation says so).
-SHIPPED_PAIRS = True
 
 
 @dataclass
@@ -60,9 +75,9 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
                               ("g_channels", args.g_channels), ("g_res_blocks", args.res_blocks)):
         if value is not None:
             overrides[field_name] = value
-    _, layout, pairs = setup_config(args.setup, **overrides)
-    layout = args.layout or layout
-    pairs = pairs if args.pairs is None else args.pairs
+    setup = setup_config(args.setup, **overrides)
+    layout = args.layout or setup.layout
+    pairs = setup.pairs if args.pairs is None else args.pairs
     actions = [check_action(a.strip()) for a in args.actions.split(",") if a.strip()]
     progress = not args.quiet
     motions = []
@@ -75,10 +90,13 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
         motions += labelled_recordings(label_file)
     if not motions:
         raise BadInput("no training data: drop --no-synthetic or give --corpus / --labels")
-    codec = make_codec(motions, args.k, layout)
+    codec = make_codec(motions, args.k, layout, setup.norm_mode)
     data = build_dataset(motions, codec, EMOTIONS, progress=progress)
-    config, _, _ = setup_config(args.setup, image_shape=tuple(data.images.shape[1:]), **overrides)
-    config.lambda_pair = config.lambda_pair or (10.0 if pairs else 0.0)
+    config = setup_config(args.setup, image_shape=tuple(data.images.shape[1:]), **overrides).config
+    if not pairs:
+        config.lambda_pair = 0.0
+    elif config.lambda_pair == 0:
+        config.lambda_pair = 10.0
     result = train_stargan(data.images, data.labels, config, progress=progress,
                            pairs=data.pairs() if pairs else None)
     import torch.distributed as dist
@@ -88,6 +106,7 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
     world = dist.get_world_size() if dist.is_available() and dist.is_initialized() else 1
     out = Path(args.out)
     training_info = {"setup": args.setup, "seed": args.seed, "layout": layout, "pairs": bool(pairs),
+                     "norm_mode": setup.norm_mode,
                      "clips": len(data), "synthetic": not args.no_synthetic, "performers": args.performers,
                      "seeds": args.seeds, "actions": actions, "labels": [str(p) for p in args.labels],
                      "processes": world, "seconds": round(result.seconds, 1),

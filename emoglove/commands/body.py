@@ -55,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _data_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dataset", default=None, metavar="DIR",
                    help="the Bandai-Namco subset (default /work/shared/datasets/bandai-namco-1-emotion)")
-    p.add_argument("--iterations", type=int, default=None, metavar="N", help="critic steps (default 1500)")
+    p.add_argument("--iterations", type=int, default=None, metavar="N", help="critic steps (default 2000)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
 
 
