@@ -96,6 +96,6 @@ def test_evaluation_report_on_the_shared_clips() -> None:
     speeds = list(walk["delta"]["transferred_speed"].values())
     assert max(speeds) - min(speeds) < 0.05 * walk["real_speed"]["neutral"]
     assert walk["real_order"] == ["angry", "happy", "neutral", "sad"]  # the paper's ordering, on real walks
-    assert report["direction_agreement"]["of"] == 6 and set(report["modes"]) == {"delta", "raw"}
+    assert report["direction_agreement"]["of"] == 6 and set(report["modes"]) == {"delta", "posture", "raw"}
     assert 0.0 <= report["classifier"]["real_accuracy"] <= 1.0
     np.testing.assert_allclose(np.array(report["classifier"]["real_confusion"]).sum(axis=1), 1.0)

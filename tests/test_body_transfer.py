@@ -162,6 +162,15 @@ def test_shipped_model_is_there_with_its_attribution() -> None:
     bt = BodyTransfer.from_onnx()
     assert bt.emotions == ("angry", "happy", "neutral", "sad")
     assert bt.codec.joint_names[0] == "Hips" and bt.codec.n_joints == 21
+    # Delta mode: the neutral target changes nothing but the keyframing (x + G(x, n) - G(x, n) = x).
+    m = read_bvh(WALK)
+    pos, _ = forward_kinematics(m)
+    r = bt.transfer(m, "neutral")
+    n = min(len(r.positions), m.n_frames)
+    j = body_joints(m)
+    assert np.linalg.norm(r.positions[:n, j] - pos[:n, j], axis=-1).mean() < 1.0
+    angry = bt.transfer(m, "angry")
+    assert np.isfinite(angry.positions).all() and angry.motion.names == m.names
 
 
 def test_cli_transfer_writes_a_bvh_that_bvhio_loads(tmp_path: Path) -> None:

@@ -94,7 +94,7 @@ def test_evaluate_json_prints_one_object(monkeypatch, capsys):
 
     seen = {}
 
-    def fake_evaluate(spec, cache_dir=None, progress=True, keep_examples=False):
+    def fake_evaluate(spec, cache_dir=None, progress=True, keep_examples=False, model_path=None):
         seen["spec"] = spec
         return {"setup": spec.name, "captured": {"emotion_accuracy": 1.0}, "_examples": {}}
 

@@ -14,9 +14,12 @@ from training.stargan import Generator, StarGANConfig, translate
                                                      ((3, 13, 132), 4, True)])
 def test_onnx_matches_torch_on_random_inputs(tmp_path, shape, labels, bottleneck):
     cfg = StarGANConfig(image_shape=shape, n_labels=labels, g_channels=8, g_res_blocks=2,
-                        label_at_bottleneck=bottleneck)
+                        label_at_bottleneck=bottleneck, label_shift=bottleneck)
     torch.manual_seed(1)
     gen = Generator(cfg).eval()
+    with torch.no_grad():  # random weights everywhere (the residual's last layer starts at zero)
+        for p in gen.parameters():
+            p.add_(torch.randn_like(p) * 0.05)
     path = export_onnx(gen, tmp_path / "g.onnx", {"emotions": [f"e{i}" for i in range(labels)]})
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     rng = np.random.default_rng(0)

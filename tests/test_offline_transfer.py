@@ -152,12 +152,14 @@ def test_transfer_folder_library_call(tmp_path, session):
 # -- with the shipped model ---------------------------------------------------------------------------
 
 def _range_and_duration(motion, spans, key):
-    """Mean over gestures of the range of motion (mean over channels of max - min, degrees) and duration."""
+    """Mean over gestures of the range of motion (the corpus' own measure: summed 5-95 % span of the
+    finger, thumb and wrist channels, glove_io.synth.metrics) and of the duration."""
+    from glove_io.synth.metrics import range_of_motion
+
     ranges, durations = [], []
     for s in spans:
-        m = (motion.times >= s[f"{key}_start_s"]) & (motion.times <= s[f"{key}_end_s"])
-        flat = motion.flat[m]
-        ranges.append(np.mean(flat.max(axis=0) - flat.min(axis=0)))
+        m = np.flatnonzero((motion.times >= s[f"{key}_start_s"]) & (motion.times <= s[f"{key}_end_s"]))
+        ranges.append(range_of_motion(motion.slice(m[0], m[-1] + 1)))
         durations.append(s[f"{key}_end_s"] - s[f"{key}_start_s"])
     return np.mean(ranges), np.mean(durations)
 

@@ -25,12 +25,19 @@ def test_generator_keeps_the_image_shape_and_range(shape, labels):
 
 
 def test_the_label_changes_the_output():
-    cfg = StarGANConfig(image_shape=(3, 9, 54), n_labels=5, **SMALL)
+    cfg = StarGANConfig(image_shape=(3, 9, 54), n_labels=5, residual_output=False, **SMALL)
     gen = Generator(cfg).eval()
     x = torch.rand(1, 3, 9, 54).expand(5, -1, -1, -1)
     with torch.no_grad():
         y = gen(x, torch.eye(5))
     assert float((y[0] - y[1]).abs().max()) > 1e-4
+
+
+def test_a_residual_generator_starts_as_the_identity():
+    gen = Generator(StarGANConfig(image_shape=(3, 9, 54), residual_output=True, **SMALL)).eval()
+    x = torch.rand(2, 3, 9, 54)
+    with torch.no_grad():
+        torch.testing.assert_close(gen(x, torch.eye(5)[:2]), x, atol=1e-6, rtol=0)
 
 
 def test_instance_norm_keeps_no_running_statistics():
@@ -92,3 +99,22 @@ def test_bad_shapes_are_refused():
         train_stargan(images[:, :, :, :27], labels, StarGANConfig(**SMALL), progress=False)
     with pytest.raises(ValueError, match="labels"):
         train_stargan(images, labels + 10, StarGANConfig(**SMALL), progress=False)
+
+
+def test_label_shift_prior_fits_a_per_pixel_affine_map_from_pairs():
+    """Targets made as a known affine map of the sources: the prior alone reproduces them."""
+    rng = np.random.default_rng(2)
+    n = 12
+    src = rng.uniform(0.3, 0.7, (n, 3, 9, 54)).astype(np.float32)
+    images = np.concatenate([src, 0.5 + 1.5 * (src - 0.5) + 0.05]).astype(np.float32)  # label 2, label 0
+    labels = np.array([2] * n + [0] * n)
+    pairs = -np.ones((2 * n, 5), dtype=np.int64)
+    pairs[:n, 0], pairs[:n, 2] = np.arange(n, 2 * n), np.arange(n)
+    cfg = StarGANConfig(label_shift=True, **SMALL)
+    gen = Generator(cfg).eval()
+    gen.init_shift(images, labels, pairs)
+    with torch.no_grad():
+        out = gen(torch.from_numpy(src), torch.eye(5)[[0] * n]).numpy()
+        same = gen(torch.from_numpy(src), torch.eye(5)[[2] * n]).numpy()
+    np.testing.assert_allclose(out, images[n:], atol=2e-3)
+    np.testing.assert_allclose(same, src, atol=1e-5)  # the reference label stays the identity

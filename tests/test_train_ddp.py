@@ -76,7 +76,8 @@ def test_reproduce_the_shipped_model(tmp_path):
     shipped = ROOT / "realtime" / "models" / "hand_stargan.onnx"
     meta = read_metadata(shipped)
     out = tmp_path / "hand_stargan.onnx"
-    assert main(["train", "--out", str(out), "--seed", str(meta["training"]["seed"]), "--quiet"]) == 0
+    assert main(["train", "--out", str(out), "--seed", str(meta["training"]["seed"]), "--threads", "1",
+                 "--quiet"]) == 0
     a, b = EmotionTransfer(shipped), EmotionTransfer(out)
     x = np.random.default_rng(0).random((5, *a.image_shape), dtype=np.float32)
     c = np.eye(5, dtype=np.float32)

@@ -19,6 +19,9 @@ from training.stargan import Generator, StarGANConfig, translate
 def _export(path, shape=(3, 9, 54), labels=5, emotions=EMOTIONS, **meta):
     torch.manual_seed(0)
     gen = Generator(StarGANConfig(image_shape=shape, n_labels=labels, g_channels=8, g_res_blocks=1)).eval()
+    with torch.no_grad():  # random weights everywhere (the residual's last layer starts at zero)
+        for p in gen.parameters():
+            p.add_(torch.randn_like(p) * 0.05)
     export_onnx(gen, path, {"emotions": list(emotions)[:labels], **meta})
     return gen
 
@@ -131,4 +134,4 @@ def test_bad_codec_metadata_is_bad_model(tmp_path):
     _set_meta(tmp_path / "m.onnx", "codec", '{"format": "something-else"}')
     et = EmotionTransfer(tmp_path / "m.onnx")
     with pytest.raises(BadModel, match="codec"):
-        et.codec
+        _ = et.codec

@@ -11,7 +11,12 @@ k: per content, the smallest k in 4..16 whose PCHIP reconstruction of its 30-fra
 of these over the training contents.
 
 Generator and schedule: engineer E's generic :func:`training.stargan.train_stargan` with a small
-configuration (16 generator channels, 2 residual blocks; 1500 critic steps, batch 16), seeded.
+configuration (16 generator channels, 2 residual blocks, residual output; 2000 critic steps, batch 16,
+Adam 2e-4), seeded, one torch thread (about 6 minutes on the shared 2-core machine). Not in the paper: an
+L1 loss (weight 10, E's ``lambda_pair``) to the *phase-paired* real window of the target emotion (same
+content, same window length, nearest relative position in the take), kept because the leave-content-out
+evaluation shows it better (docs/body.md); ``BodyTrainConfig.paper()`` / ``--paper`` is the paper's
+losses (no pairs, Adam 1e-4).
 
 Evaluation (leave-content-out, as the paper holds whole motion types out): for each labelled content,
 a model trained without it transfers the content's neutral take to every emotion. Figures per content:
@@ -71,6 +76,17 @@ class BodyTrainConfig:
     batch_size: int = 16
     seed: int = 0
     threads: int = 1  # one thread: on two shared cores a second torch thread mostly waits (8x slower here)
+    # Speed stage (not in the paper), after the adversarial steps: generator-only steps on the pair L1
+    # plus a log-L1 between the delta output's mean velocity-column speed and the paired real window's.
+    speed_steps: int = 600
+    lambda_speed: float = 5.0
+    speed_lr: float = 3e-3
+
+    @classmethod
+    def paper(cls, **overrides) -> BodyTrainConfig:
+        """The paper's losses and optimiser (no pair loss, Adam 1e-4); 1500 steps as our first run."""
+        return cls(**{"lr": 1e-4, "lambda_pair": 0.0, "iterations": 1500, "speed_steps": 0,
+                      "lambda_speed": 0.0, "speed_lr": 0.0, **overrides})
 
     def stargan(self, image_shape: tuple[int, int, int], n_labels: int) -> StarGANConfig:
         return StarGANConfig(image_shape=image_shape, n_labels=n_labels, g_channels=self.g_channels,
@@ -82,6 +98,16 @@ class BodyTrainConfig:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    def adversarial_dict(self) -> dict:
+        """The fields that decide the adversarial stage (the evaluation cache's key for it)."""
+        d = self.to_dict()
+        for name in _SPEED_FIELDS:
+            d.pop(name)
+        return d
+
+
+_SPEED_FIELDS = ("speed_steps", "lambda_speed", "speed_lr")
 
 
 @dataclass
@@ -179,8 +205,13 @@ def build_samples(clips: Sequence[BodyClip], k: int, config: BodyTrainConfig,
     return BodySamples(images[order], labels_arr[order], pairs, codec)
 
 
-def train_body(clips: Sequence[BodyClip], config: BodyTrainConfig, progress: bool = True) -> BodyModel:
-    """Train the body StarGAN on ``clips`` (the labelled ones are used; see the module docstring)."""
+def train_body(clips: Sequence[BodyClip], config: BodyTrainConfig, progress: bool = True,
+               adversarial: str | Path | None = None) -> BodyModel:
+    """Train the body StarGAN on ``clips`` (the labelled ones are used; see the module docstring).
+
+    ``adversarial``: an exported model of the same clips and adversarial configuration to start the
+    speed stage from instead of training the adversarial stage again (the evaluation's cache).
+    """
     from training.stargan import train_stargan
 
     train = labelled_clips(clips)
@@ -190,8 +221,47 @@ def train_body(clips: Sequence[BodyClip], config: BodyTrainConfig, progress: boo
     k = max(v["k"] for v in k_table.values())
     data = build_samples(train, k, config)
     gan = config.stargan(data.codec.image_shape, len(BODY_EMOTIONS))
-    result = train_stargan(data.images, data.labels, gan, progress=progress, pairs=data.pairs)
-    return BodyModel(result.generator, data.codec, k_table, result.log, result.seconds, len(data.images))
+    if adversarial is None:
+        result = train_stargan(data.images, data.labels, gan, progress=progress, pairs=data.pairs)
+        generator, log, seconds = result.generator, result.log, result.seconds
+    else:
+        generator, log, seconds = generator_from_onnx(adversarial, gan), [], _stage_seconds(adversarial)
+    if config.speed_steps > 0:
+        from training.body_speed import train_speed_stage, with_label_affine
+
+        generator = with_label_affine(generator, gan, data.images, data.labels, data.pairs)
+
+        t0 = time.perf_counter()
+        log = log + train_speed_stage(generator, data.images, data.labels, data.pairs, data.codec,
+                                      BODY_EMOTIONS.index("neutral"), config, progress)
+        seconds += time.perf_counter() - t0
+    return BodyModel(generator, data.codec, k_table, log, seconds, len(data.images))
+
+
+def generator_from_onnx(path: str | Path, gan: StarGANConfig):
+    """A torch generator with the weights of an exported one (same configuration)."""
+    import onnx
+    import torch
+    from onnx import numpy_helper
+
+    from training.stargan import Generator
+
+    gen = Generator(gan)
+    weights = {t.name: numpy_helper.to_array(t) for t in onnx.load(str(path)).graph.initializer}
+    state = gen.state_dict()
+    missing = [n for n, p in gen.named_parameters()
+               if p.requires_grad and n not in weights and n not in ("shift", "gain")]
+    if missing:
+        raise ValueError(f"{path}: no weights for {', '.join(missing[:3])}")
+    gen.load_state_dict({n: torch.from_numpy(weights[n].copy()) if n in weights else v
+                         for n, v in state.items()})
+    gen.eval()
+    return gen
+
+
+def _stage_seconds(path: str | Path) -> float:
+    seconds = Path(path).with_suffix(".seconds")
+    return float(seconds.read_text()) if seconds.is_file() else 0.0
 
 
 def export_body_model(model: BodyModel, path: str | Path, config: BodyTrainConfig,
@@ -265,7 +335,9 @@ def evaluate_body(
     """
     from training.classifiers import confusion_matrix
 
-    train_fn = train_fn or (lambda cs: train_body(cs, config, progress=progress))
+    default_train = train_fn is None
+    train_fn = train_fn or (lambda cs, adversarial=None: train_body(cs, config, progress=progress,
+                                                                    adversarial=adversarial))
     labelled = labelled_clips(clips)
     contents = list(contents or sorted({c.content for c in labelled}))
     joints = body_joints(labelled[0].motion)
@@ -276,7 +348,7 @@ def evaluate_body(
     for content in contents:
         train = [c for c in labelled if c.content != content]
         held = {c.emotion: c for c in labelled if c.content == content}
-        model = _cached_fold(train_fn, train, content, cache_dir, config)
+        model = _cached_fold(train_fn, train, content, cache_dir, config, resume=default_train)
         neutral = held["neutral"]
         real_speed = {e: _speed(held[e].positions, joints, ft) for e in BODY_EMOTIONS}
         # Classifier trained on the real takes of the other contents only, on features relative to the
@@ -373,13 +445,26 @@ class _OnnxFold:
         return BodyTransfer.from_onnx(self.path, mode=mode)
 
 
-def _cached_fold(train_fn, train, content: str, cache_dir, config: BodyTrainConfig):
+def _config_tag(d: dict) -> str:
+    import hashlib
+
+    return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:10]
+
+
+def _cached_fold(train_fn, train, content: str, cache_dir, config: BodyTrainConfig, resume: bool = False):
     if cache_dir is None:
         return train_fn(train)
-    path = Path(cache_dir) / f"body_without_{content}_seed{config.seed}_it{config.iterations}.onnx"
+    # One file per content and config; a model without the speed stage is tagged by its adversarial
+    # fields alone, so a config with the speed stage can start from it.
+    stage = Path(cache_dir) / f"body_without_{content}_{_config_tag(config.adversarial_dict())}.onnx"
+    path = (Path(cache_dir) / f"body_without_{content}_{_config_tag(config.to_dict())}.onnx"
+            if config.speed_steps > 0 else stage)
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
-        model = train_fn(train)
+        if resume and config.speed_steps > 0 and stage.is_file():
+            model = train_fn(train, adversarial=stage)
+        else:
+            model = train_fn(train)
         export_body_model(model, path, config, sorted({c.content for c in train}))
         path.with_suffix(".seconds").write_text(str(model.seconds))
     return _OnnxFold(path, float(path.with_suffix(".seconds").read_text()))

@@ -77,7 +77,7 @@ def spec_for_setup(setup: str, pairs: bool | None = None, performers: tuple[int,
     if not use_pairs:
         s.config.lambda_pair = 0.0
     elif s.config.lambda_pair == 0:
-        s.config.lambda_pair = 10.0
+        s.config.lambda_pair = 100.0
     return EvalSpec(name=setup, config=s.config, layout=s.layout, norm_mode=s.norm_mode,
                     performers=performers, use_pairs=use_pairs)
 
@@ -133,10 +133,13 @@ def _fold_generator(spec: EvalSpec, action: str, data, cache_dir: Path | None, p
 
 
 def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool = True,
-             keep_examples: bool = False) -> dict:
+             keep_examples: bool = False, model_path: str | Path | None = None) -> dict:
     """Run the leave-one-action-out evaluation; returns the figures as a JSON-ready dict.
 
-    With ``keep_examples`` the dict also holds ``_examples`` (motions for the report's plots; not JSON).
+    With ``model_path`` (an exported ONNX model) no fold models are trained: that model transfers the
+    test gestures of every action (held-out performances of actions it was trained on, so this is an
+    in-distribution check, not the leave-one-action-out figure). With ``keep_examples`` the dict also holds
+    ``_examples`` (motions for the report's plots; not JSON).
     """
     cache = Path(cache_dir) if cache_dir else None
     emotions = EMOTIONS
@@ -164,33 +167,45 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
         from tqdm import tqdm
 
         it = tqdm(folds, desc=f"evaluate {spec.name} (folds)", unit="fold", leave=False)
+    transfer = None
+    if model_path is not None:
+        from realtime.transfer import EmotionTransfer
+
+        transfer = EmotionTransfer(model_path)
+        folds = it = (None,)
     for action in it:
         fold_train = [m for m in train if m.meta["action"] != action]
-        codec = make_codec(fold_train, spec.k, spec.layout, spec.norm_mode)
-        data = build_dataset(fold_train, codec, emotions)
-        gen = _fold_generator(spec, action, data, cache, progress)
-        pca = PCABaseline().fit(data.images, data.labels, len(emotions))
-        inputs = [m for m in test if m.meta["action"] == action and m.meta["emotion"] == SOURCE]
+        if transfer is None:
+            codec = make_codec(fold_train, spec.k, spec.layout, spec.norm_mode)
+            data = build_dataset(fold_train, codec, emotions)
+            gen = _fold_generator(spec, action, data, cache, progress)
+        else:
+            codec = transfer.codec
+            data = build_dataset(fold_train, codec, emotions)
+        pca = PCABaseline().fit(np.clip(data.images, 0, 1), data.labels, len(emotions))
+        inputs = [m for m in test if m.meta["action"] in (action, *(spec.actions if action is None else ()))
+                  and m.meta["emotion"] == SOURCE]
         x = np.clip(np.stack([codec.encode(m) for m in inputs]).astype(np.float32), 0, 1)
         judged_inputs = _round_trip(judge_codec, inputs)
         for t in targets:
             src = [emotions.index(SOURCE)] * len(inputs)
             trg = [emotions.index(t)] * len(inputs)
-            g_img = translate(gen, x, np.eye(len(emotions), dtype=np.float32)[trg])
+            conds = np.eye(len(emotions), dtype=np.float32)[trg]
+            g_img = translate(gen, x, conds) if transfer is None else transfer.transfer_images(x, conds)
             p_img = pca.transfer(x, src, trg)
             for i, m in enumerate(inputs):
-                truth = by_key[(action, m.meta["performer"], m.meta["seed"], t)]
+                truth = by_key[(m.meta["action"], m.meta["performer"], m.meta["seed"], t)]
                 out_g = decode_like(codec, g_img[i], m)
                 out_p = decode_like(codec, p_img[i], m)
                 outputs["stargan"].append(out_g)
                 outputs["pca"].append(out_p)
                 outputs["identity"].append(m)  # the unchanged input, as it was captured
                 truths.append(truth)
-                rows.append({"action": action, "target": t, "input": m, "truth": truth,
+                rows.append({"action": m.meta["action"], "target": t, "input": m, "truth": truth,
                              "reference": judged_inputs[i]})
-                if keep_examples and i == 0:
-                    examples.setdefault(action, {})[t] = {"input": m, "output": out_g, "truth": truth,
-                                                         "pca": out_p}
+                per_action = examples.setdefault(m.meta["action"], {}) if keep_examples else {}
+                if keep_examples and t not in per_action:  # the first performance of each action
+                    per_action[t] = {"input": m, "output": out_g, "truth": truth, "pca": out_p}
 
     target_labels = [r["target"] for r in rows]
     action_labels = [r["action"] for r in rows]
@@ -201,7 +216,8 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
                                  // len(targets), "transfers": len(rows),
                                  "performers": list(spec.performers), "train_seeds": list(spec.train_seeds),
                                  "test_seeds": list(spec.test_seeds), "judge_seeds": list(spec.judge_seeds),
-                                 "fold_iterations": spec.config.iterations, "pairs": spec.use_pairs}}
+                                 "fold_iterations": spec.config.iterations, "pairs": spec.use_pairs,
+                                 "model": None if model_path is None else str(model_path)}}
     references = [r["reference"] for r in rows]
     truth_judged = _round_trip(judge_codec, truths)
     cap_pred = emo_clf.predict(truth_judged, references)

@@ -44,6 +44,8 @@ class StarGANConfig:
     g_res_blocks: int = 3
     label_at_bottleneck: bool = True
     residual_output: bool = True
+    label_shift: bool = False  # learnt per-label, per-pixel affine map of the input (see Generator)
+    shift_reference: int = 2  # the label whose mean is the zero of the offsets ("neutral" in EMOTIONS)
     d_channels: int = 32
     d_layers: int | None = None  # None: as many stride-2 layers as the padded image allows (>= 3 rows left)
     quantize_input: bool = False  # the paper's 8-bit BMP images: round inputs to 1/255
@@ -66,6 +68,7 @@ class StarGANConfig:
     def paper(cls, **overrides) -> StarGANConfig:
         """The paper's setup: original StarGAN generator size, label at the input only, 8-bit input."""
         base = dict(g_channels=64, g_res_blocks=6, label_at_bottleneck=False, residual_output=False,
+                    label_shift=False,
                     d_channels=64, quantize_input=True, lambda_pair=0.0)
         base.update(overrides)
         return cls(**base)
@@ -115,6 +118,7 @@ class Generator(nn.Module):
         self.n_labels = config.n_labels
         self.pad_h, self.pad_w = padded_size(h) - h, padded_size(w) - w
         self.label_at_bottleneck = config.label_at_bottleneck
+        self.shift_reference = config.shift_reference
         self.residual_output = config.residual_output
         ch, e = config.g_channels, config.n_labels
         self.encoder = nn.Sequential(
@@ -133,6 +137,13 @@ class Generator(nn.Module):
             nn.ConvTranspose2d(ch * 2, ch, 4, 2, 1, bias=False), _norm(ch), nn.ReLU(inplace=True),
             nn.Conv2d(ch, c, 7, 1, 3, bias=False), nn.Tanh(),
         )
+        # Per-label, per-pixel affine prior: x -> centre + gain_e * (x - centre) + shift_e, mixed by the
+        # condition; initialised from the data (init_shift) so training starts from a linear transfer.
+        self.label_shift = bool(config.label_shift)
+        hp, wp = padded_size(h), padded_size(w)
+        self.shift = nn.Parameter(torch.zeros(e, c, hp, wp), requires_grad=self.label_shift)
+        self.gain = nn.Parameter(torch.zeros(e, c, hp, wp), requires_grad=self.label_shift)  # gain - 1
+        self.register_buffer("centre", torch.zeros(c, hp, wp))
         if self.residual_output:
             # start as the identity map: the generator learns the emotion's change, not the whole gesture
             nn.init.zeros_(self.decoder[6].weight)
@@ -148,8 +159,44 @@ class Generator(nn.Module):
             z = self.bottleneck_in(torch.cat([z, cond.expand(-1, -1, z.shape[2], z.shape[3])], dim=1))
         y = self.decoder(self.res(z))
         if self.residual_output:
+            if self.label_shift:
+                c2 = cond[:, :, 0, 0]
+                gain = torch.einsum("be,echw->bchw", c2, self.gain)
+                y = y + gain * (x - self.centre) + torch.einsum("be,echw->bchw", c2, self.shift)
             y = torch.clamp(x + y, -1.0, 1.0)
         return (y[:, :, :h, :w] + 1.0) * 0.5
+
+
+    def init_shift(self, images: np.ndarray, labels: np.ndarray, pairs: np.ndarray | None = None) -> None:
+        """Initialise the per-label affine prior from the data, in the network's padded [-1, 1] space.
+
+        With ground-truth ``pairs`` ((N, E) indices), gain and shift are the per-pixel least-squares fit of
+        each label's version on the reference label's (neutral) version; without, gain is 1 and shift the
+        difference of the label means (the PCA baseline's mean shift).
+        """
+        ref = self.shift_reference
+        x = torch.from_numpy(np.asarray(images, np.float32)) * 2.0 - 1.0
+        if self.pad_h or self.pad_w:
+            x = F.pad(x, (0, self.pad_w, 0, self.pad_h), mode="replicate")
+        labels = np.asarray(labels)
+        src_idx = np.flatnonzero(labels == ref)
+        with torch.no_grad():
+            self.centre.copy_(x.mean(dim=0))
+            xs = x[torch.from_numpy(src_idx)] - self.centre
+            for e in range(self.n_labels):
+                if e == ref:  # the reference label stays the identity
+                    continue
+                if pairs is not None and len(src_idx) and np.all(pairs[src_idx, e] >= 0):
+                    xt = x[torch.from_numpy(pairs[src_idx, e])] - self.centre
+                    ms, mt = xs.mean(dim=0), xt.mean(dim=0)
+                    var = ((xs - ms) ** 2).mean(dim=0)
+                    g = ((xs - ms) * (xt - mt)).mean(dim=0) / (var + 1e-4)
+                    g = g.clamp(0.0, 3.0)
+                    self.gain[e] = g - 1.0
+                    self.shift[e] = mt - g * ms
+                elif np.any(labels == e):
+                    mean_e = x[torch.from_numpy(labels == e)].mean(dim=0)
+                    self.shift[e] = mean_e - self.centre - xs.mean(dim=0)
 
 
 class Discriminator(nn.Module):
@@ -238,6 +285,8 @@ def train_stargan(
     rng = np.random.default_rng(config.seed + 1000 * rank)
 
     gen, disc = Generator(config), Discriminator(config)
+    if config.label_shift:
+        gen.init_shift(images, labels, np.asarray(pairs) if pairs is not None else None)
     if world > 1:  # each rank its own gradient-penalty draws; weights stay rank 0's (DDP broadcasts)
         torch.manual_seed(config.seed + 1000 * rank + 1)
     g_model: nn.Module = gen

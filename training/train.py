@@ -31,6 +31,10 @@ from training.stargan import StarGANConfig, count_parameters, train_stargan
 MODEL_VERSION = "1"
 
 
+#: What the shipped setup changes in StarGANConfig's defaults (docs/evaluation/README.md says why).
+SHIPPED_OVERRIDES = {"label_shift": True, "lambda_pair": 100.0, "lambda_rec": 1.0, "iterations": 150}
+
+
 @dataclass
 class Setup:
     """A named training setup: network/schedule config, codec layout and normalisation, pair loss."""
@@ -47,15 +51,17 @@ def setup_config(setup: str, image_shape: tuple[int, int, int] | None = None, **
     paper: StarGAN generator as published (64 channels, 6 residual blocks, label at the input), 8-bit
     input, the angle-only layout with one global p_min/p_max, no pair loss.
     shipped: a smaller generator (24 channels, 3 blocks) that adds the label again at the bottleneck and
-    learns a residual from the identity, float input, the angle+velocity layout with one p_min/p_max per
-    channel, and an L1 loss toward the ground-truth emotional version where the data has one.
+    learns a residual on top of a per-label, per-pixel affine prior fitted to the ground-truth pairs
+    (``label_shift``), float input, the angle+velocity layout with one p_min/p_max per channel, an L1 loss
+    toward the ground-truth emotional version (weight 100), lambda_rec 1 and 150 critic steps.
     """
     if setup == "paper":
         shape = image_shape or (3, 9, 27)
         return Setup(StarGANConfig.paper(image_shape=shape, **overrides), "angles", "global", False)
     if setup == "shipped":
         shape = image_shape or (3, 9, 54)
-        overrides.setdefault("lambda_pair", 10.0)
+        for key, value in SHIPPED_OVERRIDES.items():
+            overrides.setdefault(key, value)
         return Setup(StarGANConfig(image_shape=shape, **overrides), "angles+velocity", "channel", True)
     raise BadInput(f"unknown setup {setup!r}; expected one of: {', '.join(SETUPS)}")
 
@@ -96,7 +102,7 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
     if not pairs:
         config.lambda_pair = 0.0
     elif config.lambda_pair == 0:
-        config.lambda_pair = 10.0
+        config.lambda_pair = 100.0
     result = train_stargan(data.images, data.labels, config, progress=progress,
                            pairs=data.pairs() if pairs else None)
     import torch.distributed as dist

@@ -1,7 +1,7 @@
 """Full-body emotion transfer on BVH (paper §3.1.2, §4.2.3): transfer, train, evaluate.
 
   emoglove body transfer IN.bvh --to EMOTION --out OUT.bvh|.npz|.csv [--strength F] [--model M.onnx]
-  emoglove body train [--dataset DIR] [--out M.onnx] [--iterations N] [--seed S]
+  emoglove body train [--dataset DIR] [--out M.onnx] [--iterations N] [--seed S] [--paper]
   emoglove body evaluate [--dataset DIR] [--contents walk,bow] [--iterations N] [--json] [--out R.json]
                          [--cache DIR]
 
@@ -57,6 +57,8 @@ def _data_arguments(p: argparse.ArgumentParser) -> None:
                    help="the Bandai-Namco subset (default /work/shared/datasets/bandai-namco-1-emotion)")
     p.add_argument("--iterations", type=int, default=None, metavar="N", help="critic steps (default 2000)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--paper", action="store_true",
+                   help="the paper's losses: no phase-pair L1, Adam 1e-4, 1500 steps (default: ours)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -67,7 +69,7 @@ def _config(args: argparse.Namespace):
     from glove_io.errors import BadInput
     from training.body import BodyTrainConfig
 
-    cfg = BodyTrainConfig(seed=args.seed)
+    cfg = BodyTrainConfig.paper(seed=args.seed) if args.paper else BodyTrainConfig(seed=args.seed)
     if args.iterations is not None:
         if args.iterations < 1:
             raise BadInput(f"--iterations must be positive, got {args.iterations}")

@@ -20,7 +20,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from training.options import SETUPS
 
     parser.add_argument("--setup", choices=SETUPS, default="shipped", help="the StarGAN setup to evaluate")
-    parser.add_argument("--iterations", type=int, help="critic steps per fold model (default: the setup's)")
+    parser.add_argument("--iterations", type=int,
+                        help="critic steps per fold model (default: the setup's; shipped 150)")
     parser.add_argument("--pairs", action=argparse.BooleanOptionalAction, default=None,
                         help="train fold models with the ground-truth pair loss (default: the setup's)")
     parser.add_argument("--performers", type=int, default=3, help="synthetic performers")
@@ -28,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, default=2, help="torch threads")
     parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="fold model cache directory")
     parser.add_argument("--no-cache", action="store_true", help="train every fold model afresh")
+    parser.add_argument("--model", type=Path, help="evaluate this ONNX model on held-out performances of "
+                        "all actions instead of leave-one-action-out fold models (in-distribution check)")
     parser.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     parser.add_argument("--report", type=Path, help="write evaluation.json and plots to this directory")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -42,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         overrides["iterations"] = args.iterations
     spec = spec_for_setup(args.setup, pairs=args.pairs, performers=tuple(range(args.performers)), **overrides)
     result = evaluate(spec, cache_dir=None if args.no_cache else args.cache, progress=not args.quiet,
-                      keep_examples=args.report is not None)
+                      keep_examples=args.report is not None, model_path=args.model)
     if args.report is not None:
         write_report(result, args.report)
     clean = {k: v for k, v in result.items() if not k.startswith("_")}
