@@ -3,7 +3,8 @@
 BRIEF §10: a few milliseconds on 2 cores and several times faster than torch eager. The ONNX side is the
 shipped model in ``realtime.transfer.EmotionTransfer`` (one warmed session, 2 intra-op threads); the torch
 side is ``training.stargan.Generator`` built from the model's own config metadata (same architecture and
-size; timing does not depend on the weight values), run under ``torch.no_grad`` with 2 threads.
+size; timing does not depend on the weight values), run under ``torch.no_grad`` with 2 threads, first
+and before any onnxruntime session exists (their thread pools slow each other down in one process).
 Figures are medians over ``repeats`` runs after warm-up, with interquartile spreads.
 """
 
@@ -34,33 +35,42 @@ def _time_ms(fn, repeats: int) -> list[float]:
 
 
 def bench(repeats: int = 50, model_path: str | None = None) -> dict:
-    from realtime.transfer import EmotionTransfer
+    from realtime.transfer import DEFAULT_MODEL, EmotionTransfer, read_model_metadata
 
-    et = EmotionTransfer(model_path)
-    n = len(et.emotions)
-    image = np.random.default_rng(0).random(et.image_shape, dtype=np.float32)
+    path = model_path or DEFAULT_MODEL
+    meta = read_model_metadata(path)
+    n = len(meta["emotions"])
+    image = np.random.default_rng(0).random(tuple(meta["image_shape"]), dtype=np.float32)
     images = np.repeat(image[None], n, axis=0)
-    conds = np.stack([et.condition(e) for e in et.emotions])
-    onnx_ms = _time_ms(lambda: et.transfer_images(images, conds), repeats)
-    result = {"transfer_ms": statistics.median(onnx_ms), "transfer_ms_spread": _iqr(onnx_ms)}
-    try:
+    conds = np.eye(n, dtype=np.float32)
+    result: dict = {}
+    try:  # torch first and alone: an onnxruntime session's threads in the process would slow it down
         import torch
 
         from training.stargan import Generator, StarGANConfig
     except ImportError:  # torch is the [train] extra
-        return result
-    torch.set_num_threads(2)
-    gen = Generator(StarGANConfig.from_dict(et.metadata["config"])).eval()
-    x, c = torch.from_numpy(images), torch.from_numpy(conds)
+        torch = None
+    if torch is not None:
+        torch.set_num_threads(2)
+        gen = Generator(StarGANConfig.from_dict(meta["config"])).eval()
+        x, c = torch.from_numpy(images), torch.from_numpy(conds)
 
-    def eager() -> None:
-        with torch.no_grad():
-            gen(x, c)
+        def eager() -> None:
+            with torch.no_grad():
+                gen(x, c)
 
-    eager_ms = _time_ms(eager, repeats)
-    result.update(torch_eager_ms=statistics.median(eager_ms), torch_eager_ms_spread=_iqr(eager_ms))
-    result["torch_over_onnx"] = result["torch_eager_ms"] / result["transfer_ms"]
+        eager_ms = _time_ms(eager, repeats)
+        result.update(torch_eager_ms=statistics.median(eager_ms), torch_eager_ms_spread=_iqr(eager_ms))
+    et = EmotionTransfer(path)
+    result.update(_onnx(et, images, conds, repeats))
+    if "torch_eager_ms" in result:
+        result["torch_over_onnx"] = result["torch_eager_ms"] / result["transfer_ms"]
     return result
+
+
+def _onnx(et, images: np.ndarray, conds: np.ndarray, repeats: int) -> dict:
+    onnx_ms = _time_ms(lambda: et.transfer_images(images, conds), repeats)
+    return {"transfer_ms": statistics.median(onnx_ms), "transfer_ms_spread": _iqr(onnx_ms)}
 
 
 if __name__ == "__main__":

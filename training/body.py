@@ -81,12 +81,15 @@ class BodyTrainConfig:
     speed_steps: int = 600
     lambda_speed: float = 5.0
     speed_lr: float = 3e-3
+    speed_eq6: bool = True  # also match the speed the keys play at (Eq. 6 durations), not only |v|
+    speed_init: str = "scale"  # the per-emotion prior: "scale" (velocities x r) or "pairs" (E's fit)
 
     @classmethod
     def paper(cls, **overrides) -> BodyTrainConfig:
         """The paper's losses and optimiser (no pair loss, Adam 1e-4); 1500 steps as our first run."""
         return cls(**{"lr": 1e-4, "lambda_pair": 0.0, "iterations": 1500, "speed_steps": 0,
-                      "lambda_speed": 0.0, "speed_lr": 0.0, **overrides})
+                      "lambda_speed": 0.0, "speed_lr": 0.0,
+                      "speed_eq6": False, "speed_init": "pairs", **overrides})
 
     def stargan(self, image_shape: tuple[int, int, int], n_labels: int) -> StarGANConfig:
         return StarGANConfig(image_shape=image_shape, n_labels=n_labels, g_channels=self.g_channels,
@@ -107,7 +110,7 @@ class BodyTrainConfig:
         return d
 
 
-_SPEED_FIELDS = ("speed_steps", "lambda_speed", "speed_lr")
+_SPEED_FIELDS = ("speed_steps", "lambda_speed", "speed_lr", "speed_eq6", "speed_init")
 
 
 @dataclass
@@ -229,7 +232,8 @@ def train_body(clips: Sequence[BodyClip], config: BodyTrainConfig, progress: boo
     if config.speed_steps > 0:
         from training.body_speed import train_speed_stage, with_label_affine
 
-        generator = with_label_affine(generator, gan, data.images, data.labels, data.pairs)
+        generator = with_label_affine(generator, gan, data.images, data.labels, data.pairs, data.codec,
+                                      config.speed_init)
 
         t0 = time.perf_counter()
         log = log + train_speed_stage(generator, data.images, data.labels, data.pairs, data.codec,

@@ -8,10 +8,12 @@ generator-only steps on two losses over the training windows and their phase pai
 real window of the target emotion at the nearest relative position):
 
 - the pair L1 of the adversarial stage (``lambda_pair``), which keeps the output near real motion;
-- ``lambda_speed`` x |log s(y) - log s(pair)|, where y = x + G(x, target) - G(x, neutral) is the
-  transfer's default ("delta") output and s the mean joint speed of an image's velocity columns in
+- ``lambda_speed`` x (|log s(y) - log s(pair)| + |log s6(y) - log s6(pair)|), where y = x + G(x,
+  target) - G(x, neutral) is the transfer's default ("delta") output, s the mean joint speed of an
+  image's velocity columns and s6 the speed it plays at (key path length over the Eq. 6 durations), in
   file units per second (decoded with the codec's ranges, so the per-column normalisation does not
-  weight fast and slow joints differently).
+  weight fast and slow joints differently). s alone let the positions shrink while the velocities
+  grew (faster keys, less travel: a slower clip).
 """
 
 from __future__ import annotations
@@ -27,7 +29,28 @@ def image_speed(images, p_min, span, n_joints: int):
     return torch.linalg.vector_norm(vel, dim=1).mean(dim=(1, 2))
 
 
-def with_label_affine(generator, gan, images: np.ndarray, labels: np.ndarray, pairs: np.ndarray):
+def clip_speed_eq6(images, p_min, span, n_joints: int):
+    """Mean joint speed (file units/s) the images play at: key path length over Eq. 6 key durations.
+
+    Positions from columns 0..J-1 (hips, then joints relative to it), durations per key interval from
+    the velocity columns, ``dt = (d . d) / (d . v)`` over all joints as
+    :func:`realtime.body.representation.durations_eq6` (clamped to 0.01..0.5 s, about its range).
+    """
+    import torch
+
+    f = images * span[:, None, :] + p_min[:, None, :]
+    hips = f[:, :, :, :1]
+    pos = torch.cat([hips, f[:, :, :, 1:n_joints] + hips], dim=3)
+    d = pos[:, :, 1:] - pos[:, :, :-1]  # (B, 3, k-1, J)
+    v = f[:, :, 1:, n_joints:]
+    dd, dv = (d * d).sum(dim=(1, 3)), (d * v).sum(dim=(1, 3))
+    dt = (dd / dv.clamp_min(1e-6)).clamp(0.01, 0.5)
+    path = torch.sqrt((d * d).sum(dim=1) + 1e-9).sum(dim=1).mean(dim=1)  # (B,) mean joint path
+    return path / dt.sum(dim=1)
+
+
+def with_label_affine(generator, gan, images: np.ndarray, labels: np.ndarray, pairs: np.ndarray,
+                      codec=None, init: str = "pairs"):
     """The generator with E's per-label, per-pixel affine prior switched on (``label_shift``).
 
     The adversarial generator gets its label as constant planes, which its instance norms mostly
@@ -42,8 +65,42 @@ def with_label_affine(generator, gan, images: np.ndarray, labels: np.ndarray, pa
     gen = Generator(dataclasses.replace(gan, label_shift=True))
     state = {n: v for n, v in generator.state_dict().items() if n not in ("shift", "gain", "centre")}
     gen.load_state_dict(state, strict=False)
-    gen.init_shift(images, labels, pairs)
+    if init == "pairs":
+        gen.init_shift(images, labels, pairs)
+    elif init == "scale":
+        _init_speed_scale(gen, images, labels, pairs, codec)
+    else:
+        raise ValueError(f"init must be 'pairs' or 'scale', got {init!r}")
     return gen
+
+
+def _init_speed_scale(gen, images: np.ndarray, labels: np.ndarray, pairs: np.ndarray, codec) -> None:
+    """Each emotion's prior: every velocity scaled by its median speed ratio to the neutral pair, poses kept.
+
+    v -> r v is affine in the normalised image whatever the direction of travel (a walk backwards
+    slows down too), where a per-pixel shift fitted on forward walks would not be.
+    """
+    import torch
+
+    ref = gen.shift_reference
+    j, w = codec.n_joints, 2 * codec.n_joints
+    x = torch.from_numpy(np.asarray(images, np.float32))
+    p_min = torch.tensor(codec.norm.p_min, dtype=torch.float32)
+    span = torch.tensor(codec.norm.p_max - codec.norm.p_min, dtype=torch.float32)
+    speed = image_speed(x, p_min, span, j).clamp_min(1e-3).numpy()
+    src = np.flatnonzero(labels == ref)
+    offset = 1.0 + 2.0 * p_min[:, j:w] / span[:, j:w]  # (3, J): the affine's constant per unit r - 1
+    with torch.no_grad():
+        gen.centre.zero_()
+        gen.gain.zero_()
+        gen.shift.zero_()
+        for e in range(gen.n_labels):
+            ok = src[pairs[src, e] >= 0]
+            if e == ref or not len(ok):
+                continue
+            r = float(np.median(speed[pairs[ok, e]] / speed[ok]))
+            gen.gain[e, :, :, j:w] = r - 1.0
+            gen.shift[e, :, :, j:w] = ((r - 1.0) * offset)[:, None, :]
 
 
 def train_speed_stage(generator, images: np.ndarray, labels: np.ndarray, pairs: np.ndarray, codec,
@@ -60,6 +117,7 @@ def train_speed_stage(generator, images: np.ndarray, labels: np.ndarray, pairs: 
     span = torch.tensor(codec.norm.p_max - codec.norm.p_min, dtype=torch.float32)
     j = codec.n_joints
     s_all = image_speed(x_all, p_min, span, j).clamp_min(1e-3)
+    s6_all = clip_speed_eq6(x_all, p_min, span, j).clamp_min(1e-3)
     n_labels = pairs.shape[1]
     eye = torch.eye(n_labels)
     opt = torch.optim.Adam(generator.parameters(), config.speed_lr, betas=(0.5, 0.999))
@@ -82,6 +140,9 @@ def train_speed_stage(generator, images: np.ndarray, labels: np.ndarray, pairs: 
         delta = x + fake - fake_src
         speed = (torch.log(image_speed(delta, p_min, span, j).clamp_min(1e-3))
                  - torch.log(s_all[tgt])).abs().mean()
+        if config.speed_eq6:
+            speed = speed + (torch.log(clip_speed_eq6(delta, p_min, span, j).clamp_min(1e-3))
+                             - torch.log(s6_all[tgt])).abs().mean()
         loss = config.lambda_pair * pair + config.lambda_speed * speed
         opt.zero_grad(set_to_none=True)
         loss.backward()

@@ -104,7 +104,8 @@ def comparison_table(results: dict[str, dict]) -> str:
     rows = [
         ("generator", lambda r: f"{r['config']['g_channels']} ch, {r['config']['g_res_blocks']} res blocks"
          + (", label also at bottleneck" if r["config"]["label_at_bottleneck"] else "")
-         + (", residual" if r["config"].get("residual_output") else "")),
+         + (", residual" if r["config"].get("residual_output") else "")
+         + (", per-label affine prior" if r["config"].get("label_shift") else "")),
         ("image layout / normalisation", lambda r: f"{r['layout']} ({r['config']['image_shape'][2]} cols), "
          f"{r.get('norm_mode', '?')} p_min/p_max, {'8-bit' if r['config']['quantize_input'] else 'float'}"),
         ("pair loss (L1 to ground truth)", lambda r: f"{r['config']['lambda_pair']:g}"
