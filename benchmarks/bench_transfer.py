@@ -34,7 +34,7 @@ def _time_ms(fn, repeats: int) -> list[float]:
     return out
 
 
-def bench(repeats: int = 50, model_path: str | None = None) -> dict:
+def bench(repeats: int = 50, model_path: str | None = None, paper_size: bool = True) -> dict:
     from realtime.transfer import DEFAULT_MODEL, EmotionTransfer, read_model_metadata
 
     path = model_path or DEFAULT_MODEL
@@ -65,7 +65,47 @@ def bench(repeats: int = 50, model_path: str | None = None) -> dict:
     result.update(_onnx(et, images, conds, repeats))
     if "torch_eager_ms" in result:
         result["torch_over_onnx"] = result["torch_eager_ms"] / result["transfer_ms"]
+    if paper_size and torch is not None:
+        result.update(_paper_size(images, conds, repeats))
     return result
+
+
+def _paper_size(images: np.ndarray, conds: np.ndarray, repeats: int) -> dict:
+    """The same comparison for the paper-sized generator (64 channels, 6 residual blocks), random weights.
+
+    The shipped generator is small (0.7 M parameters), so per-operator overhead, not arithmetic,
+    dominates both runtimes; this figure shows what the ratio is where the arithmetic matters.
+    """
+    import tempfile
+    from pathlib import Path
+
+    import onnxruntime as ort
+    import torch
+
+    from training.export import export_onnx
+    from training.stargan import Generator, StarGANConfig
+
+    config = StarGANConfig.paper(image_shape=tuple(images.shape[1:]), n_labels=len(conds))
+    gen = Generator(config).eval()
+    x, c = torch.from_numpy(images), torch.from_numpy(conds)
+
+    def eager() -> None:
+        with torch.no_grad():
+            gen(x, c)
+
+    eager_ms = _time_ms(eager, repeats)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = export_onnx(gen, Path(tmp) / "paper.onnx", {"emotions": [str(i) for i in range(len(conds))]})
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads, opts.inter_op_num_threads = 2, 1
+        session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        onnx_ms = _time_ms(lambda: session.run(None, {"image": images, "condition": conds}), repeats)
+    return {
+        "paper_size_torch_eager_ms": statistics.median(eager_ms),
+        "paper_size_transfer_ms": statistics.median(onnx_ms),
+        "paper_size_torch_over_onnx": statistics.median(eager_ms) / statistics.median(onnx_ms),
+        "paper_size_parameters": sum(p.numel() for p in gen.parameters()),
+    }
 
 
 def _onnx(et, images: np.ndarray, conds: np.ndarray, repeats: int) -> dict:

@@ -30,6 +30,8 @@ TARGETS: list[tuple[str, str, object, str]] = [
     ("bench_transfer", "transfer_ms", 5.0, "<="),
     ("bench_transfer", "torch_eager_ms", None, ""),
     ("bench_transfer", "torch_over_onnx", 3.0, ">="),
+    ("bench_transfer", "paper_size_transfer_ms", None, ""),
+    ("bench_transfer", "paper_size_torch_over_onnx", 3.0, ">="),
     ("bench_pipeline", "gesture_to_output_ms_p99", 10.0, "<="),
     ("bench_pipeline", "replay_realtime_factor", 200.0, ">="),
     ("bench_pipeline", "rss_growth_mb_per_hour", 20.0, "<="),

@@ -7,6 +7,7 @@ documented `emoglove body train`); the evaluation is exercised on the shared cli
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -22,14 +23,16 @@ from training.body import (
     choose_k_per_content,
     evaluate_body,
     export_body_model,
+    generator_from_onnx,
     labelled_clips,
     train_body,
 )
+from training.body_speed import clip_speed_eq6, image_speed
 
 BANDAI = Path(__file__).parent / "fixtures" / "body" / "bandai"
 SHARED = Path("/work/shared/datasets/bandai-namco-1-emotion")
 TINY = BodyTrainConfig(window_lengths=(20,), stride=5, iterations=6, batch_size=4, g_channels=4,
-                       g_res_blocks=1, d_channels=4, lambda_pair=10.0)
+                       g_res_blocks=1, d_channels=4, lambda_pair=10.0, speed_steps=5)
 
 
 def test_samples_are_balanced_and_in_range() -> None:
@@ -67,6 +70,48 @@ def test_train_export_and_run_through_onnx(tmp_path: Path) -> None:
     walk = next(c for c in clips if c.emotion == "neutral" and c.content == "walk")
     r = bt.transfer(walk.motion, "happy")
     assert r.motion.names == walk.motion.names and np.isfinite(r.positions).all()
+
+
+def test_speed_measures_of_real_images_match_the_clip_speed() -> None:
+    """Both speeds the speed stage matches (|v| and path over Eq. 6 durations) agree with the clips'."""
+    import torch
+
+    clips = labelled_clips(load_dataset(BANDAI))
+    data = build_samples(clips, 8, TINY)
+    p_min = torch.tensor(data.codec.norm.p_min, dtype=torch.float32)
+    span = torch.tensor(data.codec.norm.p_max - data.codec.norm.p_min, dtype=torch.float32)
+    x = torch.from_numpy(data.images)
+    s, s6 = image_speed(x, p_min, span, 21).numpy(), clip_speed_eq6(x, p_min, span, 21).numpy()
+    j = body_joints(clips[0].motion)
+    for e in BODY_EMOTIONS:
+        clip = next(c for c in clips if c.emotion == e)
+        real = mean_joint_speed(clip.positions[:, j], clip.frame_time)
+        own = data.labels == BODY_EMOTIONS.index(e)
+        assert np.median(s[own]) == pytest.approx(real, rel=0.25)
+        assert np.median(s6[own]) == pytest.approx(np.median(s[own]), rel=0.1)
+
+
+def test_speed_stage_makes_sad_slower_and_angry_faster(tmp_path: Path) -> None:
+    """On the fixture walks (real sad slower, real angry faster than neutral) the delta output follows."""
+    clips = load_dataset(BANDAI)
+    cfg = BodyTrainConfig(**{**TINY.to_dict(), "window_lengths": (20,), "speed_steps": 30})
+    model = train_body(clips, cfg, progress=False)
+    walk = next(c for c in clips if c.emotion == "neutral" and c.content == "walk")
+    j = body_joints(walk.motion)
+    bt = model.transfer()
+    speed = {e: mean_joint_speed(bt.transfer(walk.motion, e).positions[:, j], walk.frame_time)
+             for e in ("angry", "neutral", "sad")}
+    assert speed["sad"] < 0.9 * speed["neutral"] < 0.9 * speed["angry"]
+    # The exported model reads back into torch with the same weights (the evaluation cache resumes so).
+    path = export_body_model(model, tmp_path / "m.onnx", cfg, ["walk"])
+    gan = cfg.stargan(model.codec.image_shape, 4)
+    back = generator_from_onnx(path, dataclasses.replace(gan, label_shift=True))
+    images = build_samples(labelled_clips(clips), model.codec.k, cfg, codec=model.codec).images[:4]
+    cond = np.eye(4, dtype=np.float32)
+    from training.stargan import translate
+
+    np.testing.assert_allclose(translate(back, images, cond), translate(model.generator, images, cond),
+                               atol=1e-5)
 
 
 class _IdentityModel:

@@ -29,7 +29,7 @@ def test_rest_pose_gives_documented_bone_layout():
         parts = ["metacarpal", "proximal", "distal", "tip"] if finger == "thumb" else [
             "metacarpal", "proximal", "intermediate", "distal", "tip"]
         chain = [pos[sk.JOINT_INDEX[f"{finger}_{p}"]] for p in parts]
-        measured = [np.linalg.norm(b - a) for a, b in zip(chain, chain[1:])]
+        measured = [np.linalg.norm(b - a) for a, b in zip(chain[:-1], chain[1:], strict=True)]
         assert np.allclose(measured, lengths), finger
         # straight fingers in the rest pose, pointing forwards (+Z)
         direction = chain[-1] - chain[0]

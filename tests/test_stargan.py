@@ -118,3 +118,64 @@ def test_label_shift_prior_fits_a_per_pixel_affine_map_from_pairs():
         same = gen(torch.from_numpy(src), torch.eye(5)[[2] * n]).numpy()
     np.testing.assert_allclose(out, images[n:], atol=2e-3)
     np.testing.assert_allclose(same, src, atol=1e-5)  # the reference label stays the identity
+
+
+def test_label_shift_prior_fits_the_given_pair_targets_instead_of_the_paired_images():
+    """With ``targets`` the prior maps each source onto its target image, not onto images[pairs]."""
+    rng = np.random.default_rng(3)
+    n = 12
+    src = rng.uniform(0.3, 0.7, (n, 3, 9, 54)).astype(np.float32)
+    images = np.concatenate([src, rng.uniform(0.3, 0.7, (n, 3, 9, 54))]).astype(np.float32)
+    labels = np.array([2] * n + [0] * n)
+    pairs = -np.ones((2 * n, 5), dtype=np.int64)
+    pairs[:n, 0], pairs[:n, 2] = np.arange(n, 2 * n), np.arange(n)
+    targets = np.repeat(images[:, None], 5, axis=1).copy()
+    targets[:n, 0] = 0.5 + 0.8 * (src - 0.5) - 0.04  # a known affine map, unrelated to images[n:]
+    gen = Generator(StarGANConfig(label_shift=True, **SMALL)).eval()
+    gen.init_shift(images, labels, pairs, targets)
+    with torch.no_grad():
+        out = gen(torch.from_numpy(src), torch.eye(5)[[0] * n]).numpy()
+    np.testing.assert_allclose(out, targets[:n, 0], atol=2e-3)
+
+
+def test_phase_aligned_targets_key_each_version_at_the_inputs_phases():
+    """A version slowed 2x with a sharp extra flick: aligned, it is keyed at the neutral input's key
+    frames (its angle rows are its values there, its Eq. 3 velocities from its own, doubled, timing),
+    not at the keyframes picked on itself (which chase the flick)."""
+    from glove_io.motion import HandMotion
+    from realtime.motion_image import image_to_features
+    from training.data import build_dataset, make_codec, phase_aligned_targets
+
+    rng = np.random.default_rng(4)
+    n = 120
+    t = np.arange(n) / 120.0
+    base = np.cumsum(rng.normal(0, 1.0, (n, 27, 3)), axis=0) + 10 * np.sin(2 * np.pi * t)[:, None, None]
+    flick = 40.0 * np.exp(-(((np.arange(n) - 30) / 2.0) ** 2))[:, None, None]
+    neutral = HandMotion(t, base, meta={"emotion": "neutral", "pair": "p"})
+    slow = HandMotion(2 * t, base + flick, meta={"emotion": "sad", "pair": "p"})
+    codec = make_codec([neutral, slow], 9, "angles+velocity", "channel")
+    data = build_dataset([neutral, slow], codec)
+    targets = phase_aligned_targets(data)
+    sad = data.emotions.index("sad")
+    assert targets.shape == (2, 5, *codec.image_shape)
+    np.testing.assert_array_equal(targets[0, 0], data.images[0])  # its own emotion: its own image
+    np.testing.assert_array_equal(targets[0, 1], data.images[0])  # no version in happy: own image
+    keys = codec.keyframes(neutral)
+    assert not np.array_equal(keys.indices, codec.keyframes(slow).indices)
+    aligned = image_to_features(targets[0, sad], codec._norm())
+    expected = codec.features(type(keys)(keys.indices, 2 * keys.times, (base + flick)[keys.indices]))
+    np.testing.assert_allclose(aligned, expected, atol=1e-3 * np.abs(expected).max())
+    assert not np.allclose(targets[0, sad], data.images[1], atol=1e-2)
+
+
+def test_pair_targets_replace_the_paired_images_in_the_pair_loss():
+    images, labels = _data(n=10)
+    pairs = np.tile(np.arange(10)[:, None], (1, 5))
+    cfg = StarGANConfig(iterations=5, lambda_pair=10.0, **SMALL)
+    same = train_stargan(images, labels, cfg, progress=False, pairs=pairs,
+                         pair_targets=np.repeat(images[:, None], 5, axis=1))
+    plain = train_stargan(images, labels, cfg, progress=False, pairs=pairs)
+    other = train_stargan(images, labels, cfg, progress=False, pairs=pairs,
+                          pair_targets=np.repeat(1.0 - images[:, None], 5, axis=1))
+    assert same.log[-1]["g_pair"] == pytest.approx(plain.log[-1]["g_pair"], rel=1e-6)
+    assert other.log[-1]["g_pair"] > plain.log[-1]["g_pair"] + 0.05

@@ -487,11 +487,16 @@ def _ordering_stats(orders: list[list[str]]) -> dict:
 
 
 def train_and_export(dataset: str | Path = DEFAULT_DATASET, out: str | Path = DEFAULT_BODY_MODEL,
-                     config: BodyTrainConfig | None = None, progress: bool = True) -> tuple[Path, BodyModel]:
-    """The shipped model: trained on every labelled content, exported to ``out``."""
+                     config: BodyTrainConfig | None = None, progress: bool = True,
+                     adversarial: str | Path | None = None) -> tuple[Path, BodyModel]:
+    """The shipped model: trained on every labelled content, exported to ``out``.
+
+    ``adversarial``: an exported model of the same adversarial configuration on the same data (e.g. the
+    speed stage's own starting point) to run only the speed stage from.
+    """
     config = config or BodyTrainConfig()
     clips = load_dataset(dataset)
-    model = train_body(clips, config, progress=progress)
+    model = train_body(clips, config, progress=progress, adversarial=adversarial)
     contents = sorted({c.content for c in labelled_clips(clips)})
     path = export_body_model(model, out, config, contents)
     log_path = Path(out).with_suffix(".train.json")

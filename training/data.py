@@ -187,3 +187,42 @@ def build_dataset(motions: Sequence[HandMotion], codec, emotions: Sequence[str] 
     images = np.stack([np.asarray(codec.encode(m), np.float32) for m in it])
     labels = np.array([emotions.index(m.meta["emotion"]) for m in motions], dtype=np.int64)
     return MotionDataset(images, labels, emotions, list(motions), codec)
+
+
+def phase_aligned_targets(data: MotionDataset) -> np.ndarray:
+    """(N, E, 3, k, W) images: sample i's performance in emotion e, keyed at sample i's own phases.
+
+    Keyframes are picked per motion, so keyframe j of a neutral take and of its angry version are often
+    different phases of the gesture. Here the keyframe times of motion i are taken as fractions of its
+    duration, and each emotional version of the same performance (a pair) is sampled at the same
+    fractions of *its* duration (the synthetic emotions time-scale one performance uniformly: same
+    normalised clock ``u = t / T``), with Eq. 3 velocities from its own timing. So keyframe j means the
+    same phase in input and target. Where a version is missing the entry is motion i's own image.
+    """
+    from realtime.angles import unwrap_degrees
+    from realtime.codec import Keyframes
+
+    codec = data.codec
+    pairs = data.pairs()
+    n, n_emotions = pairs.shape
+    out = np.repeat(data.images[:, None], n_emotions, axis=1).copy()
+    flats = []
+    for m in data.motions:
+        flat = np.asarray(m.angles, np.float64).reshape(len(m), -1)
+        flats.append(unwrap_degrees(flat, axis=0) if codec.angular else flat)
+    for i, m in enumerate(data.motions):
+        keys = codec.keyframes(m)
+        t0, dur = float(m.times[0]), float(m.times[-1] - m.times[0])
+        phase = (keys.times - t0) / max(dur, 1e-9)
+        for e in range(n_emotions):
+            j = pairs[i, e]
+            if j < 0 or j == i:
+                continue
+            other = data.motions[j]
+            t = np.asarray(other.times, np.float64) - float(other.times[0])
+            at = phase * t[-1]
+            values = np.stack([np.interp(at, t, flats[j][:, c]) for c in range(flats[j].shape[1])], axis=1)
+            aligned = Keyframes(np.full(len(at), -1, dtype=np.int64), at,
+                                values.reshape(len(at), codec.n_joints, 3))
+            out[i, e] = codec.encode_keyframes(aligned)
+    return out.astype(np.float32)

@@ -36,7 +36,7 @@ from glove_io.motion import HandMotion
 from realtime.transfer import decode_like
 from training.baselines import PCABaseline
 from training.classifiers import accuracy, action_classifier, confusion_matrix, emotion_classifier, resample
-from training.data import build_dataset, make_codec, synthetic_motions
+from training.data import build_dataset, make_codec, phase_aligned_targets, synthetic_motions
 from training.stargan import Generator, StarGANConfig, train_stargan, translate
 
 SOURCE = "neutral"
@@ -57,9 +57,12 @@ class EvalSpec:
     judge_seeds: tuple[int, ...] = (200, 201, 202)
     actions: tuple[str, ...] = ACTIONS
     use_pairs: bool = False
+    aligned_pairs: bool = False  # pair targets keyed at the input's phases (training.data)
 
     def fold_key(self, action: str) -> str:
-        blob = json.dumps({"config": self.config.to_dict(), "layout": self.layout, "norm": self.norm_mode,
+        extra = {"aligned_pairs": True} if self.aligned_pairs else {}  # old cache keys stay valid
+        blob = json.dumps({**extra, "config": self.config.to_dict(), "layout": self.layout,
+                           "norm": self.norm_mode,
                            "k": self.k,
                            "performers": self.performers, "train_seeds": self.train_seeds,
                            "actions": self.actions, "pairs": self.use_pairs, "fold": action},
@@ -79,7 +82,7 @@ def spec_for_setup(setup: str, pairs: bool | None = None, performers: tuple[int,
     elif s.config.lambda_pair == 0:
         s.config.lambda_pair = 100.0
     return EvalSpec(name=setup, config=s.config, layout=s.layout, norm_mode=s.norm_mode,
-                    performers=performers, use_pairs=use_pairs)
+                    performers=performers, use_pairs=use_pairs, aligned_pairs=use_pairs and s.aligned_pairs)
 
 
 def _confusion(truth, predicted, emotions, targets) -> list[list[float]]:
@@ -124,7 +127,9 @@ def _fold_generator(spec: EvalSpec, action: str, data, cache_dir: Path | None, p
         gen.load_state_dict(torch.load(path, weights_only=True))
         return gen.eval()
     pairs = data.pairs() if spec.use_pairs else None
-    result = train_stargan(data.images, data.labels, cfg, progress=progress, pairs=pairs)
+    targets = phase_aligned_targets(data) if spec.use_pairs and spec.aligned_pairs else None
+    result = train_stargan(data.images, data.labels, cfg, progress=progress, pairs=pairs,
+                           pair_targets=targets)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         torch.save(result.generator.state_dict(), path)
@@ -217,6 +222,7 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
                                  "performers": list(spec.performers), "train_seeds": list(spec.train_seeds),
                                  "test_seeds": list(spec.test_seeds), "judge_seeds": list(spec.judge_seeds),
                                  "fold_iterations": spec.config.iterations, "pairs": spec.use_pairs,
+                                 "aligned_pairs": spec.aligned_pairs,
                                  "model": None if model_path is None else str(model_path)}}
     references = [r["reference"] for r in rows]
     truth_judged = _round_trip(judge_codec, truths)

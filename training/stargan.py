@@ -167,17 +167,25 @@ class Generator(nn.Module):
         return (y[:, :, :h, :w] + 1.0) * 0.5
 
 
-    def init_shift(self, images: np.ndarray, labels: np.ndarray, pairs: np.ndarray | None = None) -> None:
+    def _padded(self, images: torch.Tensor) -> torch.Tensor:
+        """[0, 1] images -> the network's padded [-1, 1] space."""
+        x = images * 2.0 - 1.0
+        if self.pad_h or self.pad_w:
+            x = F.pad(x, (0, self.pad_w, 0, self.pad_h), mode="replicate")
+        return x
+
+    def init_shift(self, images: np.ndarray, labels: np.ndarray, pairs: np.ndarray | None = None,
+                   targets: np.ndarray | None = None) -> None:
         """Initialise the per-label affine prior from the data, in the network's padded [-1, 1] space.
 
         With ground-truth ``pairs`` ((N, E) indices), gain and shift are the per-pixel least-squares fit of
         each label's version on the reference label's (neutral) version; without, gain is 1 and shift the
-        difference of the label means (the PCA baseline's mean shift).
+        difference of the label means (the PCA baseline's mean shift). ``targets`` ((N, E, C, H, W), with
+        ``pairs``): the version of sample i in label e keyed at sample i's phases, fitted instead of the
+        version's own image (``training.data.phase_aligned_targets``).
         """
         ref = self.shift_reference
-        x = torch.from_numpy(np.asarray(images, np.float32)) * 2.0 - 1.0
-        if self.pad_h or self.pad_w:
-            x = F.pad(x, (0, self.pad_w, 0, self.pad_h), mode="replicate")
+        x = self._padded(torch.from_numpy(np.asarray(images, np.float32)))
         labels = np.asarray(labels)
         src_idx = np.flatnonzero(labels == ref)
         with torch.no_grad():
@@ -187,7 +195,11 @@ class Generator(nn.Module):
                 if e == ref:  # the reference label stays the identity
                     continue
                 if pairs is not None and len(src_idx) and np.all(pairs[src_idx, e] >= 0):
-                    xt = x[torch.from_numpy(pairs[src_idx, e])] - self.centre
+                    if targets is not None:
+                        xt = self._padded(torch.from_numpy(np.asarray(targets[src_idx, e], np.float32)))
+                    else:
+                        xt = x[torch.from_numpy(pairs[src_idx, e])]
+                    xt = xt - self.centre
                     ms, mt = xs.mean(dim=0), xt.mean(dim=0)
                     var = ((xs - ms) ** 2).mean(dim=0)
                     g = ((xs - ms) * (xt - mt)).mean(dim=0) / (var + 1e-4)
@@ -262,11 +274,16 @@ def train_stargan(
     config: StarGANConfig,
     progress: bool = True,
     pairs: np.ndarray | None = None,
+    *,
+    pair_targets: np.ndarray | None = None,
 ) -> TrainResult:
     """Train a StarGAN on ``images`` (N, 3, H, W) float in [0, 1] with integer ``labels`` (N,).
 
     ``pairs`` (optional, (N, E) int, -1 where unknown): index of the ground-truth version of sample i in
-    label e; used only when ``config.lambda_pair > 0``. Under ``torchrun`` (process group initialised)
+    label e; used only when ``config.lambda_pair > 0``. ``pair_targets`` (optional, (N, E, C, H, W)): the
+    pair-loss target of sample i in label e (and what the affine prior is fitted to) in place of
+    ``images[pairs[i, e]]``, e.g. phase-aligned versions (``training.data.phase_aligned_targets``).
+    Under ``torchrun`` (process group initialised)
     the networks are wrapped in DistributedDataParallel and each rank draws its own batches; rank 0 keeps
     the log. Returns the trained networks (eval mode) and the loss log (one dict per ``log_every``).
     """
@@ -286,7 +303,8 @@ def train_stargan(
 
     gen, disc = Generator(config), Discriminator(config)
     if config.label_shift:
-        gen.init_shift(images, labels, np.asarray(pairs) if pairs is not None else None)
+        gen.init_shift(images, labels, np.asarray(pairs) if pairs is not None else None,
+                       pair_targets if pairs is not None else None)
     if world > 1:  # each rank its own gradient-penalty draws; weights stay rank 0's (DDP broadcasts)
         torch.manual_seed(config.seed + 1000 * rank + 1)
     g_model: nn.Module = gen
@@ -305,6 +323,7 @@ def train_stargan(
     use_pairs = pairs is not None and config.lambda_pair > 0
     if use_pairs:
         pairs = np.asarray(pairs, dtype=np.int64)
+    targets_all = None if pair_targets is None else torch.from_numpy(np.asarray(pair_targets, np.float32))
     n_labels = config.n_labels
     eye = torch.eye(n_labels)
     log: list[dict] = []
@@ -360,7 +379,10 @@ def train_stargan(
                 tgt = np.array([pairs[i, t] if pairs[i, t] >= 0 else i
                                 for i, t in zip(idx, y_trg_np, strict=True)])
                 mask = torch.from_numpy((pairs[idx, y_trg_np] >= 0).astype(np.float32))[:, None, None, None]
-                g_pair = ((x_fake - x_all[tgt]).abs() * mask).mean()
+                x_tgt = x_all[tgt] if targets_all is None else targets_all[idx, y_trg_np]
+                if config.quantize_input and targets_all is not None:
+                    x_tgt = torch.round(x_tgt * 255.0) / 255.0
+                g_pair = ((x_fake - x_tgt).abs() * mask).mean()
                 g_loss = g_loss + config.lambda_pair * g_pair
                 losses["g_pair"] = g_pair.item()
             g_opt.zero_grad(set_to_none=True)

@@ -23,7 +23,14 @@ import torch
 
 from glove_io.errors import BadInput
 from glove_io.labels import EMOTIONS, check_action
-from training.data import build_dataset, corpus_motions, labelled_recordings, make_codec, synthetic_motions
+from training.data import (
+    build_dataset,
+    corpus_motions,
+    labelled_recordings,
+    make_codec,
+    phase_aligned_targets,
+    synthetic_motions,
+)
 from training.export import export_onnx
 from training.options import SETUPS
 from training.stargan import StarGANConfig, count_parameters, train_stargan
@@ -32,7 +39,9 @@ MODEL_VERSION = "1"
 
 
 #: What the shipped setup changes in StarGANConfig's defaults (docs/evaluation/README.md says why).
-SHIPPED_OVERRIDES = {"label_shift": True, "lambda_pair": 100.0, "lambda_rec": 1.0, "iterations": 150}
+SHIPPED_OVERRIDES = {"label_shift": True, "lambda_pair": 100.0, "lambda_rec": 1.0, "iterations": 500}
+#: Whether the shipped setup's pair targets are phase-aligned to the input (data.phase_aligned_targets).
+SHIPPED_ALIGNED_PAIRS = True
 
 
 @dataclass
@@ -43,6 +52,7 @@ class Setup:
     layout: str
     norm_mode: str
     pairs: bool
+    aligned_pairs: bool = False  # pair targets keyed at the input's phases (data.phase_aligned_targets)
 
 
 def setup_config(setup: str, image_shape: tuple[int, int, int] | None = None, **overrides) -> Setup:
@@ -53,7 +63,8 @@ def setup_config(setup: str, image_shape: tuple[int, int, int] | None = None, **
     shipped: a smaller generator (24 channels, 3 blocks) that adds the label again at the bottleneck and
     learns a residual on top of a per-label, per-pixel affine prior fitted to the ground-truth pairs
     (``label_shift``), float input, the angle+velocity layout with one p_min/p_max per channel, an L1 loss
-    toward the ground-truth emotional version (weight 100), lambda_rec 1 and 150 critic steps.
+    toward the ground-truth emotional version (weight 100) keyed at the input's phases (phase-aligned
+    pair targets, which the prior is also fitted to), lambda_rec 1 and 500 critic steps.
     """
     if setup == "paper":
         shape = image_shape or (3, 9, 27)
@@ -62,7 +73,8 @@ def setup_config(setup: str, image_shape: tuple[int, int, int] | None = None, **
         shape = image_shape or (3, 9, 54)
         for key, value in SHIPPED_OVERRIDES.items():
             overrides.setdefault(key, value)
-        return Setup(StarGANConfig(image_shape=shape, **overrides), "angles+velocity", "channel", True)
+        return Setup(StarGANConfig(image_shape=shape, **overrides), "angles+velocity", "channel", True,
+                     SHIPPED_ALIGNED_PAIRS)
     raise BadInput(f"unknown setup {setup!r}; expected one of: {', '.join(SETUPS)}")
 
 
@@ -103,8 +115,10 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
         config.lambda_pair = 0.0
     elif config.lambda_pair == 0:
         config.lambda_pair = 100.0
+    aligned = bool(pairs and setup.aligned_pairs)
     result = train_stargan(data.images, data.labels, config, progress=progress,
-                           pairs=data.pairs() if pairs else None)
+                           pairs=data.pairs() if pairs else None,
+                           pair_targets=phase_aligned_targets(data) if aligned else None)
     import torch.distributed as dist
 
     if dist.is_available() and dist.is_initialized() and dist.get_rank() != 0:
@@ -112,6 +126,7 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
     world = dist.get_world_size() if dist.is_available() and dist.is_initialized() else 1
     out = Path(args.out)
     training_info = {"setup": args.setup, "seed": args.seed, "layout": layout, "pairs": bool(pairs),
+                     "aligned_pairs": aligned,
                      "norm_mode": setup.norm_mode,
                      "clips": len(data), "synthetic": not args.no_synthetic, "performers": args.performers,
                      "seeds": args.seeds, "actions": actions, "labels": [str(p) for p in args.labels],

@@ -2,6 +2,7 @@
 
   emoglove body transfer IN.bvh --to EMOTION --out OUT.bvh|.npz|.csv [--strength F] [--model M.onnx]
   emoglove body train [--dataset DIR] [--out M.onnx] [--iterations N] [--seed S] [--paper]
+                      [--adversarial A.onnx]
   emoglove body evaluate [--dataset DIR] [--contents walk,bow] [--iterations N] [--json] [--out R.json]
                          [--cache DIR]
 
@@ -38,6 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _data_arguments(tr)
     tr.add_argument("--out", default=None, metavar="M.onnx",
                     help="output model (default: the shipped realtime/models/body_stargan.onnx)")
+    tr.add_argument("--adversarial", default=None, metavar="A.onnx",
+                    help="run only the speed stage, from this exported adversarial-stage model of the "
+                         "same data and configuration")
     tr.set_defaults(_body=_train)
 
     ev = sub.add_parser("evaluate", help="leave-content-out evaluation (speeds, ordering, classifier)",
@@ -58,7 +62,8 @@ def _data_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--iterations", type=int, default=None, metavar="N", help="critic steps (default 2000)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--paper", action="store_true",
-                   help="the paper's losses: no phase-pair L1, Adam 1e-4, 1500 steps (default: ours)")
+                   help="the paper's losses: no phase-pair L1, no speed stage, Adam 1e-4, 1500 steps "
+                        "(default: ours)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -125,7 +130,11 @@ def _train(args: argparse.Namespace) -> int:
 
     cfg = _config(args)
     kwargs = {"out": args.out} if args.out else {}
-    path, model = train_and_export(_dataset(args), config=cfg, **kwargs)
+    if args.adversarial and not Path(args.adversarial).is_file():
+        from glove_io.errors import BadInput
+
+        raise BadInput(f"{args.adversarial}: no such model file")
+    path, model = train_and_export(_dataset(args), config=cfg, adversarial=args.adversarial, **kwargs)
     ks = ", ".join(f"{c} {v['k']}" for c, v in model.k_table.items())
     print(f"wrote {path} ({model.n_samples} windows, k per content: {ks}; image {model.codec.image_shape}; "
           f"{model.seconds:.0f} s)")
