@@ -44,7 +44,7 @@ def _metadata(session: ort.InferenceSession) -> dict:
     out = {}
     for key, value in raw.items():
         if key.startswith("emoglove."):
-            out[key[9:]] = _decode_value(value)
+            out[key[9:]] = decode_metadata_value(value)
     return out
 
 
@@ -190,7 +190,7 @@ class EmotionTransfer:
         return {e: self._decode(o, motion, e) for e, o in zip(self.emotions, outs, strict=True)}
 
 
-def _decode_value(value: str):
+def decode_metadata_value(value: str):
     """Structured entries are JSON objects/lists; plain strings (format, version) stay strings."""
     if value[:1] in ("[", "{"):
         try:

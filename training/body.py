@@ -15,8 +15,10 @@ configuration (16 generator channels, 2 residual blocks, residual output; 2000 c
 Adam 2e-4), seeded, one torch thread (about 6 minutes on the shared 2-core machine). Not in the paper: an
 L1 loss (weight 10, E's ``lambda_pair``) to the *phase-paired* real window of the target emotion (same
 content, same window length, nearest relative position in the take), kept because the leave-content-out
-evaluation shows it better (docs/body.md); ``BodyTrainConfig.paper()`` / ``--paper`` is the paper's
-losses (no pairs, Adam 1e-4).
+evaluation shows it better (docs/body.md); then the speed stage (:mod:`training.body_speed`, not in the
+paper either: a per-emotion velocity-scale prior and generator-only steps matching each window's speed
+to its phase-paired real window's; 16/21 direction agreements on held-out contents against 14/21 without).
+``BodyTrainConfig.paper()`` / ``--paper`` is the paper's losses (no pairs, no speed stage, Adam 1e-4).
 
 Evaluation (leave-content-out, as the paper holds whole motion types out): for each labelled content,
 a model trained without it transfers the content's neutral take to every emotion. Figures per content:

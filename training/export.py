@@ -22,6 +22,7 @@ import numpy as np
 import onnx
 import torch
 
+from realtime.transfer import decode_metadata_value
 from training.stargan import Generator
 
 FORMAT = "stargan-v1"
@@ -76,15 +77,5 @@ def read_metadata(path: str | Path) -> dict:
     out = {}
     for entry in model.metadata_props:
         if entry.key.startswith("emoglove."):
-            out[entry.key[9:]] = _decode_value(entry.value)
+            out[entry.key[9:]] = decode_metadata_value(entry.value)
     return out
-
-
-def _decode_value(value: str):
-    """Structured entries are JSON objects/lists; plain strings (format, version) stay strings."""
-    if value[:1] in ("[", "{"):
-        try:
-            return json.loads(value)
-        except json.JSONDecodeError:
-            return value
-    return value

@@ -94,15 +94,14 @@ def _dataset(args: argparse.Namespace) -> Path:
 def _transfer(args: argparse.Namespace) -> int:
     from glove_io.bvh import read_bvh
     from glove_io.errors import BadInput
-    from glove_io.labels import check_emotion
+    from glove_io.labels import check_emotion, check_strength
     from realtime.body.clips import BODY_EMOTIONS
     from realtime.body.metrics import mean_joint_speed
     from realtime.body.output import OUTPUT_SUFFIXES, write_result
     from realtime.body.transfer import BodyTransfer
 
     check_emotion(args.emotion, BODY_EMOTIONS)
-    if not 0.0 <= args.strength <= 1.0:
-        raise BadInput(f"--strength must be between 0 and 1, got {args.strength}")
+    check_strength(args.strength)
     out = Path(args.out)
     if out.suffix.lower() not in OUTPUT_SUFFIXES:
         raise BadInput(f"{out}: unknown output type; expected {', '.join(OUTPUT_SUFFIXES)}")

@@ -21,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--setup", choices=SETUPS, default="shipped", help="the StarGAN setup to evaluate")
     parser.add_argument("--iterations", type=int,
-                        help="critic steps per fold model (default: the setup's; shipped 150)")
+                        help="critic steps per fold model (default: the setup's; shipped 500)")
     parser.add_argument("--pairs", action=argparse.BooleanOptionalAction, default=None,
                         help="train fold models with the ground-truth pair loss (default: the setup's)")
     parser.add_argument("--performers", type=int, default=3, help="synthetic performers")

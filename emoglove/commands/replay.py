@@ -29,12 +29,11 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from glove_io.errors import BadInput
-    from glove_io.labels import check_emotion
+    from glove_io.labels import check_emotion, check_strength
     from realtime.headless import replay_recording, run_live
 
     check_emotion(args.emotion)
-    if not 0.0 <= args.strength <= 1.0:
-        raise BadInput(f"--strength must be between 0 and 1, got {args.strength}")
+    check_strength(args.strength)
     if args.speed < 0:
         raise BadInput(f"--speed must be 0 (as fast as possible) or positive, got {args.speed}")
     if not Path(args.file).is_file():

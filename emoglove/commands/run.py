@@ -24,12 +24,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from glove_io.errors import BadInput
-    from glove_io.labels import check_emotion
+    from glove_io.labels import check_emotion, check_strength
     from realtime.headless import run_live
 
     check_emotion(args.emotion)
-    if not 0.0 <= args.strength <= 1.0:
-        raise BadInput(f"--strength must be between 0 and 1, got {args.strength}")
+    check_strength(args.strength)
     if args.duration is not None and args.duration <= 0:
         raise BadInput(f"--duration must be positive, got {args.duration}")
     if args.out is not None and not str(args.out).lower().endswith(".mcap"):

@@ -27,13 +27,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from glove_io.errors import BadInput
-    from glove_io.labels import check_emotion
+    from glove_io.labels import check_emotion, check_strength
     from realtime.offline import transfer_file, transfer_folder
     from realtime.transfer import EmotionTransfer
 
     check_emotion(args.emotion)
-    if not 0.0 <= args.strength <= 1.0:
-        raise BadInput(f"--strength must be between 0 and 1, got {args.strength}")
+    check_strength(args.strength)
     source, target = Path(args.input), Path(args.out)
     if not source.exists():
         raise BadInput(f"{source}: no such file or folder")
