@@ -16,6 +16,7 @@ from glove_io.frame import Frame
 from glove_io.protocols.senso import encode_vibration
 from glove_io.serve import FrameServer, SensoNoise, SensoTcpSink
 from glove_io.skeleton import JOINT_INDEX as J
+from tests.device_helpers import read_until
 
 
 def senso_frame(k):
@@ -30,14 +31,6 @@ def senso_frame(k):
         for joint in ("proximal", "intermediate", "distal"):
             a[J[f"{finger}_{joint}"], 0] = 25 + 20 * np.sin(k / 4 + i)
     return Frame(a, seq=k)
-
-
-def read_until(device, count, timeout=15.0):
-    frames = []
-    deadline = time.monotonic() + timeout
-    while len(frames) < count and time.monotonic() < deadline:
-        frames += device.read(0.05)
-    return frames
 
 
 def test_split_packets_junk_and_foreign_types():

@@ -11,6 +11,7 @@ from glove_io.device import make_device
 from glove_io.errors import BadURL, DeviceOpenError
 from glove_io.frame import Frame
 from glove_io.serve import BinaryNoise, FrameServer, PtySink
+from tests.device_helpers import read_until
 
 
 def make_frames(n, seed=0):
@@ -18,14 +19,6 @@ def make_frames(n, seed=0):
     rng = np.random.default_rng(seed)
     return [Frame(np.round(rng.uniform(-90, 90, (27, 3)), 2), seq=k, device_time_us=k * 1000)
             for k in range(n)]
-
-
-def read_until(device, count, timeout=15.0):
-    frames = []
-    deadline = time.monotonic() + timeout
-    while len(frames) < count and time.monotonic() < deadline:
-        frames += device.read(0.05)
-    return frames
 
 
 def test_every_valid_frame_arrives_exactly_and_the_corrupted_one_is_counted():
