@@ -3,7 +3,6 @@ naming the file and the fault (byte offset, row, joint), no traceback."""
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +12,7 @@ from glove_io import bvh
 from glove_io.frame import Frame
 from glove_io.recording import RecordingWriter
 from glove_io.recording.csv_io import HEADER
+from realtime.body.clips import DEFAULT_DATASET
 
 
 def _convert(src, dst, *extra):
@@ -152,7 +152,7 @@ def test_an_unknown_extension_and_a_missing_file(tmp_path):
     _assert_bad(_convert(tmp_path / "nowhere.csv", tmp_path / "out.mcap"), "nowhere.csv", "no such file")
 
 
-BANDAI = Path("/work/shared/datasets/bandai-namco-1-emotion/data/dataset-1_bye_sad_001.bvh")
+BANDAI = DEFAULT_DATASET / "data" / "dataset-1_bye_sad_001.bvh"
 
 
 @pytest.mark.skipif(not BANDAI.exists(), reason="the Bandai-Namco motion data set is not on this machine")

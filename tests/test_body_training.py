@@ -17,6 +17,7 @@ from realtime.body.clips import BODY_EMOTIONS, load_dataset
 from realtime.body.metrics import mean_joint_speed
 from realtime.body.representation import body_joints
 from realtime.body.transfer import BodyTransfer
+from tests.bvh_helpers import SHARED_DATASET
 from training.body import (
     BodyTrainConfig,
     build_samples,
@@ -30,7 +31,7 @@ from training.body import (
 from training.body_speed import clip_speed_eq6, image_speed
 
 BANDAI = Path(__file__).parent / "fixtures" / "body" / "bandai"
-SHARED = Path("/work/shared/datasets/bandai-namco-1-emotion")
+SHARED = SHARED_DATASET
 TINY = BodyTrainConfig(window_lengths=(20,), stride=5, iterations=6, batch_size=4, g_channels=4,
                        g_res_blocks=1, d_channels=4, lambda_pair=10.0, speed_steps=5)
 

@@ -23,6 +23,7 @@ from realtime.body.metrics import mean_joint_speed
 from realtime.body.output import write_result
 from realtime.body.representation import BodyCodec, body_joints, keyframe_window
 from realtime.body.transfer import DEFAULT_BODY_MODEL, BodyTransfer, split_windows
+from tests.bvh_helpers import bvhio_positions
 
 FIXTURES = Path(__file__).parent / "fixtures" / "body"
 BANDAI = FIXTURES / "bandai"
@@ -49,15 +50,6 @@ def _velocity_scaler(codec: BodyCodec, factor: float):
             out[i, :, :, codec.n_joints:] = (v - lo[:, None]) / (hi - lo)[:, None]
         return out
     return generate
-
-
-def bvhio_positions(path: Path, frames: list[int]) -> np.ndarray:
-    root = bvhio.readAsHierarchy(str(path))
-    out = []
-    for f in frames:
-        root.loadPose(f, recursive=True)
-        out.append([np.array(j.PositionWorld) for j, _, _ in root.layout()])
-    return np.array(out)
 
 
 def test_split_windows_share_boundaries() -> None:

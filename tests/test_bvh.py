@@ -27,21 +27,11 @@ from glove_io.bvh import (
     write_bvh,
 )
 from glove_io.errors import BadInput, BadRecording
+from tests.bvh_helpers import SHARED_CLIPS, SHARED_DATASET, bvhio_positions
 
 FIXTURE = Path(__file__).parent / "fixtures" / "body" / "xyz_arm.bvh"
-SHARED = Path("/work/shared/datasets/bandai-namco-1-emotion/data")
-SHARED_CLIPS = sorted(SHARED.glob("*.bvh")) if SHARED.is_dir() else []
+SHARED = SHARED_DATASET / "data"
 needs_shared = pytest.mark.skipif(not SHARED_CLIPS, reason="shared Bandai clips not present")
-
-
-def bvhio_positions(path: Path, frames: list[int]) -> np.ndarray:
-    """World positions (len(frames), J, 3) from bvhio, joints in file (depth-first) order."""
-    root = bvhio.readAsHierarchy(str(path))
-    out = []
-    for f in frames:
-        root.loadPose(f, recursive=True)
-        out.append([np.array(joint.PositionWorld) for joint, _, _ in root.layout()])
-    return np.array(out)
 
 
 # --- hand-written fixture ------------------------------------------------------------------------

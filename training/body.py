@@ -45,6 +45,7 @@ import numpy as np
 from realtime.body.clips import (
     BODY_EMOTIONS,
     DATASET_ATTRIBUTION,
+    DEFAULT_DATASET,
     BodyClip,
     cut_windows,
     load_dataset,
@@ -54,8 +55,6 @@ from realtime.body.metrics import clip_features, mean_joint_speed
 from realtime.body.representation import BodyCodec, body_joints, choose_k, keyframe_window
 from realtime.body.transfer import DEFAULT_BODY_MODEL, OUTPUT_MODES, BodyTransfer
 from training.stargan import StarGANConfig
-
-DEFAULT_DATASET = Path("/work/shared/datasets/bandai-namco-1-emotion")
 
 
 @dataclass

@@ -58,7 +58,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _data_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dataset", default=None, metavar="DIR",
-                   help="the Bandai-Namco subset (default /work/shared/datasets/bandai-namco-1-emotion)")
+                   help="the Bandai-Namco subset (default: $EMOGLOVE_BODY_DATASET, else "
+                        "../shared/datasets/bandai-namco-1-emotion beside the checkout)")
     p.add_argument("--iterations", type=int, default=None, metavar="N", help="critic steps (default 2000)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--paper", action="store_true",
@@ -84,8 +85,9 @@ def _config(args: argparse.Namespace):
 
 def _dataset(args: argparse.Namespace) -> Path:
     from glove_io.errors import BadInput
+    from realtime.body.clips import DEFAULT_DATASET
 
-    path = Path(args.dataset) if args.dataset else Path("/work/shared/datasets/bandai-namco-1-emotion")
+    path = Path(args.dataset) if args.dataset else DEFAULT_DATASET
     if not path.is_dir():
         raise BadInput(f"{path}: data set folder not found (give --dataset DIR)")
     return path

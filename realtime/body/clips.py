@@ -1,6 +1,7 @@
 """Body clips: a BVH file with its FK positions and labels, the Bandai-Namco data set, windows.
 
-The data set (``/work/shared/datasets/bandai-namco-1-emotion``, CC BY-NC 4.0, Bandai Namco Research Inc.)
+The data set (``../shared/datasets/bandai-namco-1-emotion`` beside a source checkout, or
+``$EMOGLOVE_BODY_DATASET``; CC BY-NC 4.0, Bandai Namco Research Inc.)
 has one take per (content, emotion) for seven contents and neutral-only takes of six more. Takes are a few
 seconds long (20 to 400 frames at 30 fps), so training samples are *windows*: every ``stride`` frames a
 window of ``length`` frames (several lengths, so the model sees windows of different durations and learns
@@ -10,6 +11,7 @@ speed rather than a fixed length); a take shorter than a window is one window by
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +23,11 @@ from glove_io.errors import BadInput
 BODY_EMOTIONS: tuple[str, ...] = ("angry", "happy", "neutral", "sad")
 #: The data set's style names for the emotions it shares with the paper ("normal" is neutral).
 STYLE_TO_EMOTION = {"angry": "angry", "happy": "happy", "normal": "neutral", "sad": "sad"}
+#: Where the Bandai-Namco subset is looked for: $EMOGLOVE_BODY_DATASET, else ``shared/`` beside the checkout.
+DEFAULT_DATASET = Path(os.environ.get(
+    "EMOGLOVE_BODY_DATASET",
+    Path(__file__).resolve().parents[3] / "shared" / "datasets" / "bandai-namco-1-emotion",
+))
 DATASET_ATTRIBUTION = (
     "Bandai-Namco-Research-Motiondataset (dataset 1) by Bandai Namco Research Inc., licensed CC BY-NC 4.0 "
     "(https://creativecommons.org/licenses/by-nc/4.0/); non-commercial use only."
