@@ -4,9 +4,10 @@ loopback Senso provider."""
 
 import itertools
 import json
-import select
+import queue
 import subprocess
 import sys
+import threading
 import time
 import types
 from pathlib import Path
@@ -80,16 +81,20 @@ def test_devices_command_runs_as_a_program():
 
 
 def read_lines(proc, count, timeout=20.0):
-    lines = []
+    """The first `count` lines of proc's stdout. A reader thread, not select() on the pipe: both lines
+    can arrive in one chunk, and select() does not see what is already in Python's buffer."""
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(line.strip()) for line in proc.stdout],
+                     daemon=True).start()
+    got = []
     deadline = time.monotonic() + timeout
-    while len(lines) < count and time.monotonic() < deadline:
-        ready, _, _ = select.select([proc.stdout], [], [], 0.1)
-        if ready:
-            line = proc.stdout.readline()
-            if not line:
+    while len(got) < count and time.monotonic() < deadline:
+        try:
+            got.append(lines.get(timeout=0.1))
+        except queue.Empty:
+            if proc.poll() is not None and lines.empty():
                 break
-            lines.append(line.strip())
-    return lines
+    return got
 
 
 @pytest.mark.parametrize("source", ["sim", "relay"])
