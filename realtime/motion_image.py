@@ -113,6 +113,18 @@ def zero_on_a_level(norm: Normalization, columns: np.ndarray) -> Normalization:
     return Normalization(lo, hi, norm.mode)
 
 
+def widen(norm: Normalization, fraction: float) -> Normalization:
+    """The same normalisation with every range grown by ``fraction`` of its span on each side.
+
+    A range fitted on a data set is exactly that set's extremes; a new performance (another action, a
+    bigger gesture) that goes beyond it would be clipped at encode and could not be produced at decode.
+    """
+    if fraction < 0:
+        raise ValueError(f"fraction must be >= 0, got {fraction}")
+    grow = (norm.p_max - norm.p_min) * float(fraction)
+    return Normalization(norm.p_min - grow, norm.p_max + grow, norm.mode)
+
+
 def features_to_image(features: np.ndarray, norm: Normalization, clip: bool = True) -> np.ndarray:
     """Eq. 4 in float: features (k, 3, W) -> image (3, k, W) float32 in [0, 1] (clipped unless told)."""
     f = np.asarray(features, dtype=np.float64)

@@ -51,3 +51,24 @@ def test_export_refuses_a_wrong_emotion_list(tmp_path):
     gen = Generator(StarGANConfig(g_channels=4, g_res_blocks=1)).eval()
     with pytest.raises(ValueError, match="5 labels"):
         export_onnx(gen, tmp_path / "g.onnx", {"emotions": ["a", "b"]})
+
+
+def test_onnx_matches_torch_with_the_timing_prior(tmp_path):
+    """The timing prior's Eq. 6 (reductions, a division, exp of the mixed tempo) exports exactly too."""
+    shape = (3, 9, 54)
+    cfg = StarGANConfig(image_shape=shape, g_channels=8, g_res_blocks=2, label_shift=True, timing_prior=True)
+    torch.manual_seed(2)
+    gen = Generator(cfg).eval()
+    with torch.no_grad():
+        for p in gen.parameters():
+            p.add_(torch.randn_like(p) * 0.05)
+        gen.p_min.copy_(torch.cat([torch.full((3, 27), -40.0), torch.full((3, 27), -300.0)], dim=1))
+        gen.p_max.copy_(torch.cat([torch.full((3, 27), 90.0), torch.full((3, 27), 300.0)], dim=1))
+    path = export_onnx(gen, tmp_path / "g.onnx", {"emotions": [f"e{i}" for i in range(5)]})
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(1)
+    for batch in (1, 6):
+        x = rng.random((batch, *shape), dtype=np.float32)
+        c = rng.dirichlet(np.ones(5), batch).astype(np.float32)
+        np.testing.assert_allclose(session.run(None, {"image": x, "condition": c})[0], translate(gen, x, c),
+                                   atol=1e-4, rtol=0)

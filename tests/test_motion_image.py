@@ -12,6 +12,7 @@ from realtime.motion_image import (
     image_to_features,
     quantize,
     read_bmp,
+    widen,
     write_bmp,
     zero_on_a_level,
 )
@@ -137,3 +138,20 @@ def test_zero_velocity_lands_exactly_on_a_grey_level():
     u8 = quantize(features_to_image(still, zeroed))
     assert np.all(u8[:, :, 27:] == 128)
     assert np.abs(image_to_features(u8, zeroed)[:, :, 27:]).max() < 1e-12 * np.abs(zeroed.p_max).max()
+
+
+def test_a_widened_range_keeps_values_beyond_the_fitted_extremes():
+    """A gesture larger than every training gesture (another action, a wider wrist) survives encode and
+    decode once the ranges have a margin; without it, it is clipped to the training extremes."""
+    f = hand_like_features()
+    norm = fit_normalization(f, "channel")
+    beyond = f[:1].copy()
+    beyond[..., 0, 3] = norm.p_min[0, 3] - 0.2 * (norm.p_max[0, 3] - norm.p_min[0, 3])
+    clipped = image_to_features(features_to_image(beyond[0], norm), norm)
+    assert clipped[:, 0, 3] == pytest.approx(norm.p_min[0, 3])
+    wide = widen(norm, 0.25)
+    np.testing.assert_allclose(wide.p_max - wide.p_min, 1.5 * (norm.p_max - norm.p_min))
+    kept = image_to_features(features_to_image(beyond[0], wide), wide)
+    np.testing.assert_allclose(kept, beyond[0], atol=1e-3)
+    with pytest.raises(ValueError, match="fraction"):
+        widen(norm, -0.1)

@@ -38,6 +38,7 @@ from training.baselines import PCABaseline
 from training.classifiers import accuracy, action_classifier, confusion_matrix, emotion_classifier, resample
 from training.data import build_dataset, make_codec, phase_aligned_targets, synthetic_motions
 from training.stargan import Generator, StarGANConfig, train_stargan, translate
+from training.timing import ImageTiming
 
 SOURCE = "neutral"
 
@@ -58,9 +59,12 @@ class EvalSpec:
     actions: tuple[str, ...] = ACTIONS
     use_pairs: bool = False
     aligned_pairs: bool = False  # pair targets keyed at the input's phases (training.data)
+    margin: float = 0.0  # the codec's ranges grown by this fraction of their span (training.data)
 
     def fold_key(self, action: str) -> str:
         extra = {"aligned_pairs": True} if self.aligned_pairs else {}  # old cache keys stay valid
+        if self.margin:
+            extra["margin"] = self.margin
         blob = json.dumps({**extra, "config": self.config.to_dict(), "layout": self.layout,
                            "norm": self.norm_mode,
                            "k": self.k,
@@ -82,7 +86,8 @@ def spec_for_setup(setup: str, pairs: bool | None = None, performers: tuple[int,
     elif s.config.lambda_pair == 0:
         s.config.lambda_pair = 100.0
     return EvalSpec(name=setup, config=s.config, layout=s.layout, norm_mode=s.norm_mode,
-                    performers=performers, use_pairs=use_pairs, aligned_pairs=use_pairs and s.aligned_pairs)
+                    performers=performers, use_pairs=use_pairs, aligned_pairs=use_pairs and s.aligned_pairs,
+                    margin=s.margin)
 
 
 def _confusion(truth, predicted, emotions, targets) -> list[list[float]]:
@@ -129,7 +134,7 @@ def _fold_generator(spec: EvalSpec, action: str, data, cache_dir: Path | None, p
     pairs = data.pairs() if spec.use_pairs else None
     targets = phase_aligned_targets(data) if spec.use_pairs and spec.aligned_pairs else None
     result = train_stargan(data.images, data.labels, cfg, progress=progress, pairs=pairs,
-                           pair_targets=targets)
+                           pair_targets=targets, timing=ImageTiming.from_codec(data.codec))
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         torch.save(result.generator.state_dict(), path)
@@ -181,7 +186,7 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
     for action in it:
         fold_train = [m for m in train if m.meta["action"] != action]
         if transfer is None:
-            codec = make_codec(fold_train, spec.k, spec.layout, spec.norm_mode)
+            codec = make_codec(fold_train, spec.k, spec.layout, spec.norm_mode, spec.margin)
             data = build_dataset(fold_train, codec, emotions)
             gen = _fold_generator(spec, action, data, cache, progress)
         else:
@@ -222,7 +227,7 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
                                  "performers": list(spec.performers), "train_seeds": list(spec.train_seeds),
                                  "test_seeds": list(spec.test_seeds), "judge_seeds": list(spec.judge_seeds),
                                  "fold_iterations": spec.config.iterations, "pairs": spec.use_pairs,
-                                 "aligned_pairs": spec.aligned_pairs,
+                                 "aligned_pairs": spec.aligned_pairs, "margin": spec.margin,
                                  "model": None if model_path is None else str(model_path)}}
     references = [r["reference"] for r in rows]
     truth_judged = _round_trip(judge_codec, truths)

@@ -60,6 +60,9 @@ class StarGANConfig:
     lambda_rec: float = 10.0
     lambda_gp: float = 10.0
     lambda_pair: float = 0.0  # L1 to the ground-truth emotional version, when pairs are given (not in paper)
+    # Timing prior (velocity layouts; training.timing; not in the paper): the output's velocities are
+    # its own angle steps over the input's durations warped per label and interval (see Generator).
+    timing_prior: bool = False
     seed: int = 0
     threads: int = 2
     log_every: int = 50
@@ -147,6 +150,19 @@ class Generator(nn.Module):
         if self.residual_output:
             # start as the identity map: the generator learns the emotion's change, not the whole gesture
             nn.init.zeros_(self.decoder[6].weight)
+        # Timing prior (velocity layouts): the output's velocity row i is its own angle step over the
+        # input's Eq. 6 duration times exp(log_tempo mixed by the condition). The network's own velocity
+        # output is not used: per-pixel velocity targets pull it toward their mean and Eq. 6 then mistimes
+        # the gesture (docs/evaluation/README.md). p_min/p_max are the codec's, set by init_timing; the
+        # first n_values columns are angles.
+        self.timing_prior = bool(config.timing_prior)
+        if self.timing_prior:
+            if w % 2:
+                raise ValueError(f"the timing prior needs angle and velocity columns (even W), got W = {w}")
+            self.n_values = w // 2
+            self.register_buffer("p_min", torch.zeros(c, w))
+            self.register_buffer("p_max", torch.ones(c, w))
+            self.log_tempo = nn.Parameter(torch.zeros(e, h - 1))
 
     def forward(self, image: torch.Tensor, condition: torch.Tensor) -> torch.Tensor:
         _, _, h, w = image.shape
@@ -164,8 +180,49 @@ class Generator(nn.Module):
                 gain = torch.einsum("be,echw->bchw", c2, self.gain)
                 y = y + gain * (x - self.centre) + torch.einsum("be,echw->bchw", c2, self.shift)
             y = torch.clamp(x + y, -1.0, 1.0)
-        return (y[:, :, :h, :w] + 1.0) * 0.5
+        out = (y[:, :, :h, :w] + 1.0) * 0.5
+        if self.timing_prior:
+            out = self._timed(image, out, condition.to(x.dtype))
+        return out
 
+    def _timed(self, image: torch.Tensor, out: torch.Tensor, condition: torch.Tensor) -> torch.Tensor:
+        """``out`` with velocity rows 1.. rebuilt from its angle rows: dk_out / (dt_in * tempo)."""
+        from training.timing import image_durations
+
+        j = self.n_values
+        lo, span = self.p_min, self.p_max - self.p_min
+        angles = out[..., :j] * span[None, :, None, :j] + lo[None, :, None, :j]
+        dk = angles[:, :, 1:] - angles[:, :, :-1]  # (B, 3, k-1, J)
+        # Keyframes are distinct glove samples, so no interval is shorter than a 240 Hz frame; the floor
+        # also keeps dk / dt from amplifying float rounding on degenerate (random) inputs.
+        dt_in = image_durations(image, self.p_min, self.p_max, j, min_duration_s=1.0 / 240.0)
+        dt = dt_in * torch.exp(condition @ self.log_tempo)
+        v = dk / dt[:, None, :, None]
+        v_px = (v - lo[None, :, None, j:]) / span[None, :, None, j:]
+        velocity = torch.cat([out[:, :, :1, j:], torch.clamp(v_px, 0.0, 1.0)], dim=2)
+        return torch.cat([out[..., :j], velocity], dim=3)
+
+    def init_timing(self, timing, images: np.ndarray, labels: np.ndarray,
+                    targets: np.ndarray | None = None) -> None:
+        """Set the codec's ranges (``timing``: a ``training.timing.ImageTiming``) and each label's log
+        tempo per interval.
+
+        With ``targets`` (N, E, C, H, W; sample i's version in label e, sample i itself where there is
+        none): the mean of log(dt_target / dt_input) over the reference-label samples. Without (no
+        ground-truth pairs): the label's mean log duration minus the reference label's, per interval.
+        """
+        labels = np.asarray(labels)
+        src = np.flatnonzero(labels == self.shift_reference)
+        with torch.no_grad():
+            self.p_min.copy_(timing.p_min)
+            self.p_max.copy_(timing.p_max)
+            log_dt = timing.durations(torch.from_numpy(np.asarray(images, np.float32))).log()
+            for e in range(self.n_labels):
+                if targets is not None:
+                    dt_e = timing.durations(torch.from_numpy(np.asarray(targets[src, e], np.float32)))
+                    self.log_tempo[e] = (dt_e.log() - log_dt[src]).mean(dim=0)
+                elif np.any(labels == e) and len(src):
+                    self.log_tempo[e] = log_dt[labels == e].mean(dim=0) - log_dt[src].mean(dim=0)
 
     def _padded(self, images: torch.Tensor) -> torch.Tensor:
         """[0, 1] images -> the network's padded [-1, 1] space."""
@@ -276,6 +333,7 @@ def train_stargan(
     pairs: np.ndarray | None = None,
     *,
     pair_targets: np.ndarray | None = None,
+    timing=None,
 ) -> TrainResult:
     """Train a StarGAN on ``images`` (N, 3, H, W) float in [0, 1] with integer ``labels`` (N,).
 
@@ -283,6 +341,8 @@ def train_stargan(
     label e; used only when ``config.lambda_pair > 0``. ``pair_targets`` (optional, (N, E, C, H, W)): the
     pair-loss target of sample i in label e (and what the affine prior is fitted to) in place of
     ``images[pairs[i, e]]``, e.g. phase-aligned versions (``training.data.phase_aligned_targets``).
+    ``timing`` (a ``training.timing.ImageTiming`` of the codec): what ``config.timing_prior`` needs
+    to read durations off an image.
     Under ``torchrun`` (process group initialised)
     the networks are wrapped in DistributedDataParallel and each rank draws its own batches; rank 0 keeps
     the log. Returns the trained networks (eval mode) and the loss log (one dict per ``log_every``).
@@ -305,6 +365,14 @@ def train_stargan(
     if config.label_shift:
         gen.init_shift(images, labels, np.asarray(pairs) if pairs is not None else None,
                        pair_targets if pairs is not None else None)
+    if config.timing_prior:
+        if timing is None:
+            raise ValueError("timing_prior needs the codec's timing (a layout with velocities)")
+        targets = pair_targets
+        if targets is None and pairs is not None:
+            pairs_arr = np.asarray(pairs)
+            targets = images[np.where(pairs_arr >= 0, pairs_arr, np.arange(len(images))[:, None])]
+        gen.init_timing(timing, images, labels, targets)
     if world > 1:  # each rank its own gradient-penalty draws; weights stay rank 0's (DDP broadcasts)
         torch.manual_seed(config.seed + 1000 * rank + 1)
     g_model: nn.Module = gen

@@ -34,12 +34,16 @@ from training.data import (
 from training.export import export_onnx
 from training.options import SETUPS
 from training.stargan import StarGANConfig, count_parameters, train_stargan
+from training.timing import ImageTiming
 
 MODEL_VERSION = "1"
 
 
 #: What the shipped setup changes in StarGANConfig's defaults (docs/evaluation/README.md says why).
-SHIPPED_OVERRIDES = {"label_shift": True, "lambda_pair": 100.0, "lambda_rec": 1.0, "iterations": 500}
+SHIPPED_OVERRIDES = {"label_shift": True, "timing_prior": True, "lambda_pair": 100.0, "lambda_rec": 1.0,
+                     "iterations": 500}
+#: How far the shipped codec's ranges reach beyond the training set's extremes (data.make_codec).
+SHIPPED_MARGIN = 0.5
 #: Whether the shipped setup's pair targets are phase-aligned to the input (data.phase_aligned_targets).
 SHIPPED_ALIGNED_PAIRS = True
 
@@ -53,6 +57,7 @@ class Setup:
     norm_mode: str
     pairs: bool
     aligned_pairs: bool = False  # pair targets keyed at the input's phases (data.phase_aligned_targets)
+    margin: float = 0.0  # the codec's ranges grown by this fraction of their span (data.make_codec)
 
 
 def setup_config(setup: str, image_shape: tuple[int, int, int] | None = None, **overrides) -> Setup:
@@ -64,7 +69,9 @@ def setup_config(setup: str, image_shape: tuple[int, int, int] | None = None, **
     learns a residual on top of a per-label, per-pixel affine prior fitted to the ground-truth pairs
     (``label_shift``), float input, the angle+velocity layout with one p_min/p_max per channel, an L1 loss
     toward the ground-truth emotional version (weight 100) keyed at the input's phases (phase-aligned
-    pair targets, which the prior is also fitted to), lambda_rec 1 and 500 critic steps.
+    pair targets, which the prior is also fitted to), lambda_rec 1 and 500 critic steps; output
+    velocities from the timing prior (the output's angle steps over the input's durations warped per
+    emotion); codec ranges grown by half their span beyond the training set's extremes.
     """
     if setup == "paper":
         shape = image_shape or (3, 9, 27)
@@ -74,7 +81,7 @@ def setup_config(setup: str, image_shape: tuple[int, int, int] | None = None, **
         for key, value in SHIPPED_OVERRIDES.items():
             overrides.setdefault(key, value)
         return Setup(StarGANConfig(image_shape=shape, **overrides), "angles+velocity", "channel", True,
-                     SHIPPED_ALIGNED_PAIRS)
+                     SHIPPED_ALIGNED_PAIRS, SHIPPED_MARGIN)
     raise BadInput(f"unknown setup {setup!r}; expected one of: {', '.join(SETUPS)}")
 
 
@@ -108,9 +115,12 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
         motions += labelled_recordings(label_file)
     if not motions:
         raise BadInput("no training data: drop --no-synthetic or give --corpus / --labels")
-    codec = make_codec(motions, args.k, layout, setup.norm_mode)
+    codec = make_codec(motions, args.k, layout, setup.norm_mode, setup.margin)
     data = build_dataset(motions, codec, EMOTIONS, progress=progress)
     config = setup_config(args.setup, image_shape=tuple(data.images.shape[1:]), **overrides).config
+    timing = ImageTiming.from_codec(codec)
+    if timing is None:  # a layout without velocities has no timing to warp
+        config.timing_prior = False
     if not pairs:
         config.lambda_pair = 0.0
     elif config.lambda_pair == 0:
@@ -118,7 +128,8 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
     aligned = bool(pairs and setup.aligned_pairs)
     result = train_stargan(data.images, data.labels, config, progress=progress,
                            pairs=data.pairs() if pairs else None,
-                           pair_targets=phase_aligned_targets(data) if aligned else None)
+                           pair_targets=phase_aligned_targets(data) if aligned else None,
+                           timing=timing)
     import torch.distributed as dist
 
     if dist.is_available() and dist.is_initialized() and dist.get_rank() != 0:
