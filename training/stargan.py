@@ -32,6 +32,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from training.timing import ImageTiming, image_durations
+
 
 @dataclass
 class StarGANConfig:
@@ -187,8 +189,6 @@ class Generator(nn.Module):
 
     def _timed(self, image: torch.Tensor, out: torch.Tensor, condition: torch.Tensor) -> torch.Tensor:
         """``out`` with velocity rows 1.. rebuilt from its angle rows: dk_out / (dt_in * tempo)."""
-        from training.timing import image_durations
-
         j = self.n_values
         lo, span = self.p_min, self.p_max - self.p_min
         angles = out[..., :j] * span[None, :, None, :j] + lo[None, :, None, :j]
@@ -202,10 +202,9 @@ class Generator(nn.Module):
         velocity = torch.cat([out[:, :, :1, j:], torch.clamp(v_px, 0.0, 1.0)], dim=2)
         return torch.cat([out[..., :j], velocity], dim=3)
 
-    def init_timing(self, timing, images: np.ndarray, labels: np.ndarray,
+    def init_timing(self, timing: ImageTiming, images: np.ndarray, labels: np.ndarray,
                     targets: np.ndarray | None = None) -> None:
-        """Set the codec's ranges (``timing``: a ``training.timing.ImageTiming``) and each label's log
-        tempo per interval.
+        """Set the codec's ranges (from ``timing``) and each label's log tempo per interval.
 
         With ``targets`` (N, E, C, H, W; sample i's version in label e, sample i itself where there is
         none): the mean of log(dt_target / dt_input) over the reference-label samples. Without (no
@@ -333,7 +332,7 @@ def train_stargan(
     pairs: np.ndarray | None = None,
     *,
     pair_targets: np.ndarray | None = None,
-    timing=None,
+    timing: ImageTiming | None = None,
 ) -> TrainResult:
     """Train a StarGAN on ``images`` (N, 3, H, W) float in [0, 1] with integer ``labels`` (N,).
 
