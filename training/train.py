@@ -2,7 +2,7 @@
 
 The shipped model is reproduced by (see realtime/models/hand_stargan.md)::
 
-    emoglove train --out realtime/models/hand_stargan.onnx --seed 0
+    emoglove train --out realtime/models/hand_stargan.onnx --seed 0 --threads 1
 
 ``--setup paper`` trains the paper's setup instead (64-channel, 6-block generator, label at the input only,
 angle-only layout, 8-bit input). ``--nproc N`` runs the same training under ``torchrun`` with N processes

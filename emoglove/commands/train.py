@@ -1,6 +1,6 @@
 """Train the hand StarGAN on the synthetic corpus (and your labelled recordings) and export it to ONNX.
 
-The shipped model: `emoglove train --out realtime/models/hand_stargan.onnx --seed 0`.
+The shipped model: `emoglove train --out realtime/models/hand_stargan.onnx --seed 0 --threads 1`.
 The paper's setup: add `--setup paper`. Your recordings: `--labels labels.csv` (columns
 file,emotion[,action,start_s,end_s,pair]; paths relative to the CSV), with or without the synthetic corpus.
 `--nproc N` trains with N processes under torchrun (DistributedDataParallel, gloo).
