@@ -55,6 +55,7 @@ from realtime.motion_image import (
     features_to_image,
     fit_normalization,
     image_to_features,
+    widen,
     zero_on_a_level,
 )
 from realtime.reconstruct import DEFAULT_SPLINE, SPLINE_KINDS, reconstruct
@@ -230,8 +231,13 @@ class GestureCodec:
         return times_from_durations(dt, start_time)
 
     # -- fitting and metadata ------------------------------------------------------------------------
-    def fit_values(self, motions: Iterable[tuple[np.ndarray, np.ndarray]]) -> GestureCodec:
-        """Fit p_min/p_max (and the default duration) on motions given as (times, values (N, J, 3))."""
+    def fit_values(self, motions: Iterable[tuple[np.ndarray, np.ndarray]], margin: float = 0.0
+                   ) -> GestureCodec:
+        """Fit p_min/p_max (and the default duration) on motions given as (times, values (N, J, 3)).
+
+        ``margin``: every range grown by this fraction of its span on each side
+        (``realtime.motion_image.widen``), so gestures beyond the data's extremes are not clipped.
+        """
         feats, durations = [], []
         for times, values in motions:
             keys = self.keyframes_of(times, values)
@@ -240,6 +246,8 @@ class GestureCodec:
         if not feats:
             raise BadInput("cannot fit the codec on an empty set of motions")
         norm = fit_normalization(np.stack(feats), self.norm_mode, self.column_groups)
+        if margin:
+            norm = widen(norm, margin)
         if self.has_velocity and self.norm_mode != "global":  # "global" stays the paper's exact recipe
             norm = zero_on_a_level(norm, np.arange(self.n_joints, self.width))
         self.normalization = norm
@@ -347,9 +355,11 @@ class HandGestureCodec(GestureCodec):
         times, angles = self.reconstruct(keys, rate)
         return HandMotion(times, angles, left_hand=left_hand, meta={"key_times": keys.times.tolist()})
 
-    def fit(self, motions: Sequence[HandMotion] | Iterable[HandMotion]) -> HandGestureCodec:
-        """Fit p_min/p_max (and the default duration) on a data set of hand gestures; returns self."""
-        self.fit_values((m.times, m.angles) for m in motions)
+    def fit(self, motions: Sequence[HandMotion] | Iterable[HandMotion], margin: float = 0.0
+            ) -> HandGestureCodec:
+        """Fit p_min/p_max (and the default duration) on a data set of hand gestures; returns self.
+        ``margin``: see :meth:`GestureCodec.fit_values`."""
+        self.fit_values(((m.times, m.angles) for m in motions), margin)
         return self
 
     def _default_normalization(self) -> Normalization:

@@ -177,3 +177,26 @@ def test_fit_on_the_synthetic_corpus():
     codec = HandGestureCodec().fit(motions)
     for m in motions:
         assert codec.decode(codec.encode(m)).duration == pytest.approx(m.duration, rel=0.01)
+
+
+def test_a_margin_widens_every_fitted_range_and_keeps_zero_velocity_on_a_level():
+    """fit(margin=f): each range reaches f of its span beyond the data (velocities then re-levelled so a
+    still joint is grey level 128 exactly); a gesture bigger than the data set survives the round trip."""
+    from glove_io.synth import generate_gesture
+    from realtime.motion_image import ZERO_LEVEL, features_to_image, quantize
+
+    motions = [generate_gesture(a, "neutral", seed=0) for a in ("gripping", "pointing")]
+    tight = HandGestureCodec(layout="angles+velocity", norm_mode="channel").fit(motions)
+    wide = HandGestureCodec(layout="angles+velocity", norm_mode="channel").fit(motions, margin=0.5)
+    t, w = tight.normalization, wide.normalization
+    np.testing.assert_allclose((w.p_max - w.p_min)[:, :27], 2.0 * (t.p_max - t.p_min)[:, :27])
+    assert np.all(w.p_max[:, 27:] > t.p_max[:, 27:]) and np.all(w.p_min[:, 27:] < t.p_min[:, 27:])
+    assert np.all(quantize(features_to_image(np.zeros((9, 3, 54)), w))[:, :, 27:] == ZERO_LEVEL)
+    bigger = motions[0].slice(0, len(motions[0]))
+    mean = bigger.angles.mean(axis=0)
+    bigger.angles = mean + 1.3 * (bigger.angles - mean)  # 30 % more range than anything the codec saw
+    for codec, ok in ((tight, False), (wide, True)):
+        keys = codec.keyframes(bigger)
+        back = codec.decode_keyframes(codec.encode(bigger), key_times=keys.times)
+        assert np.allclose(back.values, np.clip(keys.values, codec.limits[..., 0], codec.limits[..., 1]),
+                           atol=1e-3) == ok

@@ -180,18 +180,3 @@ def test_pair_targets_replace_the_paired_images_in_the_pair_loss():
     assert same.log[-1]["g_pair"] == pytest.approx(plain.log[-1]["g_pair"], rel=1e-6)
     assert other.log[-1]["g_pair"] > plain.log[-1]["g_pair"] + 0.05
 
-
-def test_make_codec_margin_widens_every_range_and_keeps_zero_velocity_on_a_level():
-    from glove_io.synth import generate_gesture
-    from realtime.motion_image import ZERO_LEVEL, features_to_image, quantize
-    from training.data import make_codec
-
-    motions = [generate_gesture(a, "neutral", seed=0) for a in ("gripping", "pointing")]
-    tight = make_codec(motions, 9, "angles+velocity", "channel")
-    wide = make_codec(motions, 9, "angles+velocity", "channel", margin=0.5)
-    span_t = tight.normalization.p_max - tight.normalization.p_min
-    span_w = wide.normalization.p_max - wide.normalization.p_min
-    assert np.all(span_w[:, :27] == pytest.approx(2.0 * span_t[:, :27]))
-    assert np.all(span_w[:, 27:] >= 2.0 * span_t[:, 27:] - 1e-9)
-    still = np.zeros((9, 3, 54))
-    assert np.all(quantize(features_to_image(still, wide.normalization))[:, :, 27:] == ZERO_LEVEL)

@@ -164,20 +164,12 @@ def make_codec(motions: Sequence[HandMotion], k: int = 9, layout: str = "angles+
 
     ``norm_mode``: "global" (the paper: one range for everything), "group" (angles and velocities
     apart) or "channel" (one range per plane and joint, so small-range joints are not a few grey levels).
-    ``margin``: each range grown by this fraction of its span on each side
-    (``realtime.motion_image.widen``), so gestures beyond the training set's extremes are not clipped.
+    ``margin``: each range grown by this fraction of its span on each side (``GestureCodec.fit_values``),
+    so gestures beyond the training set's extremes are not clipped.
     """
     from realtime.codec import HandGestureCodec
-    from realtime.motion_image import widen, zero_on_a_level
 
-    codec = HandGestureCodec(k=k, layout=layout, norm_mode=norm_mode)
-    codec.fit(list(motions))
-    if margin:
-        norm = widen(codec.normalization, margin)
-        if codec.has_velocity and norm_mode != "global":  # keep v = 0 on a grey level (see fit_values)
-            norm = zero_on_a_level(norm, np.arange(codec.n_joints, codec.width))
-        codec.normalization = norm
-    return codec
+    return HandGestureCodec(k=k, layout=layout, norm_mode=norm_mode).fit(list(motions), margin)
 
 
 def build_dataset(motions: Sequence[HandMotion], codec, emotions: Sequence[str] = EMOTIONS,
