@@ -8,12 +8,14 @@ import types
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from glove_io.device import make_device
 from glove_io.devices.listing import list_devices
 from glove_io.errors import BadURL, DeviceOpenError
 from glove_io.frame import Frame
-from glove_io.protocols.binary import encode_frames
+from glove_io.protocols.binary import BinaryDecoder, encode_frames
 from glove_io.protocols.hid_reports import MAX_PAYLOAD, REPORT_SIZE, HidReportDecoder, encode_reports
 
 VID, PID = 0x1209, 0xA5A5
@@ -168,3 +170,16 @@ def test_listing_shows_hid_devices(fake_hid):
     (entry,) = [d for d in listing.devices if d.kind == "hid"]
     assert entry.url == f"hid://{VID:04x}:{PID:04x}" and entry.name == "Maker Glove"
     assert entry.detail["path"] == "/dev/hidraw7" and listing.warnings == []
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.binary(max_size=70) | st.lists(st.integers(-5, 300), max_size=70), max_size=20))
+def test_any_reports_never_raise(reports):
+    """Whatever hidapi hands over (short, long, foreign, byte lists out of range): payload or counted."""
+    decoder = HidReportDecoder(1)
+    stream = BinaryDecoder()
+    for report in reports:
+        payload = decoder.unwrap(report)
+        assert isinstance(payload, bytes) and len(payload) <= MAX_PAYLOAD
+        stream.feed(payload)
+    assert decoder.reports == len(reports)

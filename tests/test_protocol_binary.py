@@ -152,3 +152,24 @@ def test_buffer_holds_at_most_one_partial_frame(pending):
     decoder.feed(b"\x00" * 1_000_000 + pending)
     assert decoder.buffered_bytes == len(pending)
     assert decoder.garbage_bytes == 1_000_000
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(min_size=170, max_size=170), st.integers(1, 200))
+def test_any_frame_body_with_a_valid_crc_decodes_or_is_counted(body, chunk):
+    """A CRC-valid frame whose every field is arbitrary (version, reserved flags, extreme angles)."""
+    from binascii import crc_hqx
+
+    from glove_io.protocols.crc import CRC_INIT
+
+    frame = SYNC + body + struct.pack("<H", crc_hqx(body, CRC_INIT))
+    stream = frame * 3
+    decoder = BinaryDecoder()
+    out = []
+    for start in range(0, len(stream), chunk):
+        out += decoder.feed(stream[start:start + chunk])
+    if body[0] == 1:
+        assert len(out) == 3 and decoder.errors == 0
+        assert all(np.isfinite(f.angles).all() and np.abs(f.angles).max() <= 327.68 for f in out)
+    else:
+        assert out == [] and decoder.bad_version >= 1

@@ -193,3 +193,88 @@ def test_vibration_packet():
         except ValueError:
             continue
         raise AssertionError(f"accepted {bad}")
+
+
+# --- one leaf of a valid packet replaced by anything JSON can carry ----------------------------------
+
+def _valid_packet() -> dict:
+    """A position packet with every field the decoder reads (our encoder's output plus the optional ones)."""
+    frame = representable_frame(np.linspace(-0.8, 0.8, 18), False)
+    packet = json.loads(encode_senso_packet(frame, mac="cc:78:ab:00:00:02"))
+    packet["data"]["shoulder"] = {"quat": IDENTITY}
+    packet["data"]["palm"]["pos"] = [0.1, 0.2, 0.3]
+    return packet
+
+
+def _paths(node, prefix=()):
+    """Every path to a leaf or subtree of a JSON value (subtrees too: a whole list may be replaced)."""
+    yield prefix
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for key, child in items:
+        yield from _paths(child, (*prefix, key))
+
+
+def _replaced(packet, path, value):
+    out = json.loads(json.dumps(packet))
+    if not path:
+        return value
+    node = out
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    return out
+
+
+PACKET_PATHS = list(_paths(_valid_packet()))
+hostile_leaves = st.one_of(
+    st.sampled_from([10**400, -10**309, 10**308 * 2, 2**1023 * 3, 1e308, -1e308, 5e-324, 0, -0.0,
+                     float("nan"), float("inf"), float("-inf"), None, True, False, "", "1.0", "NaN",
+                     [], {}, [[[]]], [1.0, [2.0]], {"quat": [1, 0, 0, 0]}, [0.0] * 1000,
+                     7.0, 1e6, -1e15]),
+    st.integers(), st.floats(), st.text(max_size=8),
+    st.lists(st.floats() | st.integers(), max_size=6),
+    st.recursive(st.none() | st.floats() | st.integers(),
+                 lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=3), inner,
+                                                                              max_size=3), max_leaves=8),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(PACKET_PATHS), hostile_leaves)
+def test_a_packet_with_any_one_leaf_replaced_is_a_frame_or_a_counted_bad_packet(path, value):
+    """Never raises; either a frame with finite angles and plain-JSON extras or one counted error."""
+    line = json.dumps(_replaced(_valid_packet(), path, value)).encode() + b"\n"
+    decoder = SensoDecoder()
+    frames = decoder.feed(line)
+    assert decoder.decoder_faults == 0  # handled by the decoder's own checks, not its safety net
+    if frames:
+        (frame,) = frames
+        assert np.isfinite(frame.angles).all() and np.abs(frame.angles).max() <= 360.0 * 3
+        json.dumps(frame.extras, allow_nan=False)  # finite numbers and plain JSON: recordable
+        assert decoder.errors == 0
+    else:
+        assert decoder.errors + decoder.other_packets + decoder.other_hand == 1
+    # the decoder goes on after it
+    assert len(decoder.feed(encode_senso_packet(Frame(np.zeros((27, 3)))))) == 1
+
+
+def test_huge_integers_in_ang_and_quat_are_bad_packets_not_overflow_errors():
+    decoder = SensoDecoder()
+    fingers = [{"ang": [0.0, 0.0], "quat": IDENTITY, "bend": 0.0}, {"ang": [10**400, 0.0]}] + [
+        {"ang": [0.0, 0.0]}] * 3
+    lines = [position_line(fingers=fingers), position_line(palm=[10**309, 0, 0, 0]),
+             position_line(wrist=[1, 10**500, 0, 0]), position_line(battery=10**400),
+             position_line(battery=float("nan"))]
+    out = decoder.feed(b"".join(lines))
+    assert decoder.bad_packets == 3 and decoder.decoder_faults == 0
+    assert len(out) == 2 and all("battery" not in f.extras for f in out)  # a bad battery is left out
+
+
+def test_battery_and_gesture_packets_carry_only_plain_values():
+    decoder = SensoDecoder()
+    decoder.feed(b'{"type":"battery","data":{"type":"rh","level":NaN}}\n'
+                 b'{"type":"battery","data":{"type":[1],"level":50}}\n'
+                 b'{"type":"gesture","data":{"hand":"rh","name":"pinch","fingers":[0,NaN,9,1],"x":[[1]]}}\n')
+    (frame,) = decoder.feed(position_line())
+    assert decoder.battery == {} and decoder.bad_packets == 2
+    assert frame.extras["gestures"] == [{"hand": "rh", "name": "pinch", "fingers": [0, 1]}]

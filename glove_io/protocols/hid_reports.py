@@ -47,7 +47,11 @@ class HidReportDecoder:
             self.foreign_reports += 1
             return b""
         n = report[1]
-        if not 1 <= n <= MAX_PAYLOAD or n > len(report) - 2:
+        if not isinstance(n, int) or not 1 <= n <= MAX_PAYLOAD or n > len(report) - 2:
             self.bad_length += 1
             return b""
-        return bytes(report[2:2 + n])
+        try:
+            return bytes(report[2:2 + n])
+        except (TypeError, ValueError):  # a list holding something other than bytes 0..255
+            self.bad_length += 1
+            return b""

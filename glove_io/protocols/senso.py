@@ -49,6 +49,7 @@ proximal joint, twists and the splay of non-MCP joints, and seq / device time.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from collections import deque
@@ -66,6 +67,10 @@ _SENSO_TO_OURS_RIGHT = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0
 _SENSO_TO_OURS_LEFT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
 _J = JOINT_INDEX
 _IDENTITY = [1.0, 0.0, 0.0, 0.0]
+#: A finger angle or bend beyond a full turn (radians) is not a measurement: the packet is refused.
+MAX_ANGLE_RAD = 2.0 * math.pi
+_HANDS = ("rh", "lh")
+logger = logging.getLogger(__name__)
 
 
 # --- quaternions [w, x, y, z] ------------------------------------------------------------------
@@ -118,22 +123,39 @@ class _Malformed(Exception):
     """A packet that parsed as JSON but does not have the fields a position packet needs."""
 
 
-def _numbers(value: object, n: int, what: str) -> list[float]:
+def _number(v: object, what: str, bound: float | None = None) -> float:
+    """``v`` as a finite float (within +-``bound``), or _Malformed: JSON integers have no size limit,
+    so an integer too big for a float is refused here rather than overflowing later."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise _Malformed(f"{what}: not a number")
+    try:
+        f = float(v)
+    except OverflowError:
+        raise _Malformed(f"{what}: number out of range") from None
+    if not math.isfinite(f) or (bound is not None and abs(f) > bound):
+        raise _Malformed(f"{what}: not a finite number" if not math.isfinite(f) else f"{what}: out of range")
+    return f
+
+
+def _numbers(value: object, n: int, what: str, bound: float | None = None) -> list[float]:
     if not isinstance(value, list) or len(value) != n:
         raise _Malformed(f"{what}: expected {n} numbers")
-    out = []
-    for v in value:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise _Malformed(f"{what}: not a finite number")
-        out.append(float(v))
-    return out
+    return [_number(v, what, bound) for v in value]
+
+
+def _optional_number(value: object) -> float | None:
+    """An optional field's number (battery, temperature), or None if it is not a finite one."""
+    try:
+        return _number(value, "")
+    except _Malformed:
+        return None
 
 
 def _quat(node: object, what: str) -> list[float]:
     if not isinstance(node, dict):
         raise _Malformed(f"{what}: expected an object")
     q = _numbers(node.get("quat"), 4, f"{what}.quat")
-    if not math.fsum(v * v for v in q) > 1e-18:
+    if not max(abs(v) for v in q) > 0.0:  # any other size is fine: quat_to_matrix scales first
         raise _Malformed(f"{what}.quat: zero quaternion")
     return q
 
@@ -157,28 +179,42 @@ def pose_from_position_data(data: dict, left_hand: bool) -> tuple[np.ndarray, di
     for name, finger in zip(FINGER_ORDER, fingers, strict=True):
         if name == "thumb" and has_thumb_quat:
             angles[_J["thumb_metacarpal"]] = euler[2]
-            bend = finger.get("bend", 0.0)
-            if isinstance(bend, bool) or not isinstance(bend, (int, float)) or not math.isfinite(bend):
-                raise _Malformed("thumb.bend: not a finite number")
+            bend = _number(finger.get("bend", 0.0), "thumb.bend", MAX_ANGLE_RAD)
             angles[_J["thumb_distal"], 0] = math.degrees(bend)
             continue
-        yaw, pitch = _numbers(finger.get("ang"), 2, f"{name}.ang")
+        yaw, pitch = _numbers(finger.get("ang"), 2, f"{name}.ang", MAX_ANGLE_RAD)
         joints = ("metacarpal", "proximal", "distal") if name == "thumb" else (
             "proximal", "intermediate", "distal")
         angles[_J[f"{name}_{joints[0]}"], 1] = math.degrees(yaw)
         flexion = -math.degrees(pitch) / 3.0
         for joint in joints:
             angles[_J[f"{name}_{joint}"], 0] = flexion
+    if not np.isfinite(angles).all():
+        raise _Malformed("pose: not finite")
     extras: dict = {}
     for key in ("battery", "temperature"):
-        if isinstance(data.get(key), (int, float)) and not isinstance(data.get(key), bool):
-            extras[key] = data[key]
+        value = _optional_number(data.get(key))
+        if value is not None:  # optional: a missing or bad one is left out (it goes into JSON files)
+            extras[key] = data[key] if isinstance(data[key], int) and abs(data[key]) < 2**53 else value
     if isinstance(data.get("shoulder"), dict):
         try:
             extras["shoulder_quat"] = _quat(data["shoulder"], "shoulder")
         except _Malformed:
             pass  # optional field: a bad one is ignored, not fatal
     return angles, extras
+
+
+def _gesture(data: dict) -> dict:
+    """A gesture packet's known fields only (hand, name, finger indices), so what goes on into frames
+    and recordings is plain JSON whatever the packet held."""
+    out: dict = {}
+    for key in ("hand", "name"):
+        if isinstance(data.get(key), str):
+            out[key] = data[key]
+    fingers = data.get("fingers")
+    if isinstance(fingers, list):
+        out["fingers"] = [f for f in fingers if isinstance(f, int) and not isinstance(f, bool) and 0 <= f < 5]
+    return out
 
 
 # --- pose -> packet (for the simulated provider) ------------------------------------------------
@@ -251,6 +287,7 @@ class SensoDecoder:
         self.other_packets = 0  # well-formed packets of types we do not use (ping, body, ...)
         self.other_hand = 0
         self.dropped = 0  # Senso packets carry no sequence number: gaps cannot be seen
+        self.decoder_faults = 0  # packets that made the decoder itself fail (a bug; logged, counted as bad)
         self.battery: dict[str, float] = {}  # "rh"/"lh" -> level from battery packets
         self.gestures: deque[dict] = deque(maxlen=256)  # recent gesture packets' data
         self._pending_gestures: list[dict] = []
@@ -262,7 +299,8 @@ class SensoDecoder:
     def counters(self) -> dict[str, int]:
         return {"frames": self.frames, "bad_json": self.bad_json, "bad_packets": self.bad_packets,
                 "oversize_lines": self.oversize_lines, "other_packets": self.other_packets,
-                "other_hand": self.other_hand, "gestures": len(self.gestures)}
+                "other_hand": self.other_hand, "gestures": len(self.gestures),
+                "decoder_faults": self.decoder_faults}
 
     @property
     def buffered_bytes(self) -> int:
@@ -317,22 +355,38 @@ class SensoDecoder:
         if not isinstance(packet, dict):
             self.bad_json += 1
             return None
+        try:
+            return self._packet(packet)
+        except Exception:  # a decoder fault must not stop the device thread: count it, keep the traceback
+            self.bad_packets += 1
+            self.decoder_faults += 1
+            if self.decoder_faults <= 10:
+                logger.exception("Senso packet not decoded (decoder fault %d): %.200r",
+                                 self.decoder_faults, line)
+            return None
+
+    def _packet(self, packet: dict) -> Frame | None:
         kind = packet.get("type")
         data = packet.get("data")
         if kind == "position":
             return self._position(packet, data)
-        if kind == "battery" and isinstance(data, dict) and isinstance(data.get("level"), (int, float)):
-            self.battery[str(data.get("type"))] = data["level"]
+        if kind == "battery" and isinstance(data, dict):
+            level = _optional_number(data.get("level"))
+            if level is None or data.get("type") not in _HANDS:
+                self.bad_packets += 1
+            else:
+                self.battery[data["type"]] = level
         elif kind == "gesture" and isinstance(data, dict):
-            self.gestures.append(data)
+            gesture = _gesture(data)
+            self.gestures.append(gesture)
             if len(self._pending_gestures) < 64:
-                self._pending_gestures.append(data)
+                self._pending_gestures.append(gesture)
         else:
             self.other_packets += 1
         return None
 
     def _position(self, packet: dict, data: object) -> Frame | None:
-        if not isinstance(data, dict) or data.get("type") not in ("rh", "lh"):
+        if not isinstance(data, dict) or data.get("type") not in _HANDS:
             if isinstance(data, dict) and isinstance(data.get("type"), str):
                 self.other_packets += 1  # a body or other position type
             else:
