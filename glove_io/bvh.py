@@ -22,7 +22,9 @@ Files
     ``read_bvh(path) -> BvhMotion``; raises :class:`glove_io.errors.BadRecording` with the file name and
     line number for malformed input (no MOTION section, bad hierarchy, wrong value count on a frame line,
     a non-numeric or non-finite value, truncated frames, a ``Frames:`` count that does not match).
-    ``parse_bvh(text, name="<string>")`` is the same on a string.
+    ``parse_bvh(text, name="<string>")`` is the same on a string. Parsing, writing and FK are iterative
+    (any nesting depth); a ``Frames:`` count larger than the lines that follow is refused before any
+    memory is allocated for it.
     ``write_bvh(path, motion, decimals=6)``: reading the file back gives ``data`` rounded to ``decimals``
     (exact to the written precision); leaf joints without an End Site get a zero one (readers expect it).
 
@@ -51,6 +53,7 @@ from glove_io.errors import BadRecording
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
+_MAX_INDENT = 32  # nesting levels indented when writing
 
 
 @dataclass
@@ -300,7 +303,7 @@ class _Tokens:
         while not self.pending:
             if self.line >= len(self.lines):
                 return False
-            self.pending = self.lines[self.line].split()
+            self.pending = self.lines[self.line].split()[::-1]  # reversed: next token popped off the end
             self.pending_line = self.line + 1
             self.line += 1
         return True
@@ -311,13 +314,13 @@ class _Tokens:
     def next(self, what: str) -> str:
         if not self._fill():
             raise self.error(f"unexpected end of file, expected {what}", len(self.lines))
-        return self.pending.pop(0)
+        return self.pending.pop()
 
     def peek(self) -> str | None:
-        return self.pending[0] if self._fill() else None
+        return self.pending[-1] if self._fill() else None
 
     def rest_of_line(self) -> list[str]:
-        out, self.pending = self.pending, []
+        out, self.pending = self.pending[::-1], []
         return out
 
     def number(self, what: str) -> float:
@@ -336,9 +339,10 @@ class _Tokens:
             raise self.error(f"expected {word!r}, got {tok!r}")
 
 
-def _parse_joint(tok: _Tokens, joints: list[BvhJoint], parent: int, keyword: str) -> None:
+def _joint_header(tok: _Tokens, joints: list[BvhJoint], parent: int, keyword: str) -> None:
+    """A joint's name, ``{``, OFFSET and CHANNELS (the tokens after ROOT/JOINT); appends the joint."""
     line = tok.pending_line
-    name_tokens = [t for t in tok.rest_of_line()]
+    name_tokens = tok.rest_of_line()
     brace_on_line = bool(name_tokens) and name_tokens[-1] == "{"
     if brace_on_line:
         name_tokens = name_tokens[:-1]
@@ -353,8 +357,8 @@ def _parse_joint(tok: _Tokens, joints: list[BvhJoint], parent: int, keyword: str
     if tok.peek() == "CHANNELS":
         tok.next("CHANNELS")
         n_tok = tok.next("channel count")
-        if not n_tok.isdigit():
-            raise tok.error(f"joint {name!r}: channel count must be an integer, got {n_tok!r}")
+        if not (n_tok.isascii() and n_tok.isdigit()) or int(n_tok) > 6:
+            raise tok.error(f"joint {name!r}: channel count must be an integer 0..6, got {n_tok!r}")
         chans = [tok.next(f"channel name of {name!r}") for _ in range(int(n_tok))]
         for c in chans:
             if c not in POSITION_CHANNELS and c not in ROTATION_CHANNELS:
@@ -362,14 +366,22 @@ def _parse_joint(tok: _Tokens, joints: list[BvhJoint], parent: int, keyword: str
         if len(set(chans)) != len(chans):
             raise tok.error(f"joint {name!r}: repeated channel in {chans}")
         channels = tuple(chans)
-    index = len(joints)
     joints.append(BvhJoint(name, parent, np.array(offset), channels))
-    while True:
+
+
+def _parse_hierarchy(tok: _Tokens, joints: list[BvhJoint]) -> None:
+    """One ROOT and everything under it, with an explicit stack: any nesting depth, no recursion."""
+    _joint_header(tok, joints, -1, "ROOT")
+    open_joints = [len(joints) - 1]  # the joints whose '}' is still to come, innermost last
+    while open_joints:
+        index = open_joints[-1]
+        name = joints[index].name
         t = tok.next(f"'}}' closing joint {name!r}")
         if t == "}":
-            return
-        if t == "JOINT":
-            _parse_joint(tok, joints, index, "JOINT")
+            open_joints.pop()
+        elif t == "JOINT":
+            _joint_header(tok, joints, index, "JOINT")
+            open_joints.append(len(joints) - 1)
         elif t == "End":
             tok.expect("Site")
             if tok.peek() == "{":
@@ -398,7 +410,7 @@ def parse_bvh(text: str, name: str = "<string>") -> BvhMotion:
         t = tok.next("ROOT")
         if t != "ROOT":
             raise tok.error(f"expected ROOT, got {t!r}")
-        _parse_joint(tok, joints, -1, "ROOT")
+        _parse_hierarchy(tok, joints)
     if not joints:
         raise BadRecording(f"{name} line {motion_line + 1}: HIERARCHY has no ROOT joint")
     n_channels = sum(len(j.channels) for j in joints)
@@ -430,6 +442,11 @@ def parse_bvh(text: str, name: str = "<string>") -> BvhMotion:
             f"{name} line {header['Frame Time:'][1]}: bad frame time {header['Frame Time:'][0]!r}"
         ) from None
 
+    if n_frames > len(lines) - i:  # checked before allocating: a huge count must not exhaust memory
+        raise BadRecording(
+            f"{name} line {len(lines)}: truncated, 'Frames: {n_frames}' but only {len(lines) - i} lines "
+            "follow"
+        )
     data = np.empty((n_frames, n_channels))
     row = 0
     for k in range(i, len(lines)):
@@ -498,25 +515,28 @@ def format_bvh(motion: BvhMotion, decimals: int = 6) -> str:
     def vec(v: np.ndarray) -> str:
         return " ".join(_fmt(float(x), decimals) for x in v)
 
-    def emit(j: int, depth: int) -> None:
+    # Depth first with an explicit stack (any nesting depth); ("close", j) writes joint j's End Site and '}'.
+    stack: list[tuple[str, int, int]] = [("open", j, 0) for j in reversed(range(motion.n_joints))
+                                         if motion.joints[j].parent < 0]
+    while stack:
+        what, j, depth = stack.pop()
         joint = motion.joints[j]
-        pad = "  " * depth
+        pad = "  " * min(depth, _MAX_INDENT)  # readers ignore indentation; size must not grow as depth^2
+        if what == "close":
+            if joint.end_site is not None or not children[j]:
+                end = joint.end_site if joint.end_site is not None else np.zeros(3)
+                out.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {vec(end)}", f"{pad}  }}"])
+            out.append(f"{pad}}}")
+            continue
         written.append(j)
         out.append(f"{pad}{'ROOT' if joint.parent < 0 else 'JOINT'} {joint.name}")
         out.append(f"{pad}{{")
         out.append(f"{pad}  OFFSET {vec(joint.offset)}")
         if joint.channels:
             out.append(f"{pad}  CHANNELS {len(joint.channels)} {' '.join(joint.channels)}")
-        for c in children[j]:
-            emit(c, depth + 1)
-        if joint.end_site is not None or not children[j]:
-            end = joint.end_site if joint.end_site is not None else np.zeros(3)
-            out.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {vec(end)}", f"{pad}  }}"])
-        out.append(f"{pad}}}")
+        stack.append(("close", j, depth))
+        stack.extend(("open", c, depth + 1) for c in reversed(children[j]))
 
-    for j, joint in enumerate(motion.joints):
-        if joint.parent < 0:
-            emit(j, 0)
     out += ["MOTION", f"Frames: {motion.n_frames}", f"Frame Time: {motion.frame_time:.7g}"]
     columns = [motion.channel_start[j] + i for j in written for i in range(len(motion.joints[j].channels))]
     rounded = np.round(motion.data[:, columns], decimals) + 0.0  # + 0.0 turns -0.0 into 0.0

@@ -160,3 +160,39 @@ def test_a_real_full_body_bvh_without_fingers(tmp_path):
     """A body capture from a real studio (arms and hands, no fingers): refused, naming the finger joints."""
     _assert_bad(_convert(BANDAI, tmp_path / "out.csv"), str(BANDAI), "not a hand BVH", "index_proximal",
                 "joint_Root")
+
+
+def _deep_file(path, depth, hand):
+    """A chain of ``depth`` joints of another tool's (XYZ channels, positions on every joint), with our
+    27-joint hand under its last bone when ``hand``."""
+    from glove_io.skeleton import JOINT_NAMES, PARENTS, REST_OFFSETS_MM
+
+    six = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
+    joints = [bvh.BvhJoint(f"Link{i}", i - 1, [0, 0, 1.0], six) for i in range(depth)]
+    if hand:
+        joints += [bvh.BvhJoint(name, depth + p if p >= 0 else depth - 1, REST_OFFSETS_MM[j], six)
+                   for j, (name, p) in enumerate(zip(JOINT_NAMES, PARENTS, strict=True))]
+    data = np.zeros((3, 6 * len(joints)))
+    for j, joint in enumerate(joints):
+        data[:, 6 * j:6 * j + 3] = joint.offset  # position channels hold the offsets, as many tools write
+    data[1:, 6 * (len(joints) - 10) + 3] = [20.0, 40.0]  # some finger flexion in frames 1 and 2
+    bvh.write_bvh(path, bvh.BvhMotion(joints, 1 / 30, data))
+    return path
+
+
+def test_a_5000_deep_bvh_is_an_error_line_not_a_recursion_traceback(tmp_path):
+    path = _deep_file(tmp_path / "deep.bvh", 5000, hand=False)
+    _assert_bad(_convert(path, tmp_path / "out.csv"), str(path), "not a hand BVH", "Link0")
+    broken = tmp_path / "deep_broken.bvh"
+    broken.write_text(path.read_text().split("MOTION")[0].replace("}", "", 1))  # one brace and MOTION gone
+    _assert_bad(_convert(broken, tmp_path / "out.csv"), str(broken), "line")
+
+
+def test_a_hand_under_a_5000_deep_chain_converts(tmp_path):
+    path = _deep_file(tmp_path / "deep_hand.bvh", 5000, hand=True)
+    done = _convert(path, tmp_path / "out.csv")
+    assert done.returncode == 0, done.stderr
+    from glove_io.recording import load_motion
+
+    motion = load_motion(tmp_path / "out.csv")
+    assert len(motion) == 3 and np.abs(motion.angles).max() > 10.0

@@ -226,3 +226,49 @@ def test_shared_clip_round_trip_and_bvhio_reads_what_we_write(tmp_path: Path) ->
     root = bvhio.readAsHierarchy(str(out))
     assert [j.Name for j, _, _ in root.layout()] == m.names
     np.testing.assert_allclose(bvhio_positions(out, [10]), forward_kinematics(m)[0][[10]], atol=1e-3)
+
+
+# --- any nesting depth ---------------------------------------------------------------------------------
+DEEP = 5000
+
+
+def _deep_chain(n: int = DEEP, frames: int = 2) -> BvhMotion:
+    joints = [BvhJoint("Root", -1, [0, 0, 0], ("Xposition", "Yposition", "Zposition",
+                                               "Zrotation", "Xrotation", "Yrotation"))]
+    joints += [BvhJoint(f"Bone{i}", i - 1, [0, 1, 0], ("Zrotation", "Xrotation", "Yrotation"))
+               for i in range(1, n)]
+    joints[-1].end_site = np.array([0.0, 1.0, 0.0])
+    data = np.zeros((frames, 3 + 3 * n))
+    data[1, 3::3] = 360.0 / n  # frame 1: every joint turns a little about z, the chain curls one full turn
+    return BvhMotion(joints, 1 / 30, data)
+
+
+def test_a_5000_deep_hierarchy_reads_writes_and_runs_fk(tmp_path: Path) -> None:
+    path = write_bvh(tmp_path / "deep.bvh", _deep_chain(), decimals=6)
+    assert path.stat().st_size < 3_000_000  # indentation is capped: the file does not grow as depth^2
+    m = read_bvh(path)
+    assert m.n_joints == DEEP and m.parents == [-1, *range(DEEP - 1)]
+    np.testing.assert_allclose(m.data, _deep_chain().data, atol=1e-6)
+    pos, _ = forward_kinematics(m)
+    np.testing.assert_allclose(pos[0, -1], [0, DEEP - 1, 0], atol=1e-6)
+    # one full turn spread over the chain: a closed polygon, the last joint comes back near the root
+    assert np.linalg.norm(pos[1, -1] - pos[1, 0]) < 2.0
+
+
+def test_deep_nesting_written_by_hand_and_left_open_names_its_line(tmp_path: Path) -> None:
+    opening = "".join(f"JOINT j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 1 Zrotation\n" for i in range(DEEP))
+    text = f"HIERARCHY\nROOT r\n{{\nOFFSET 0 0 0\n{opening}" + "}\n" * DEEP + "}\nMOTION\nFrames: 1\n"
+    text += "Frame Time: 0.1\n" + " ".join(["0"] * DEEP) + "\n"
+    assert parse_bvh(text).n_joints == DEEP + 1
+    unclosed = text.replace("}\n" * DEEP, "}\n" * (DEEP - 1), 1)
+    lines = unclosed.split("MOTION")[0].count("\n")
+    _check_error(_broken(tmp_path, unclosed), lines, "unexpected end of file")
+
+
+def test_absurd_counts_are_refused_before_any_work(tmp_path: Path) -> None:
+    text = FIXTURE.read_text().replace("Frames: 3", "Frames: 999999999999")
+    _check_error(_broken(tmp_path, text), text.count("\n"), "truncated")
+    text = FIXTURE.read_text().replace("CHANNELS 3 Xrotation Yrotation Zrotation", "CHANNELS ² Xrotation", 1)
+    _check_error(_broken(tmp_path, text), 9, "channel count")
+    text = FIXTURE.read_text().replace("CHANNELS 3 Xrotation", "CHANNELS 99999999999 Xrotation", 1)
+    _check_error(_broken(tmp_path, text), 9, "channel count")
