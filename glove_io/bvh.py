@@ -36,7 +36,7 @@ Kinematics (BVH semantics)
     units. ``end_site_positions(motion, positions, rotations) -> {j: (F, 3)}``.
     ``euler_to_matrix(angles (..., n), order)`` and ``matrix_to_euler(m, order)`` for any 3-axis order
     ("XYZ", "ZXY", ...); ``set_local_rotations(motion, matrices) -> BvhMotion`` writes rotation matrices
-    back into each joint's own channel order (angles unwrapped over time, so no 360-degree jumps).
+    back into each joint's own channel order (angles continuous over time: no 180- or 360-degree jumps).
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from glove_io.errors import BadRecording
+from glove_io.skeleton import continuous_euler
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -265,9 +266,11 @@ def end_site_positions(
 def set_local_rotations(motion: BvhMotion, local_rotations: np.ndarray) -> BvhMotion:
     """A copy of ``motion`` whose rotation channels encode ``local_rotations`` (F, J, 3, 3).
 
-    Each joint keeps its own channel order; angles are unwrapped along time so an animation tool that
-    interpolates the channels sees no 360-degree jumps. Joints without rotation channels are skipped
-    (their rotation cannot be expressed); joints with 1 or 2 rotation channels are not supported.
+    Each joint keeps its own channel order; the angles are continuous along time
+    (:func:`glove_io.skeleton.continuous_euler`: each frame takes the Euler solution and the turn nearest
+    the frame before, the first frame the one nearest ``motion``'s own first frame), so an animation tool
+    that interpolates the channels sees no 180- or 360-degree jumps. Joints without rotation channels are
+    skipped (their rotation cannot be expressed); joints with 1 or 2 rotation channels are not supported.
     """
     r = np.asarray(local_rotations, dtype=np.float64)
     if r.shape[:2] != (motion.n_frames, motion.n_joints) and r.shape[1:] != (motion.n_joints, 3, 3):
@@ -283,8 +286,9 @@ def set_local_rotations(motion: BvhMotion, local_rotations: np.ndarray) -> BvhMo
             continue
         if len(order) != 3:
             raise ValueError(f"joint {motion.joints[j].name!r}: {len(order)} rotation channels unsupported")
-        angles = matrix_to_euler(r[:, j], order)
-        data[:, motion.rotation_columns(j)] = np.rad2deg(np.unwrap(np.deg2rad(angles), axis=0))
+        columns = motion.rotation_columns(j)
+        reference = motion.data[0, columns] if motion.n_frames else None
+        data[:, columns] = continuous_euler(matrix_to_euler(r[:, j], order), order, reference)
     return motion.with_data(data)
 
 

@@ -177,6 +177,135 @@ def matrix_to_euler(m: np.ndarray) -> np.ndarray:
     return np.rad2deg(np.stack([x, y, z], axis=-1))
 
 
+# --- continuous Euler angles -------------------------------------------------------------------------
+#: Within this many degrees of +-90 in the middle angle, a rotation is in gimbal lock (only a sum or
+#: difference of the outer angles is defined; the split is taken from the previous frame).
+GIMBAL_LOCK_TOLERANCE_DEG = 1e-3
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + 180.0) % 360.0 - 180.0
+
+
+def _other_branch(a: np.ndarray) -> np.ndarray:
+    """The second Euler triple of the same rotation: (first + 180, 180 - middle, last + 180)."""
+    return np.stack([a[..., 0] + 180.0, 180.0 - a[..., 1], a[..., 2] + 180.0], axis=-1)
+
+
+def _distance2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.sum(_wrap(a - b) ** 2, axis=-1)
+
+
+def _split_like(a: np.ndarray, f: int, g: int, mask: np.ndarray, parity: float) -> None:
+    """In place: frame f's locked triples (``mask``) take the split of first and last angle nearest
+    frame g's (in lock the rotation depends on first + k * last only)."""
+    if not mask.any():
+        return
+    k = parity * np.sign(a[f, mask, 1])
+    ref = a[g, mask]
+    r = _wrap(a[f, mask, 0] + k * a[f, mask, 2] - (ref[:, 0] + k * ref[:, 2]))
+    a[f, mask, 0], a[f, mask, 2] = ref[:, 0] + r / 2.0, ref[:, 2] + k * r / 2.0
+
+
+def continuous_euler(angles_deg: np.ndarray, order: str, previous: np.ndarray | None = None) -> np.ndarray:
+    """Euler triples along time (axis 0), each replaced by the equivalent triple nearest the one before.
+
+    ``angles_deg`` (F, ..., 3) holds angles in ``order``'s sequence (first, middle, last axis, as BVH
+    channels store them and :func:`glove_io.bvh.matrix_to_euler` returns them), e.g. (z, x, y) for
+    "ZXY". Every rotation has two Euler triples, (a, b, c) and (a + 180, 180 - b, c + 180), each with
+    any multiple of 360 added per angle; rotation-to-angle conversions return one of them by a fixed
+    rule, and the rule switches branch from frame to frame (a 180-degree flip) or wraps (a 360-degree
+    jump) where the motion is smooth. Here frame f takes, of all equivalent triples, the one nearest
+    frame f - 1's choice (frame 0: nearest ``previous`` (..., 3) when given, else kept as it is, or in
+    gimbal lock split like the first frame after the lock), so a
+    continuous rotation gives continuous angles. In gimbal lock (middle angle at +-90) only a + k c is
+    defined (k = +-1 by order and sign); the split nearest the previous frame is taken.
+    """
+    a = np.array(angles_deg, dtype=np.float64)
+    if a.shape[-1] != 3 or a.ndim < 2:
+        raise ValueError(f"expected angles of shape (frames, ..., 3), got {a.shape}")
+    order = order.upper()
+    if len(order) != 3 or sorted(order) != ["X", "Y", "Z"]:
+        raise ValueError(f"continuous_euler needs a three-axis order such as 'ZXY', got {order!r}")
+    shape = a.shape
+    if not len(a):
+        return a
+    given = a.reshape(len(a), -1, 3)
+    prev = given[0] if previous is None else np.broadcast_to(
+        np.asarray(previous, np.float64), shape[1:]).reshape(-1, 3)
+    a = np.concatenate([prev[None], given])  # the reference goes first, as frame -1
+    # one canonical triple per rotation: middle in [-90, 90], outer angles in [-180, 180)
+    a = _wrap(a)
+    beyond = np.abs(a[..., 1]) > 90.0
+    a[beyond] = _wrap(_other_branch(a[beyond]))
+    # gimbal lock: split the outer angles nearest the frame before (frames in order: that one is settled)
+    parity = 1.0 if ("XYZ".index(order[1]) - "XYZ".index(order[0])) % 3 == 1 else -1.0
+    locked = np.abs(a[..., 1]) > 90.0 - GIMBAL_LOCK_TOLERANCE_DEG
+    locked[0] = False
+    if previous is None:  # nothing before a locked start: split it like the first frame after the lock
+        lead = np.logical_and.accumulate(locked[1:], axis=0)
+        for f in np.flatnonzero(lead.any(axis=1))[::-1] + 1:
+            _split_like(a, f, f + 1, lead[f - 1] & (f + 1 < len(a)), parity)
+        a[0] = a[1]
+        locked[1:] &= ~lead
+    for f in np.flatnonzero(locked.any(axis=1)):
+        _split_like(a, f, f - 1, locked[f], parity)
+    # branch: the other-triple map is an isometry, so frame f changes branch relative to frame f - 1
+    # exactly when its other triple is nearer frame f - 1's canonical one
+    flips = _distance2(_other_branch(a[1:]), a[:-1]) < _distance2(a[1:], a[:-1])
+    branch = np.concatenate([np.zeros_like(flips[:1]), np.logical_xor.accumulate(flips, axis=0)])
+    branch ^= _distance2(_other_branch(a[0]), prev) < _distance2(a[0], prev)  # start in the reference's
+    a = np.where(branch[..., None], _other_branch(a), a)
+    # turns: each angle takes the multiple of 360 nearest its value in the frame before
+    path = a[0] + np.concatenate([np.zeros_like(a[:1]), np.cumsum(_wrap(np.diff(a, axis=0)), axis=0)])
+    path += 360.0 * np.round((prev - path[0]) / 360.0)
+    out = a + 360.0 * np.round((path - a) / 360.0)  # whole turns only: no drift from the running sum
+    out = out[1:]
+    out = np.where(np.abs(out - given) < 1e-9, given, out)  # input that was already continuous stays exact
+    return out.reshape(shape)
+
+
+def matrix_to_continuous_euler(m: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
+    """Our (x, y, z) angles (F, ..., 3) of rotation matrices (F, ..., 3, 3) along time, continuous.
+
+    :func:`matrix_to_euler` frame by frame, then :func:`continuous_euler` ("ZXY"): the triple nearest
+    the previous frame's. Frame 0 is nearest ``previous`` (..., 3) when given (a stream's last pose),
+    else the one nearest the joint limits when the trailing shape is (27, 3) (a finger flexed past 90
+    degrees reads as flexed), else the canonical one (x in [-90, 90]). Use this for every conversion of
+    rotations into our angles (BVH import, IK, calibration, sensors) so no stage sees a wrap as motion.
+    """
+    angles = continuous_angles(matrix_to_euler(m), previous)
+    if previous is None and angles.shape[-2:] == (N_JOINTS, 3) and len(angles):
+        # the whole sequence of a joint moves to the other solution (still continuous) when frame 0's
+        # other solution is nearer the limits, and by whole turns so frame 0 lies in [-180, 180)
+        first = nearest_to_limits(angles[0])
+        other = np.stack([180.0 - angles[..., 0], angles[..., 1] + 180.0, angles[..., 2] + 180.0], axis=-1)
+        pick = np.abs(_wrap(first - angles[0])).max(axis=-1) > 1e-6
+        angles = np.where(pick[..., None], other, angles)
+        angles = angles + 360.0 * np.round((first - angles[0]) / 360.0)
+    return angles
+
+
+def continuous_angles(angles_deg: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
+    """:func:`continuous_euler` for our (x, y, z) angles (F, ..., 3) (order "ZXY": z, then x, then y)."""
+    zxy = np.asarray(angles_deg, dtype=np.float64)[..., [2, 0, 1]]
+    prev = None if previous is None else np.asarray(previous, np.float64)[..., [2, 0, 1]]
+    return continuous_euler(zxy, BVH_ROTATION_ORDER, prev)[..., [1, 2, 0]]
+
+
+def nearest_to_limits(angles_deg: np.ndarray) -> np.ndarray:
+    """Of the two Euler triples of each rotation, (x, y, z) and (180 - x, y + 180, z + 180) (wrapped),
+    the one nearer the joint's anatomical range; angles (..., 27, 3)."""
+    a = np.asarray(angles_deg, dtype=np.float64)
+    other = _wrap(np.stack([180.0 - a[..., 0], a[..., 1] + 180.0, a[..., 2] + 180.0], axis=-1))
+
+    def distance(v: np.ndarray) -> np.ndarray:
+        return np.abs(v - clip_to_limits(v)).sum(axis=-1)
+
+    pick = distance(other) < distance(a) - 1e-9
+    return np.where(pick[..., None], other, a)
+
+
 def forward_kinematics(
     angles_deg: np.ndarray, left_hand: bool = False, offsets_mm: np.ndarray | None = None
 ) -> np.ndarray:

@@ -21,7 +21,10 @@ Senso world axes are taken as x right, y forward, z up (the vendor's Unity code 
 Unity's y-up), and a zero rotation as the hand flat, palm down, fingers forward. So the basis change
 to our hand frame (fingers +Z, back of the hand +Y, thumb side +X) is ``X = -x, Y = z, Z = y`` for a
 right hand and ``X = x`` for a left hand (our left hand is the mirror image). A Senso rotation ``Q``
-becomes ``R = C @ Q @ C.T`` in our frame and then Euler angles by :func:`glove_io.skeleton.matrix_to_euler`.
+becomes ``R = C @ Q @ C.T`` in our frame and then Euler angles by
+:func:`glove_io.skeleton.matrix_to_continuous_euler`: the solution nearest the same hand's previous
+packet (no 180- or 360-degree flips between packets), unless that is more than 90 degrees away from it
+(a jump, not motion), when the canonical solution (x in [-90, 90]) is taken.
 
 - ``elbow`` (root: the forearm's orientation) = the ``wrist`` quaternion (the forearm sensor); identity
   when the packet has none.
@@ -34,7 +37,9 @@ becomes ``R = C @ Q @ C.T`` in our frame and then Euler angles by :func:`glove_i
   yaw, and the flexion ``-pitch`` (the vendor's sample packets curl with negative pitch) is spread
   equally over ``_proximal``, ``_intermediate`` and ``_distal`` x. Yaw is taken as anatomical
   (positive towards the thumb on both hands), as our angles are. Metacarpals, tips and twists are 0.
-- ``shoulder``, ``palm.pos``, ``battery``, ``temperature``, ``src`` go into ``Frame.extras``.
+- ``shoulder``, ``battery``, ``temperature``, ``src`` go into ``Frame.extras`` (finite numbers only; a
+  bad optional field is left out). An ``ang`` or ``bend`` beyond a full turn, a number JSON can carry
+  but a float cannot, or anything non-finite makes the packet a counted bad packet.
 
 Senso packets carry no sequence number or device clock: ``seq`` counts position packets per decoder
 and ``device_time_us`` is the host's monotonic clock at decoding.
@@ -58,7 +63,7 @@ from collections.abc import Callable
 import numpy as np
 
 from glove_io.frame import Frame
-from glove_io.skeleton import JOINT_INDEX, N_JOINTS, euler_to_matrix, matrix_to_euler
+from glove_io.skeleton import JOINT_INDEX, N_JOINTS, euler_to_matrix, matrix_to_continuous_euler
 
 DEFAULT_PORT = 53450
 MAX_LINE_BYTES = 64 * 1024
@@ -160,8 +165,20 @@ def _quat(node: object, what: str) -> list[float]:
     return q
 
 
-def pose_from_position_data(data: dict, left_hand: bool) -> tuple[np.ndarray, dict]:
-    """(27, 3) degrees and extras from a position packet's ``data`` object (raises _Malformed)."""
+#: The joints whose angles come from sensor rotations (continuous from packet to packet).
+ROTATION_JOINTS = (_J["elbow"], _J["wrist"], _J["thumb_metacarpal"])
+#: A step larger than this between packets is a jump (a dropout, a reset), not motion: the angles start
+#: again from the canonical Euler solution instead of following the previous packet's branch.
+MAX_CONTINUOUS_STEP_DEG = 90.0
+
+
+def pose_from_position_data(data: dict, left_hand: bool,
+                            previous: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+    """(27, 3) degrees and extras from a position packet's ``data`` object (raises _Malformed).
+
+    ``previous`` (3, 3): the last packet's angles of :data:`ROTATION_JOINTS`; the sensor rotations
+    then take the Euler solution nearest them (:func:`glove_io.skeleton.matrix_to_continuous_euler`).
+    """
     angles = np.zeros((N_JOINTS, 3))
     fingers = data.get("fingers")
     if not isinstance(fingers, list) or len(fingers) != 5 or not all(isinstance(f, dict) for f in fingers):
@@ -173,8 +190,14 @@ def pose_from_position_data(data: dict, left_hand: bool) -> tuple[np.ndarray, di
                       _quat(thumb, "thumb") if has_thumb_quat else _IDENTITY])
     c = _basis(left_hand)
     palm, forearm, thumb_rot = c @ quat_to_matrix(quats) @ c.T  # all three sensors at once
-    # one Euler conversion for forearm (elbow), palm relative to forearm (wrist) and thumb
-    euler = matrix_to_euler(np.stack([forearm, forearm.T @ palm, thumb_rot]))
+    # one Euler conversion for forearm (elbow), palm relative to forearm (wrist) and thumb, continuous
+    # with the previous packet unless that would be a jump
+    rotations = np.stack([forearm, forearm.T @ palm, thumb_rot])[None]
+    euler = matrix_to_continuous_euler(rotations)[0]
+    if previous is not None:
+        following = matrix_to_continuous_euler(rotations, previous)[0]
+        if np.abs(following - previous).max() <= MAX_CONTINUOUS_STEP_DEG:
+            euler = following
     angles[_J["elbow"]], angles[_J["wrist"]] = euler[0], euler[1]
     for name, finger in zip(FINGER_ORDER, fingers, strict=True):
         if name == "thumb" and has_thumb_quat:
@@ -291,6 +314,7 @@ class SensoDecoder:
         self.battery: dict[str, float] = {}  # "rh"/"lh" -> level from battery packets
         self.gestures: deque[dict] = deque(maxlen=256)  # recent gesture packets' data
         self._pending_gestures: list[dict] = []
+        self._last_rotations: dict[str, np.ndarray] = {}  # per hand, for continuous angles
 
     @property
     def errors(self) -> int:
@@ -397,10 +421,11 @@ class SensoDecoder:
             self.other_hand += 1
             return None
         try:
-            angles, extras = pose_from_position_data(data, left_hand=hand == "lh")
+            angles, extras = pose_from_position_data(data, hand == "lh", self._last_rotations.get(hand))
         except _Malformed:
             self.bad_packets += 1
             return None
+        self._last_rotations[hand] = angles[list(ROTATION_JOINTS)]
         if isinstance(packet.get("src"), str):
             extras["src"] = packet["src"]
         if self._pending_gestures:

@@ -15,6 +15,9 @@ PIP/DIP ...); joints we do not know are skipped (their rotation folds into the n
 joints the file lacks (palm, tips, finger metacarpals, elbow) stay at the rest pose. Any channel
 order and any global axis convention is converted through rotation matrices: the file's rest pose
 is aligned to ours by the best rotation (or reflection, for a left hand) between bone directions.
+Rotations become our angles by :func:`glove_io.skeleton.matrix_to_continuous_euler`: the first frame
+takes the Euler solution nearest the joint limits, every later one the solution (and the turn) nearest
+the frame before, so an arm that swings through the Euler singularity reads as continuous angles.
 """
 
 from __future__ import annotations
@@ -35,8 +38,7 @@ from glove_io.skeleton import (
     N_JOINTS,
     PARENTS,
     REST_OFFSETS_MM,
-    clip_to_limits,
-    matrix_to_euler,
+    matrix_to_continuous_euler,
 )
 
 ROTATION_CHANNELS = tuple(f"{axis}rotation" for axis in BVH_ROTATION_ORDER)  # Z X Y
@@ -121,7 +123,8 @@ def hand_motion_from_bvh(source: bvh.BvhMotion, name: str = "<bvh>") -> HandMoti
         anc = ancestors[j]
         local = glob[:, k] if anc is None else np.swapaxes(glob[:, match[anc]], -1, -2) @ glob[:, k]
         rot[:, j] = align @ local @ align.T
-    angles = _nearest_to_limits(matrix_to_euler(rot))
+    # frame 0 nearest the joint limits, every later frame nearest the one before: no Euler flips or wraps
+    angles = matrix_to_continuous_euler(rot)
     meta = {"source": name, "bvh_joints_matched": len(match), "bvh_side": side}
     return HandMotion(times, angles, bool(np.linalg.det(align) < 0), meta=meta)
 
@@ -129,19 +132,6 @@ def hand_motion_from_bvh(source: bvh.BvhMotion, name: str = "<bvh>") -> HandMoti
 def _is_our_layout(source: bvh.BvhMotion) -> bool:
     return (tuple(source.names) == JOINT_NAMES and tuple(source.parents) == PARENTS
             and all(source.rotation_order(j) == BVH_ROTATION_ORDER for j in range(N_JOINTS)))
-
-
-def _nearest_to_limits(angles: np.ndarray) -> np.ndarray:
-    """Of the two Euler triples of each rotation, (x, y, z) and (180 - x, y + 180, z + 180), the
-    one nearer the joint's anatomical range (so a finger flexed past 90 degrees reads as flexed)."""
-    other = np.stack([180.0 - angles[..., 0], angles[..., 1] + 180.0, angles[..., 2] + 180.0], axis=-1)
-    other = (other + 180.0) % 360.0 - 180.0
-
-    def distance(a: np.ndarray) -> np.ndarray:
-        return np.abs(a - clip_to_limits(a)).sum(axis=-1)
-
-    pick = distance(other) < distance(angles) - 1e-9
-    return np.where(pick[..., None], other, angles)
 
 
 def _rest_positions(source: bvh.BvhMotion) -> np.ndarray:
