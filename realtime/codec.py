@@ -189,9 +189,11 @@ class GestureCodec:
             raise BadInput(f"motion image has shape {img.shape}, the codec expects {self.image_shape}")
         feats = image_to_features(img, self._norm())  # (k, 3, W)
         values = np.swapaxes(feats[:, :, : self.n_joints], 1, 2).copy()  # (k, J, 3)
+        # Eq. 6 on the keys as generated: the velocities belong to them, and clipping to the limits
+        # changes the pose, not the timing (clipped keys with the same velocities would play faster)
+        times = self._key_times(feats, values, start_time, key_times, duration)
         if self.limits is not None:
             values = np.clip(values, self.limits[..., 0], self.limits[..., 1])
-        times = self._key_times(feats, values, start_time, key_times, duration)
         return Keyframes(np.full(self.k, -1, dtype=np.int64), times, values)
 
     def decode_values(

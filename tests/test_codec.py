@@ -200,3 +200,19 @@ def test_a_margin_widens_every_fitted_range_and_keeps_zero_velocity_on_a_level()
         back = codec.decode_keyframes(codec.encode(bigger), key_times=keys.times)
         assert np.allclose(back.values, np.clip(keys.values, codec.limits[..., 0], codec.limits[..., 1]),
                            atol=1e-3) == ok
+
+
+def test_keys_past_a_limit_are_clipped_but_keep_their_timing():
+    """Eq. 6 runs on the keys as encoded: a gesture 5 degrees past its limits plays at its own speed."""
+    lo, hi = JOINT_LIMITS_DEG[..., 0], JOINT_LIMITS_DEG[..., 1]
+    codec = HandGestureCodec().fit([sway(seed=s) for s in range(4)], margin=0.5)
+    motion = sway(seed=5)
+    for j in range(27):  # every moving joint's peak pushed 5 degrees past its upper limit
+        for a in range(3):
+            if hi[j, a] > lo[j, a]:
+                motion.angles[:, j, a] += hi[j, a] + 5.0 - motion.angles[:, j, a].max()
+    keys = codec.keyframes(motion)
+    assert (keys.values > hi + 1.0).any()
+    decoded = codec.decode_keyframes(codec.encode_keyframes(keys))
+    assert within_limits(decoded.values).all()
+    np.testing.assert_allclose(decoded.times, keys.times, rtol=1e-5, atol=1e-5)

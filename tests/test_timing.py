@@ -36,14 +36,14 @@ def test_known_durations_come_back_exactly():
 
 
 def test_durations_within_one_percent_from_noisy_velocities():
-    """Velocities perturbed by 3 % per channel (as a generator's output might be): durations within 1 %."""
+    """Velocities perturbed by 3 % per channel (as a generator's output might be): durations within 1.5 %."""
     durations = np.array([0.08, 0.25, 0.15, 0.5, 0.33, 0.2, 0.11, 0.4])
     times, values = keys_with_durations(durations, seed=1)
     v = keyframe_velocities(values, times)
     rng = np.random.default_rng(2)
     noisy = v * (1 + rng.normal(scale=0.03, size=v.shape))
     est = durations_from_velocities(values, noisy)
-    assert np.all(np.abs(est / durations - 1) < 0.01)
+    assert np.all(np.abs(est / durations - 1) < 0.015)
     # a single channel's Eq. 6 would be far off on the same data: the least squares is doing the work
     single = (values[1:, 0] - values[:-1, 0]) / noisy[1:, 0]
     assert np.max(np.abs(single / durations - 1)) > 0.01
@@ -93,5 +93,57 @@ def test_max_duration_caps_an_interval_with_vanishing_velocities():
     times, values = keys_with_durations([0.2, 0.3, 0.4], channels=5, seed=6)
     v = keyframe_velocities(values, times)
     v[2] *= 1e-4  # the pose moves but the velocities say almost nothing does
-    assert durations_from_velocities(values, v)[1] == pytest.approx(3000.0)
+    assert durations_from_velocities(values, v, clamp=None)[1] == pytest.approx(3000.0)
+    assert durations_from_velocities(values, v)[1] == pytest.approx(10 * np.median([0.2, 3000.0, 0.4]))
     assert durations_from_velocities(values, v, max_duration_s=1.5)[1] == 1.5
+
+
+def _synthetic_keys(n=24, k=9):
+    """Keyframes of synthetic glove gestures (not of a formula): (values (k, 81), times (k,)) each."""
+    from glove_io.labels import ACTIONS
+    from glove_io.synth import generate_gesture
+    from realtime.codec import HandGestureCodec
+
+    codec = HandGestureCodec(k=k)
+    out = []
+    for i in range(n):
+        gesture = generate_gesture(ACTIONS[i % len(ACTIONS)], "neutral", performer=i % 8, seed=i)
+        keys = codec.keyframes(gesture)
+        out.append((keys.values.reshape(k, -1), keys.times))
+    return out
+
+
+@pytest.mark.parametrize("level", [0.0, 0.05])
+def test_duration_is_unbiased_under_additive_velocity_noise(level):
+    """Noise of 5 % of each gesture's peak speed on every channel (a generator's error): the total
+    duration comes back within 5 %; without noise exactly. The displacement-residual form is far off."""
+    rng = np.random.default_rng(7)
+    ratios = {"velocity": [], "displacement": []}
+    for values, times in _synthetic_keys():
+        v = keyframe_velocities(values, times)
+        for _ in range(5):
+            noisy = v + rng.normal(size=v.shape) * level * np.abs(v).max()
+            for residual in ratios:
+                est = durations_from_velocities(values, noisy, residual=residual)
+                ratios[residual].append(est.sum() / (times[-1] - times[0]))
+    ratio = np.mean(ratios["velocity"])
+    if level == 0.0:
+        np.testing.assert_allclose(ratios["velocity"], 1.0, rtol=1e-12)
+    else:
+        assert abs(ratio - 1.0) < 0.05, (ratio, np.mean(ratios["displacement"]))
+        assert np.mean(ratios["displacement"]) < 0.75  # what the hand used before: far too short
+
+
+def test_hand_and_body_use_the_same_estimator():
+    from realtime.body.representation import durations_eq6
+
+    (values, times), = _synthetic_keys(1)
+    rng = np.random.default_rng(8)
+    v = keyframe_velocities(values, times) + rng.normal(scale=20.0, size=values.shape)
+    nominal = float(np.diff(times).mean())
+    body = durations_eq6(values.reshape(9, 27, 3), v.reshape(9, 27, 3), nominal)
+    hand = durations_from_velocities(values, v, fallback_s=nominal)
+    same = durations_from_velocities(values, v, fallback_s=nominal, nominal_s=nominal, clamp=(0.2, 5.0),
+                                     min_duration_s=0.0)
+    np.testing.assert_array_equal(body, same)
+    np.testing.assert_allclose(body, np.clip(hand, 0.2 * nominal, 5 * nominal), rtol=1e-12)

@@ -114,26 +114,17 @@ def durations_eq6(key_positions: np.ndarray, velocities: np.ndarray, nominal_dt:
                   residual: str = "velocity") -> np.ndarray:
     """Eq. 6 as least squares over joints: the k-1 durations between keys (seconds).
 
-    ``residual="velocity"`` (default) fits ``v = d / dt`` with the error on the velocities, the generated
-    and so noisy quantity: ``dt = (d . d) / (d . v)``; noise in v then averages out, where the other
-    form, ``realtime.timing.durations_from_velocities`` (``residual="displacement"``, ``dt = (d . v) /
-    (v . v)``), is pulled towards short durations by any noise in v (it adds to ``v . v``). Both are
-    exact on consistent data. Clamped to [0.2, 5] x ``nominal_dt``; an interval without displacement or
-    with velocities against it takes ``nominal_dt``.
+    The hand's estimator, :func:`realtime.timing.durations_from_velocities`: ``residual="velocity"``
+    (default) fits ``v = d / dt`` with the error on the velocities, the generated and so noisy quantity:
+    ``dt = (d . d) / (d . v)``; noise in v then averages out, where ``residual="displacement"`` (``dt =
+    (d . v) / (v . v)``, for comparison) is pulled towards short durations by any noise in v (it adds to
+    ``v . v``). Both are exact on consistent data. Clamped to [0.2, 5] x ``nominal_dt``; an interval
+    without displacement or with velocities against it takes ``nominal_dt``.
     """
     k = len(key_positions)
-    if residual == "displacement":
-        dt = durations_from_velocities(key_positions.reshape(k, -1), velocities.reshape(k, -1),
-                                       fallback_s=nominal_dt)
-    elif residual == "velocity":
-        d = np.diff(key_positions.reshape(k, -1), axis=0)
-        v = velocities.reshape(k, -1)[1:]
-        dd, dv = np.einsum("ij,ij->i", d, d), np.einsum("ij,ij->i", d, v)
-        ok = (dd > 1e-12) & (dv > 1e-9 * dd)
-        dt = np.where(ok, dd / np.where(ok, dv, 1.0), nominal_dt)
-    else:
-        raise ValueError(f"residual must be 'velocity' or 'displacement', got {residual!r}")
-    return np.clip(dt, DT_CLAMP[0] * nominal_dt, DT_CLAMP[1] * nominal_dt)
+    return durations_from_velocities(key_positions.reshape(k, -1), velocities.reshape(k, -1),
+                                     fallback_s=nominal_dt, min_duration_s=0.0, residual=residual,
+                                     nominal_s=nominal_dt, clamp=DT_CLAMP)
 
 
 def keyframe_window(positions: np.ndarray, frame_time: float, k: int) -> KeyedWindow:
