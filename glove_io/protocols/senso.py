@@ -21,7 +21,10 @@ Senso world axes are taken as x right, y forward, z up (the vendor's Unity code 
 Unity's y-up), and a zero rotation as the hand flat, palm down, fingers forward. So the basis change
 to our hand frame (fingers +Z, back of the hand +Y, thumb side +X) is ``X = -x, Y = z, Z = y`` for a
 right hand and ``X = x`` for a left hand (our left hand is the mirror image). A Senso rotation ``Q``
-becomes ``R = C @ Q @ C.T`` in our frame and then Euler angles by :func:`glove_io.skeleton.matrix_to_euler`.
+becomes ``R = C @ Q @ C.T`` in our frame and then Euler angles by
+:func:`glove_io.skeleton.matrix_to_continuous_euler`: the solution nearest the same hand's previous
+packet (no 180- or 360-degree flips between packets), unless that is more than 90 degrees away from it
+(a jump, not motion), when the canonical solution (x in [-90, 90]) is taken.
 
 - ``elbow`` (root: the forearm's orientation) = the ``wrist`` quaternion (the forearm sensor); identity
   when the packet has none.
@@ -34,7 +37,9 @@ becomes ``R = C @ Q @ C.T`` in our frame and then Euler angles by :func:`glove_i
   yaw, and the flexion ``-pitch`` (the vendor's sample packets curl with negative pitch) is spread
   equally over ``_proximal``, ``_intermediate`` and ``_distal`` x. Yaw is taken as anatomical
   (positive towards the thumb on both hands), as our angles are. Metacarpals, tips and twists are 0.
-- ``shoulder``, ``palm.pos``, ``battery``, ``temperature``, ``src`` go into ``Frame.extras``.
+- ``shoulder``, ``battery``, ``temperature``, ``src`` go into ``Frame.extras`` (finite numbers only; a
+  bad optional field is left out). An ``ang`` or ``bend`` beyond a full turn, a number JSON can carry
+  but a float cannot, or anything non-finite makes the packet a counted bad packet.
 
 Senso packets carry no sequence number or device clock: ``seq`` counts position packets per decoder
 and ``device_time_us`` is the host's monotonic clock at decoding.
@@ -49,6 +54,7 @@ proximal joint, twists and the splay of non-MCP joints, and seq / device time.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from collections import deque
@@ -57,7 +63,7 @@ from collections.abc import Callable
 import numpy as np
 
 from glove_io.frame import Frame
-from glove_io.skeleton import JOINT_INDEX, N_JOINTS, euler_to_matrix, matrix_to_euler
+from glove_io.skeleton import JOINT_INDEX, N_JOINTS, euler_to_matrix, matrix_to_continuous_euler
 
 DEFAULT_PORT = 53450
 MAX_LINE_BYTES = 64 * 1024
@@ -66,6 +72,10 @@ _SENSO_TO_OURS_RIGHT = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0
 _SENSO_TO_OURS_LEFT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
 _J = JOINT_INDEX
 _IDENTITY = [1.0, 0.0, 0.0, 0.0]
+#: A finger angle or bend beyond a full turn (radians) is not a measurement: the packet is refused.
+MAX_ANGLE_RAD = 2.0 * math.pi
+_HANDS = ("rh", "lh")
+logger = logging.getLogger(__name__)
 
 
 # --- quaternions [w, x, y, z] ------------------------------------------------------------------
@@ -118,28 +128,57 @@ class _Malformed(Exception):
     """A packet that parsed as JSON but does not have the fields a position packet needs."""
 
 
-def _numbers(value: object, n: int, what: str) -> list[float]:
+def _number(v: object, what: str, bound: float | None = None) -> float:
+    """``v`` as a finite float (within +-``bound``), or _Malformed: JSON integers have no size limit,
+    so an integer too big for a float is refused here rather than overflowing later."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise _Malformed(f"{what}: not a number")
+    try:
+        f = float(v)
+    except OverflowError:
+        raise _Malformed(f"{what}: number out of range") from None
+    if not math.isfinite(f) or (bound is not None and abs(f) > bound):
+        raise _Malformed(f"{what}: not a finite number" if not math.isfinite(f) else f"{what}: out of range")
+    return f
+
+
+def _numbers(value: object, n: int, what: str, bound: float | None = None) -> list[float]:
     if not isinstance(value, list) or len(value) != n:
         raise _Malformed(f"{what}: expected {n} numbers")
-    out = []
-    for v in value:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise _Malformed(f"{what}: not a finite number")
-        out.append(float(v))
-    return out
+    return [_number(v, what, bound) for v in value]
+
+
+def _optional_number(value: object) -> float | None:
+    """An optional field's number (battery, temperature), or None if it is not a finite one."""
+    try:
+        return _number(value, "")
+    except _Malformed:
+        return None
 
 
 def _quat(node: object, what: str) -> list[float]:
     if not isinstance(node, dict):
         raise _Malformed(f"{what}: expected an object")
     q = _numbers(node.get("quat"), 4, f"{what}.quat")
-    if not math.fsum(v * v for v in q) > 1e-18:
+    if not max(abs(v) for v in q) > 0.0:  # any other size is fine: quat_to_matrix scales first
         raise _Malformed(f"{what}.quat: zero quaternion")
     return q
 
 
-def pose_from_position_data(data: dict, left_hand: bool) -> tuple[np.ndarray, dict]:
-    """(27, 3) degrees and extras from a position packet's ``data`` object (raises _Malformed)."""
+#: The joints whose angles come from sensor rotations (continuous from packet to packet).
+ROTATION_JOINTS = (_J["elbow"], _J["wrist"], _J["thumb_metacarpal"])
+#: A step larger than this between packets is a jump (a dropout, a reset), not motion: the angles start
+#: again from the canonical Euler solution instead of following the previous packet's branch.
+MAX_CONTINUOUS_STEP_DEG = 90.0
+
+
+def pose_from_position_data(data: dict, left_hand: bool,
+                            previous: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+    """(27, 3) degrees and extras from a position packet's ``data`` object (raises _Malformed).
+
+    ``previous`` (3, 3): the last packet's angles of :data:`ROTATION_JOINTS`; the sensor rotations
+    then take the Euler solution nearest them (:func:`glove_io.skeleton.matrix_to_continuous_euler`).
+    """
     angles = np.zeros((N_JOINTS, 3))
     fingers = data.get("fingers")
     if not isinstance(fingers, list) or len(fingers) != 5 or not all(isinstance(f, dict) for f in fingers):
@@ -151,34 +190,54 @@ def pose_from_position_data(data: dict, left_hand: bool) -> tuple[np.ndarray, di
                       _quat(thumb, "thumb") if has_thumb_quat else _IDENTITY])
     c = _basis(left_hand)
     palm, forearm, thumb_rot = c @ quat_to_matrix(quats) @ c.T  # all three sensors at once
-    # one Euler conversion for forearm (elbow), palm relative to forearm (wrist) and thumb
-    euler = matrix_to_euler(np.stack([forearm, forearm.T @ palm, thumb_rot]))
+    # one Euler conversion for forearm (elbow), palm relative to forearm (wrist) and thumb, continuous
+    # with the previous packet unless that would be a jump
+    rotations = np.stack([forearm, forearm.T @ palm, thumb_rot])[None]
+    euler = matrix_to_continuous_euler(rotations)[0]
+    if previous is not None:
+        following = matrix_to_continuous_euler(rotations, previous)[0]
+        if np.abs(following - previous).max() <= MAX_CONTINUOUS_STEP_DEG:
+            euler = following
     angles[_J["elbow"]], angles[_J["wrist"]] = euler[0], euler[1]
     for name, finger in zip(FINGER_ORDER, fingers, strict=True):
         if name == "thumb" and has_thumb_quat:
             angles[_J["thumb_metacarpal"]] = euler[2]
-            bend = finger.get("bend", 0.0)
-            if isinstance(bend, bool) or not isinstance(bend, (int, float)) or not math.isfinite(bend):
-                raise _Malformed("thumb.bend: not a finite number")
+            bend = _number(finger.get("bend", 0.0), "thumb.bend", MAX_ANGLE_RAD)
             angles[_J["thumb_distal"], 0] = math.degrees(bend)
             continue
-        yaw, pitch = _numbers(finger.get("ang"), 2, f"{name}.ang")
+        yaw, pitch = _numbers(finger.get("ang"), 2, f"{name}.ang", MAX_ANGLE_RAD)
         joints = ("metacarpal", "proximal", "distal") if name == "thumb" else (
             "proximal", "intermediate", "distal")
         angles[_J[f"{name}_{joints[0]}"], 1] = math.degrees(yaw)
         flexion = -math.degrees(pitch) / 3.0
         for joint in joints:
             angles[_J[f"{name}_{joint}"], 0] = flexion
+    if not np.isfinite(angles).all():
+        raise _Malformed("pose: not finite")
     extras: dict = {}
     for key in ("battery", "temperature"):
-        if isinstance(data.get(key), (int, float)) and not isinstance(data.get(key), bool):
-            extras[key] = data[key]
+        value = _optional_number(data.get(key))
+        if value is not None:  # optional: a missing or bad one is left out (it goes into JSON files)
+            extras[key] = data[key] if isinstance(data[key], int) and abs(data[key]) < 2**53 else value
     if isinstance(data.get("shoulder"), dict):
         try:
             extras["shoulder_quat"] = _quat(data["shoulder"], "shoulder")
         except _Malformed:
             pass  # optional field: a bad one is ignored, not fatal
     return angles, extras
+
+
+def _gesture(data: dict) -> dict:
+    """A gesture packet's known fields only (hand, name, finger indices), so what goes on into frames
+    and recordings is plain JSON whatever the packet held."""
+    out: dict = {}
+    for key in ("hand", "name"):
+        if isinstance(data.get(key), str):
+            out[key] = data[key]
+    fingers = data.get("fingers")
+    if isinstance(fingers, list):
+        out["fingers"] = [f for f in fingers if isinstance(f, int) and not isinstance(f, bool) and 0 <= f < 5]
+    return out
 
 
 # --- pose -> packet (for the simulated provider) ------------------------------------------------
@@ -251,9 +310,11 @@ class SensoDecoder:
         self.other_packets = 0  # well-formed packets of types we do not use (ping, body, ...)
         self.other_hand = 0
         self.dropped = 0  # Senso packets carry no sequence number: gaps cannot be seen
+        self.decoder_faults = 0  # packets that made the decoder itself fail (a bug; logged, counted as bad)
         self.battery: dict[str, float] = {}  # "rh"/"lh" -> level from battery packets
         self.gestures: deque[dict] = deque(maxlen=256)  # recent gesture packets' data
         self._pending_gestures: list[dict] = []
+        self._last_rotations: dict[str, np.ndarray] = {}  # per hand, for continuous angles
 
     @property
     def errors(self) -> int:
@@ -262,7 +323,8 @@ class SensoDecoder:
     def counters(self) -> dict[str, int]:
         return {"frames": self.frames, "bad_json": self.bad_json, "bad_packets": self.bad_packets,
                 "oversize_lines": self.oversize_lines, "other_packets": self.other_packets,
-                "other_hand": self.other_hand, "gestures": len(self.gestures)}
+                "other_hand": self.other_hand, "gestures": len(self.gestures),
+                "decoder_faults": self.decoder_faults}
 
     @property
     def buffered_bytes(self) -> int:
@@ -317,22 +379,38 @@ class SensoDecoder:
         if not isinstance(packet, dict):
             self.bad_json += 1
             return None
+        try:
+            return self._packet(packet)
+        except Exception:  # a decoder fault must not stop the device thread: count it, keep the traceback
+            self.bad_packets += 1
+            self.decoder_faults += 1
+            if self.decoder_faults <= 10:
+                logger.exception("Senso packet not decoded (decoder fault %d): %.200r",
+                                 self.decoder_faults, line)
+            return None
+
+    def _packet(self, packet: dict) -> Frame | None:
         kind = packet.get("type")
         data = packet.get("data")
         if kind == "position":
             return self._position(packet, data)
-        if kind == "battery" and isinstance(data, dict) and isinstance(data.get("level"), (int, float)):
-            self.battery[str(data.get("type"))] = data["level"]
+        if kind == "battery" and isinstance(data, dict):
+            level = _optional_number(data.get("level"))
+            if level is None or data.get("type") not in _HANDS:
+                self.bad_packets += 1
+            else:
+                self.battery[data["type"]] = level
         elif kind == "gesture" and isinstance(data, dict):
-            self.gestures.append(data)
+            gesture = _gesture(data)
+            self.gestures.append(gesture)
             if len(self._pending_gestures) < 64:
-                self._pending_gestures.append(data)
+                self._pending_gestures.append(gesture)
         else:
             self.other_packets += 1
         return None
 
     def _position(self, packet: dict, data: object) -> Frame | None:
-        if not isinstance(data, dict) or data.get("type") not in ("rh", "lh"):
+        if not isinstance(data, dict) or data.get("type") not in _HANDS:
             if isinstance(data, dict) and isinstance(data.get("type"), str):
                 self.other_packets += 1  # a body or other position type
             else:
@@ -343,10 +421,11 @@ class SensoDecoder:
             self.other_hand += 1
             return None
         try:
-            angles, extras = pose_from_position_data(data, left_hand=hand == "lh")
+            angles, extras = pose_from_position_data(data, hand == "lh", self._last_rotations.get(hand))
         except _Malformed:
             self.bad_packets += 1
             return None
+        self._last_rotations[hand] = angles[list(ROTATION_JOINTS)]
         if isinstance(packet.get("src"), str):
             extras["src"] = packet["src"]
         if self._pending_gestures:
