@@ -52,6 +52,7 @@ class FrameRing:
         self._seq = np.zeros(self.capacity, dtype=np.int64)
         self._angles = np.zeros((self.capacity, N_JOINTS, 3))
         self._written = 0  # frames ever pushed; the next frame's global index
+        self._valid_from = 0  # no frame before this one is held (set when the ring grows)
         self._lock = threading.Lock()
 
     @property
@@ -62,10 +63,28 @@ class FrameRing:
     @property
     def oldest(self) -> int:
         """Global index of the oldest frame still held."""
-        return max(0, self._written - self.capacity)
+        return max(self._valid_from, self._written - self.capacity)
 
     def __len__(self) -> int:
-        return min(self._written, self.capacity)
+        return self._written - self.oldest
+
+    def grow(self, capacity: int) -> None:
+        """Enlarge the ring to ``capacity`` frames, keeping every frame held and its global index
+        (for a consumer that must hold a span whose length in frames depends on the rate)."""
+        with self._lock:
+            if capacity <= self.capacity:
+                return
+            held = len(self)
+            start = self._written - held
+            old_idx = (start + np.arange(held)) % self.capacity
+            new_idx = (start + np.arange(held)) % capacity
+            for name in ("_times", "_host", "_seq", "_angles"):
+                old = getattr(self, name)
+                new = np.zeros((capacity, *old.shape[1:]), dtype=old.dtype)
+                new[new_idx] = old[old_idx]
+                setattr(self, name, new)
+            self.capacity = int(capacity)
+            self._valid_from = start
 
     def push(self, time_s: float, angles: np.ndarray, seq: int = 0, host_time_s: float = 0.0) -> int:
         """Store one frame; returns its global index. Copies into preallocated storage."""
@@ -123,6 +142,19 @@ class FrameRing:
             lost = max(0, self.oldest - index)
             start = max(index, self.oldest)
             return self._copy(start, max(0, self._written - start), lost)
+
+    def first_at_or_after(self, time_s: float) -> int:
+        """Global index of the oldest held frame whose time is >= ``time_s`` (times non-decreasing;
+        ``written`` when none is); a binary search, no copy."""
+        with self._lock:
+            lo, hi = self.oldest, self._written
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if self._times[mid % self.capacity] < time_s:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            return lo
 
     def latest(self) -> tuple[float, np.ndarray] | None:
         """The newest frame's time and a copy of its angles, or None when empty."""

@@ -33,10 +33,22 @@ all, which no motion-based cut can see. Gestures shorter than ``min_length_s`` a
 (reason ``"max_length"``). A hole in the frame times longer than ``gap_s`` (a glove that stopped
 sending) closes the open gesture at the last frame before the hole (reason ``"gap"``);
 :meth:`GestureSegmenter.flush` closes it when no frame will come at all.
+
+Memory and rate
+---------------
+The segmenter keeps the frames it may still cut a gesture from: the open gesture (at most
+``max_length_s``) with its pre-roll, or the last ``pre_roll_s`` at rest. Its buffer starts at
+``capacity`` frames and grows to whatever that span needs at the measured rate (6 s at 2 kHz is
+about 15,000 frames, 10 MB), so any rate and any length of stream work; batches of any size are taken
+``BLOCK`` frames at a time. Besides ``max_length_s``, a gesture is cut at ``MAX_GESTURE_FRAMES``
+frames (65,536 by default: 6 s at 10 kHz), which bounds the buffer even for timestamps that barely
+advance; that cut is logged. :meth:`GestureSegmenter.settled_before` tells a streaming consumer which
+frames no gesture still to come can include.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +59,13 @@ from glove_io.frame import Frame
 from glove_io.motion import HandMotion
 from glove_io.skeleton import N_CHANNELS
 from realtime.ring_buffer import FrameRing
+
+log = logging.getLogger(__name__)
+
+#: frames taken at a time from a batch (the buffer holds the open gesture plus one block)
+BLOCK = 1024
+#: a gesture is also cut at this many frames (6 s at 10 kHz), which bounds the buffer
+MAX_GESTURE_FRAMES = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -66,7 +85,7 @@ class SegmenterConfig:
     boundary_threshold_deg_s: float = 0.4
     boundary_pad_s: float = 0.0
     gap_s: float = 0.25
-    capacity: int = 8192  # frames kept for cutting gestures out (>= (max_length + pre_roll + hold) x rate)
+    capacity: int = 8192  # initial frames held for cutting gestures out; grows with the measured rate
 
     def as_dict(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -107,6 +126,7 @@ class GestureSegmenter:
         self._energy_state: np.ndarray | None = None
         self._last_smooth: np.ndarray | None = None
         self._last_time: float | None = None
+        self._last_seen_t: float | None = None  # the newest frame's time (kept across gaps)
         self._active = False
         self._start = 0  # global index of the open gesture's provisional start
         self._start_t = 0.0
@@ -153,8 +173,23 @@ class GestureSegmenter:
             if a > 0 or (self._last_time is not None and dts[0] > self.config.gap_s):
                 ended += self._close(self._ring.written - 1, "gap")
                 self._reset_filters()
-            ended += self._push_run(times[a:b], flat[a:b])
+            for c in range(a, b, BLOCK):
+                ended += self._push_run(times[c:min(c + BLOCK, b)], flat[c:min(c + BLOCK, b)])
         return ended
+
+    def settled_before(self) -> int:
+        """Global index of the oldest frame a gesture still to come may include: every frame before it
+        is final (at rest, or in a gesture already returned)."""
+        cfg = self.config
+        if self._active and self._split_start:
+            first = self._start
+        elif self._active:  # the open gesture's pre-roll reaches pre_roll_s before its trigger
+            first = self._ring.first_at_or_after(self._start_t - cfg.pre_roll_s)
+        elif self._last_seen_t is not None:  # a trigger still to come comes after the newest frame
+            first = self._ring.first_at_or_after(self._last_seen_t - cfg.pre_roll_s)
+        else:
+            first = self._ring.written
+        return max(first, self._prev_end + 1)
 
     def flush(self) -> list[Segment]:
         """Close the open gesture now (the stream ended or the glove went silent)."""
@@ -171,7 +206,9 @@ class GestureSegmenter:
     def _push_run(self, times: np.ndarray, flat: np.ndarray) -> list[Segment]:
         """Frames with no hole between them: causal energy, then the hysteresis state machine."""
         cfg = self.config
+        self._reserve(len(times))
         first_index = self._ring.extend(times, flat)
+        self._last_seen_t = float(times[-1])
         dt_nominal = float(np.median(np.diff(times))) if len(times) > 2 else 1.0 / 120.0
         if self._last_time is not None and len(times) <= 2:
             dt_nominal = max(times[0] - self._last_time, 1e-4)
@@ -206,10 +243,23 @@ class GestureSegmenter:
             elif t - self._last_active_t >= cfg.hold_s:
                 ended += self._close(i, "rest")
                 continue
-            if t - self._start_t >= cfg.max_length_s:
+            if t - self._start_t >= cfg.max_length_s or i - self._start >= MAX_GESTURE_FRAMES:
+                if t - self._start_t < cfg.max_length_s:
+                    log.warning("gesture cut at %d frames (%.3f s): max_gesture_frames reached; the frame "
+                                "times advance %.1f us per frame", i - self._start, t - self._start_t,
+                                1e6 * (t - self._start_t) / max(i - self._start, 1))
                 ended += self._close(i, "max_length")
                 self._open(i, t, split=True)
         return ended
+
+    def _reserve(self, n: int) -> None:
+        """Grow the buffer so that ``n`` new frames overwrite nothing a gesture may still need."""
+        ring = self._ring
+        limit = MAX_GESTURE_FRAMES + 2 * BLOCK
+        keep_from = max(self.settled_before(), ring.written + n - limit)
+        need = ring.written + n - keep_from
+        if need > ring.capacity:
+            ring.grow(min(max(need, 2 * ring.capacity), limit + BLOCK))
 
     def _open(self, i: int, t: float, split: bool) -> None:
         self._active = True
@@ -226,7 +276,7 @@ class GestureSegmenter:
                  self._trigger - int(2 * cfg.pre_roll_s / self._dt_nominal) - 2)  # bound the copy
         frames = self._ring.since(lo)
         times, flat = frames.times[: close_frame - lo + 1], frames.angles[: close_frame - lo + 1]
-        if not self._split_start:  # pre-roll: look back at most pre_roll_s before the trigger
+        if not self._split_start and self._trigger >= lo:  # pre-roll: at most pre_roll_s before the trigger
             t_trig = times[self._trigger - lo]
             keep = np.flatnonzero(times >= t_trig - cfg.pre_roll_s)[0]
             lo, times, flat = lo + keep, times[keep:], flat[keep:]
