@@ -63,17 +63,19 @@ class HandMotion:
 
     @classmethod
     def from_frames(cls, frames: Sequence[Frame], meta: dict | None = None) -> HandMotion:
-        """Times from the device clock when it advances, else from the host clock."""
+        """Times from 0 by :mod:`glove_io.timebase` (the device clock, wraps undone, bad stamps repaired)."""
+        from glove_io.timebase import stream_times
+
         if not frames:
             return cls(np.zeros(0), np.zeros((0, N_JOINTS, 3)), meta=dict(meta or {}))
         dev = np.array([f.device_time_us for f in frames], dtype=np.int64)
         host = np.array([f.host_time_s for f in frames], dtype=np.float64)
-        times = (dev - dev[0]) * 1e-6 if np.all(np.diff(dev) > 0) else host - host[0]
+        seq = np.array([f.seq for f in frames], dtype=np.int64)
         return cls(
-            times,
+            stream_times(seq, dev, host),
             np.stack([f.angles for f in frames]),
             frames[0].left_hand,
-            np.array([f.seq for f in frames], dtype=np.int64),
+            seq,
             dev,
             dict(meta or {}),
         )

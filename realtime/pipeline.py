@@ -45,11 +45,11 @@ from glove_io.errors import BadInput
 from glove_io.frame import Frame
 from glove_io.labels import check_emotion
 from glove_io.motion import HandMotion
+from glove_io.timebase import TimeBase
 from realtime.playback import ClipPlayer
 from realtime.ring_buffer import FrameRing
 from realtime.segmenter import GestureSegmenter, Segment, SegmenterConfig
 
-U32 = 1 << 32
 #: onnxruntime intra-op threads for the live path's model: one gesture (5 small images) is too little work
 #: to split, and on two cores shared with the device and GUI threads a second, spinning worker thread
 #: made the median transfer about twice slower (18 vs 10 ms measured on the loaded 2-core machine)
@@ -181,32 +181,6 @@ def _timing_only(motion: HandMotion) -> HandMotion:
     return HandMotion(motion.times, angles, motion.left_hand, meta=dict(motion.meta))
 
 
-class DeviceClock:
-    """Device timestamps (u32 microseconds, wrapping every 71.6 minutes) as a seconds clock that only
-    goes forward; falls back to host time where the device clock does not advance."""
-
-    def __init__(self) -> None:
-        self._last_raw: int | None = None
-        self._offset = 0
-        self._last_s = 0.0
-        self._last_host = 0.0
-
-    def seconds(self, device_time_us: int, host_time_s: float) -> float:
-        raw = int(device_time_us)
-        if self._last_raw is None:
-            t = raw * 1e-6
-        elif raw > self._last_raw:
-            t = (raw + self._offset) * 1e-6
-        elif self._last_raw - raw > U32 // 2:  # u32 wrap-around
-            self._offset += U32
-            t = (raw + self._offset) * 1e-6
-        else:  # stuck or reset device clock: advance by the host clock instead
-            t = self._last_s + max(host_time_s - self._last_host, 1e-6)
-            self._offset = int(round(t * 1e6)) - raw
-        self._last_raw, self._last_s, self._last_host = raw, t, host_time_s
-        return t
-
-
 class Pipeline:
     """Segmentation, transfer and playback (see the module docstring)."""
 
@@ -223,7 +197,7 @@ class Pipeline:
         self.output = FrameRing(output_capacity or ring_capacity)  # output poses, one per input frame
         self.player = ClipPlayer(blend_s, max_queued)
         self.gestures: deque[GestureResult] = deque(maxlen=history)
-        self._clock = DeviceClock()
+        self._clock = TimeBase(origin_s=None)  # device stamps -> seconds that only go forward
         self._read_index = 0
         self._lost = 0
         self._processed = 0
@@ -275,10 +249,11 @@ class Pipeline:
     def feed(self, frames: list[Frame]) -> None:
         """Device thread: copy frames into the ring and wake the pipeline (never waits for it)."""
         now = time.monotonic()
-        for f in frames:
-            host = f.host_time_s or now
-            self.input.push(self._clock.seconds(f.device_time_us, host), f.angles, f.seq, host)
         if frames:
+            seq = np.array([f.seq for f in frames], dtype=np.int64)
+            host = np.array([f.host_time_s or now for f in frames])
+            times = self._clock.times(seq, np.array([f.device_time_us for f in frames], dtype=np.int64), host)
+            self.input.extend(times, np.stack([f.angles for f in frames]), seq, host)
             self._last_arrival = now
             self._wake.set()
 

@@ -14,7 +14,7 @@ from glove_io.errors import BadInput
 from glove_io.frame import Frame
 from glove_io.motion import HandMotion
 from glove_io.skeleton import JOINT_INDEX
-from realtime.pipeline import DeviceClock, Pipeline
+from realtime.pipeline import Pipeline
 from realtime.playback import ClipPlayer
 from tests.pipeline_helpers import TableOneStandIn
 
@@ -170,13 +170,15 @@ def test_replaying_a_past_gesture_schedules_it_again():
     assert not pipe.replay_gesture(7)
 
 
-def test_device_clock_unwraps_u32_microseconds_and_survives_a_stuck_clock():
-    clock = DeviceClock()
+def test_feed_unwraps_the_u32_device_clock_and_survives_a_stuck_stamp():
+    pipe = Pipeline(TableOneStandIn())
     near_wrap = (1 << 32) - 5000
-    assert clock.seconds(near_wrap, 0.0) == pytest.approx(near_wrap * 1e-6)
-    assert clock.seconds(3000, 0.008) == pytest.approx(((1 << 32) + 3000) * 1e-6)
-    t = clock.seconds(3000, 0.018)  # clock stuck: advance by the host clock
-    assert t == pytest.approx(((1 << 32) + 3000) * 1e-6 + 0.010)
+    stamps = [near_wrap + 8000 * i for i in range(-4, 1)] + [3000, 3000, 19_000]  # wraps, one repeated stamp
+    pipe.feed([Frame(np.zeros((27, 3)), seq=i, device_time_us=us % (1 << 32), host_time_s=0.008 * i)
+               for i, us in enumerate(stamps)])
+    t0 = (near_wrap - 4 * 8000) * 1e-6
+    # the repeated stamp is resynthesised from the frame period; the clock is taken up again after it
+    np.testing.assert_allclose(pipe.input.last(8).times, t0 + 0.008 * np.arange(8))
 
 
 def test_feed_uses_the_device_clock():
