@@ -20,12 +20,96 @@ TIME_COLUMN = "time_s"
 HEADER: tuple[str, ...] = (TIME_COLUMN, *CHANNEL_NAMES)
 
 
-def write_csv(path: str | os.PathLike, motion: HandMotion) -> None:
-    table = np.column_stack([motion.times, motion.flat])
-    fmt = ["%.6f"] + ["%.4f"] * len(CHANNEL_NAMES)
-    with open(path, "w", newline="") as f:
-        f.write(",".join(HEADER) + "\n")
-        np.savetxt(f, table, fmt=fmt, delimiter=",")
+TIME_DECIMALS = 6
+ANGLE_DECIMALS = 4
+_FIXED_LIMIT = 1e9  # larger magnitudes (and NaN, inf) are formatted one row at a time
+
+
+def fixed_decimal_text(values: np.ndarray, decimals: int) -> np.ndarray:
+    """(n, m) finite values below 1e9 as ASCII, ``%.{decimals}f`` right-aligned in spaces:
+    uint8 (n, m, width). Whole blocks at once: a tenth of the time ``np.savetxt`` takes per row."""
+    v = np.rint(np.asarray(values, dtype=np.float64) * 10.0 ** decimals)
+    neg = v < 0
+    rest = np.abs(v).astype(np.int64)
+    top = int(rest.max()) if rest.size else 0
+    n_int = max(1, len(str(top)) - decimals)
+    if top < 2 ** 31:
+        rest = rest.astype(np.int32)  # faster arithmetic
+    out = np.empty((*v.shape, n_int + decimals + 2), dtype=np.uint8)  # sign, integer, point, decimals
+    out[..., 0] = 32
+    for col in range(n_int + decimals + 1, n_int + 1, -1):  # decimals, right to left
+        out[..., col] = 48 + rest % 10
+        rest //= 10
+    out[..., n_int + 1] = 46
+    width = np.zeros(v.shape, dtype=np.int8)  # integer digits shown
+    for col in range(n_int, 0, -1):
+        shown = (rest > 0) | (col == n_int)
+        out[..., col] = np.where(shown, 48 + rest % 10, 32)
+        width += shown
+        rest //= 10
+    rows, cols = np.nonzero(neg)
+    out[rows, cols, n_int - width[rows, cols]] = 45  # "-" just before the first digit
+    return out
+
+
+def format_rows(columns: list[tuple[np.ndarray, int]], end: bytes = b"\n") -> bytes:
+    """Rows of comma-separated ``%.{d}f`` numbers, each ending with ``end``: ``columns`` are
+    ((n, m) values, decimals) pairs side by side (numpy ``savetxt``'s text, without ``-0.0000``)."""
+    n = len(columns[0][0])
+    parts = []
+    for k, (values, decimals) in enumerate(columns):
+        values = np.asarray(values, dtype=np.float64).reshape(n, -1)
+        if not (np.isfinite(values).all() and (np.abs(values) < _FIXED_LIMIT).all()):
+            return _format_rows_slowly(columns, end)
+        text = fixed_decimal_text(values, decimals)
+        comma = np.full((*text.shape[:2], 1), 44, dtype=np.uint8)
+        text = np.concatenate([comma, text], axis=2).reshape(n, -1)
+        parts.append(text if k else text[:, 1:])
+    parts.append(np.frombuffer(end, dtype=np.uint8)[None, :].repeat(n, axis=0))
+    block = np.concatenate(parts, axis=1).reshape(-1)
+    return block[block != 32].tobytes()
+
+
+def _format_rows_slowly(columns: list[tuple[np.ndarray, int]], end: bytes) -> bytes:
+    n = len(columns[0][0])
+    blocks = [np.asarray(v, dtype=np.float64).reshape(n, -1) for v, _ in columns]
+    decimals = [d for _, d in columns]
+    fmt = ",".join(",".join([f"%.{d}f"] * b.shape[1]) for b, d in zip(blocks, decimals, strict=True))
+    table = np.column_stack(blocks)
+    return b"".join((fmt % tuple(row)).encode() + end for row in table.tolist())
+
+
+class CsvWriter:
+    """Writes the glove CSV block by block (constant memory for any length)."""
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        self.frames = 0
+        self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        self._file.write((",".join(HEADER) + "\n").encode())
+
+    def write(self, times: np.ndarray, angles: np.ndarray) -> None:
+        n = len(times)
+        if n:
+            flat = np.asarray(angles, dtype=np.float64).reshape(n, -1)
+            self._file.write(format_rows([(np.asarray(times), TIME_DECIMALS), (flat, ANGLE_DECIMALS)]))
+            self.frames += n
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.close()
+
+    def __enter__(self) -> CsvWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def write_csv(path: str | os.PathLike, motion: HandMotion, block: int = 4096) -> None:
+    with CsvWriter(path) as writer:
+        for a in range(0, len(motion), block):
+            writer.write(motion.times[a:a + block], motion.flat[a:a + block])
 
 
 def read_csv(path: str | os.PathLike) -> HandMotion:

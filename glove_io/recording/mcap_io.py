@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
+import re
 import struct
 import time
+import warnings
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +34,9 @@ from glove_io.errors import BadInput, BadRecording
 from glove_io.frame import Frame
 from glove_io.motion import HandMotion
 from glove_io.recording import mcap_schema as ms
+from glove_io.recording.csv_io import format_rows
 from glove_io.skeleton import N_CHANNELS, N_JOINTS
+from glove_io.timebase import TimeBase
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 _U32 = 1 << 32
@@ -59,9 +64,14 @@ class RecordingWriter:
         host_time_base_s: float | None = None,
         epoch_ns: int | None = None,
         clock: Callable[[], float] = time.monotonic,
+        recording_clock: bool = False,
     ) -> None:
         self.path = Path(path)
-        self._clock = clock  # what the flush timer reads (a test can drive it)
+        # what the flush timer reads (a test can drive it); an offline writer (``recording_clock``) ends
+        # a chunk every flush_interval_s of the recording's own time and fsyncs only at close
+        self._clock = (lambda: self._last_host_s or 0.0) if recording_clock else clock
+        self._sync_chunks = not recording_clock
+        self._user_meta: dict | None = None
         self.device_url = device_url
         self.flush_interval_s = flush_interval_s
         self.frames_written = 0
@@ -138,6 +148,36 @@ class RecordingWriter:
         self._add(ms.TRANSFERRED_TOPIC, float(frame.host_time_s), payload, int(frame.seq))
         self.transferred_written += 1
 
+    def write_frames(self, seq: np.ndarray, device_time_us: np.ndarray, host_time_s: np.ndarray,
+                     angles: np.ndarray, left_hand: bool = False) -> None:
+        """Many raw frames at once (offline writers): the same messages as :meth:`write_frame`, with the
+        angles' text made for the whole block at once (about ten times faster)."""
+        n = len(host_time_s)
+        if n == 0:
+            return
+        flat = np.asarray(angles, dtype=np.float64).reshape(n, N_CHANNELS)
+        rows = format_rows([(flat, 4)], end=b"\n").split(b"\n")
+        left = b"true" if left_hand else b"false"
+        channel = self._channels[ms.FRAMES_TOPIC]
+        for i, (sq, dev, host) in enumerate(zip(np.asarray(seq).tolist(), np.asarray(device_time_us).tolist(),
+                                                np.asarray(host_time_s, dtype=np.float64).tolist(),
+                                                strict=True)):
+            if not math.isfinite(host):
+                self.write_frame(Frame(flat[i].reshape(N_JOINTS, 3), int(sq), int(dev), host, left_hand))
+                continue
+            data = b'{"seq":%d,"device_time_us":%d,"host_time_s":%s,"left_hand":%s,"angles":[%s]}' % (
+                sq, dev, repr(host).encode(), left, rows[i])
+            if self._first_host_s is None:
+                self._first_host_s = host
+            self._last_host_s = host
+            self._add_bytes(channel, host, data, sq)
+            self.frames_written += 1
+
+    def set_user_meta(self, meta: dict) -> None:
+        """Free-form metadata known only at the end (e.g. the gestures of a transferred file), written
+        at close; it replaces the ``meta`` given at open for readers of the complete file."""
+        self._user_meta = dict(meta)
+
     def set_device_stats(self, stats: dict) -> None:
         """The device's final stats (``DeviceStats.as_dict()``), written as metadata at close."""
         self._device_stats = dict(stats)
@@ -156,9 +196,10 @@ class RecordingWriter:
             self.flush()
 
     def flush(self) -> None:
-        """End the chunk in progress and put it on disk (fsync)."""
+        """End the chunk in progress and put it on disk (fsync, unless an offline writer)."""
         self._writer.flush()
-        self._sync()
+        if self._sync_chunks:
+            self._sync()
         self._pending = 0
         self._last_flush = self._clock()
 
@@ -166,6 +207,8 @@ class RecordingWriter:
         if self._closed:
             return
         self._closed = True
+        if self._user_meta is not None:
+            self._writer.add_metadata(ms.USER_METADATA, ms.to_metadata_values(self._user_meta))
         if self._device_stats is not None:
             self._writer.add_metadata(ms.DEVICE_STATS_METADATA, ms.to_metadata_values(self._device_stats))
         self._writer.finish()
@@ -179,11 +222,14 @@ class RecordingWriter:
         self.close()
 
     def _add(self, topic: str, host_time_s: float, payload: dict, sequence: int) -> None:
+        data = json.dumps(payload, separators=(",", ":"), default=ms.jsonable).encode()
+        self._add_bytes(self._channels[topic], host_time_s, data, sequence)
+
+    def _add_bytes(self, channel: int, host_time_s: float, data: bytes, sequence: int) -> None:
         if self._closed:
             raise ValueError(f"{self.path}: recording already closed")
-        data = json.dumps(payload, separators=(",", ":"), default=ms.jsonable).encode()
         log_time = max(0, self._epoch_ns + round((host_time_s - self._host_base_s) * 1e9))
-        self._writer.add_message(self._channels[topic], log_time, data, log_time, sequence & 0xFFFFFFFF)
+        self._writer.add_message(channel, log_time, data, log_time, sequence & 0xFFFFFFFF)
         self._pending += 1
         self.flush_if_due()
 
@@ -238,148 +284,325 @@ _READ_FAULTS = (McapError, EOFError, struct.error, ValueError, zlib.error, zstan
                 MemoryError, KeyError, TypeError)
 
 
-def read_recording(path: str | os.PathLike, *, strict: bool = False) -> Recording:
-    """Read an emoglove MCAP recording, recovering a truncated one up to its last complete chunk.
-
-    Raises :class:`BadRecording` for a file that is not MCAP, an MCAP file that is not an emoglove
-    recording, a damaged file with no frames left to recover, or (``strict``) any damaged file.
-    """
-    path = Path(path)
-    try:
-        file_bytes = path.stat().st_size
-        f = open(path, "rb")  # noqa: SIM115
-    except OSError as exc:
-        raise BadRecording(f"{path}: cannot open: {exc.strerror or exc}") from None
-    with f:
-        head = f.read(len(MCAP_MAGIC))
-        if head != MCAP_MAGIC:
-            found = head.hex(" ") if head else "an empty file"
-            raise BadRecording(f"{path}: not an MCAP file: byte 0 should start the MCAP magic "
-                               f"{MCAP_MAGIC.hex(' ')}, found {found}")
-        f.seek(0)
-        scan = _scan(path, f, file_bytes)
-    if strict and not scan.recovery.complete:
-        raise BadRecording(f"{path}: {scan.recovery.fault}")
-    return scan.to_recording(path)
+#: frames decoded and handed on at a time by :class:`RecordingReader`
+CHUNK_FRAMES = 4096
+# our writer's frame message, exactly; anything else is read by the JSON parser one message at a time
+_FRAME_JSON = re.compile(rb'\{"seq":(-?\d+),"device_time_us":(-?\d+),"host_time_s":([-+.eE\d]+),'
+                         rb'"left_hand":(true|false),"angles":\[([^\]]*)\]\}')
 
 
 @dataclass
-class _Scan:
-    recovery: Recovery
-    channels: dict[int, Channel] = field(default_factory=dict)
-    schemas: dict[int, Schema] = field(default_factory=dict)
-    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
-    frames: list[dict] = field(default_factory=list)
-    segments: list[dict] = field(default_factory=list)
-    transferred: list[dict] = field(default_factory=list)
-    chunks: int = 0
-    footer: bool = False
+class FrameChunk:
+    """Consecutive raw frames of a recording; ``times`` in seconds from :class:`~glove_io.timebase.TimeBase`
+    (from the recording's time origin, strictly increasing)."""
 
-    def to_recording(self, path: Path) -> Recording:
-        topics = {c.topic: c for c in self.channels.values()}
-        frames_channel = topics.get(ms.FRAMES_TOPIC)
-        if frames_channel is None:
+    times: np.ndarray
+    angles: np.ndarray  # (n, 27, 3) degrees
+    seq: np.ndarray
+    device_time_us: np.ndarray
+    host_time_s: np.ndarray
+    left_hand: bool
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+
+class RecordingReader:
+    """An emoglove MCAP recording read chunk by chunk: :meth:`chunks` yields :class:`FrameChunk`\\ s of
+    about ``chunk_frames`` frames as the file is read, so memory does not grow with the file.
+
+    A truncated file is read up to its last complete chunk; after :meth:`chunks` is exhausted,
+    ``recovery`` says how much was readable, and ``segments``, ``transferred`` (payload dicts) and
+    ``metadata`` hold the rest of the file. Raises :class:`BadRecording` as :func:`read_recording` does
+    (``strict``: at the end, for a damaged file; a caller writing as it reads removes its output).
+    """
+
+    def __init__(self, path: str | os.PathLike, *, strict: bool = False,
+                 chunk_frames: int = CHUNK_FRAMES) -> None:
+        self.path = Path(path)
+        self.strict = strict
+        self.chunk_frames = int(chunk_frames)
+        try:
+            self.file_bytes = self.path.stat().st_size
+            self._file = open(self.path, "rb")  # noqa: SIM115 (closed in close())
+        except OSError as exc:
+            raise BadRecording(f"{self.path}: cannot open: {exc.strerror or exc}") from None
+        head = self._file.read(len(MCAP_MAGIC))
+        if head != MCAP_MAGIC:
+            self._file.close()
+            found = head.hex(" ") if head else "an empty file"
+            raise BadRecording(f"{self.path}: not an MCAP file: byte 0 should start the MCAP magic "
+                               f"{MCAP_MAGIC.hex(' ')}, found {found}")
+        self._file.seek(0)
+        self.recovery = Recovery(file_bytes=self.file_bytes, valid_bytes=0, complete=False)
+        self.channels: dict[int, Channel] = {}
+        self.schemas: dict[int, Schema] = {}
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.segments: list[dict] = []
+        self.transferred: list[dict] = []
+        self.frames_read = 0
+        self.first_host_s: float | None = None
+        self.timebase: TimeBase | None = None
+        self.left_hand = False
+        self._frames_channel: int | None = None
+        self._footer = False
+        self._done = False
+
+    # -- what the file says about itself ----------------------------------------------------------
+    @property
+    def recording_metadata(self) -> dict[str, str]:
+        return self.metadata.get(ms.RECORDING_METADATA, {})
+
+    @property
+    def device_url(self) -> str:
+        return self.recording_metadata.get("device_url", "")
+
+    @property
+    def time_origin_s(self) -> float:
+        try:
+            return float(self.recording_metadata.get("time_origin_s", "0") or 0.0)
+        except ValueError:
+            return 0.0
+
+    @property
+    def truncated(self) -> bool:
+        return not self.recovery.complete
+
+    def motion_meta(self) -> dict:
+        """What :func:`load_motion` puts in ``meta``: source, device URL, the file's user metadata and,
+        for a recovered file, ``truncated``/``recovery``; ``time_repairs`` when stamps were repaired."""
+        meta = {"source": str(self.path), "device_url": self.device_url}
+        meta.update(_decode_values(self.metadata.get(ms.USER_METADATA, {})))
+        if self.timebase is not None and self.timebase.repaired:
+            meta["time_repairs"] = self.timebase.repaired
+        if self._done and self.truncated:
+            meta["truncated"] = True
+            meta["recovery"] = self.recovery_message()
+        return meta
+
+    def recovery_message(self) -> str:
+        if self.recovery.complete:
+            return ""
+        r = self.recovery
+        duration = 0.0 if self._last_time is None else self._last_time - self._first_time
+        return (f"{self.path}: {r.fault}; recovered {self.frames_read} frames, {duration:.2f} s from the "
+                f"complete chunks (bytes 0-{r.valid_bytes} of {r.file_bytes})")
+
+    _first_time: float = 0.0
+    _last_time: float | None = None
+
+    # -- reading ----------------------------------------------------------------------------------
+    def chunks(self) -> Iterator[FrameChunk]:
+        pending: list[bytes] = []
+        offsets: list[int] = []
+        for record, offset in self._records():
+            if isinstance(record, Message) and record.channel_id == self._frames_channel:
+                pending.append(record.data)
+                offsets.append(offset)
+                if len(pending) >= self.chunk_frames:
+                    yield self._decode(pending, offsets)
+                    pending, offsets = [], []
+            else:
+                self._take(record, offset)
+        if pending:
+            yield self._decode(pending, offsets)
+        self._done = True
+        self._check_end()
+
+    def _records(self) -> Iterator[tuple[object, int]]:
+        f = self._file
+        reader = StreamReader(f, emit_chunks=True, validate_crcs=True,
+                              record_size_limit=max(self.file_bytes, 1))
+        records = reader.records
+        start = len(MCAP_MAGIC)
+        while True:
+            try:
+                record = next(records)
+            except StopIteration:
+                self.recovery.complete = self._footer
+                if not self._footer:
+                    self.recovery.fault = f"truncated at byte {self.file_bytes}: no footer"
+                break
+            except _READ_FAULTS as exc:
+                self.recovery.fault = (f"truncated at byte {self.file_bytes}: the closing magic after the "
+                                       "footer is missing (all data present)" if self._footer
+                                       else _describe_fault(exc, start, self.file_bytes, f.tell()))
+                break
+            if isinstance(record, Chunk):
+                try:
+                    inner = breakup_chunk(record, validate_crc=True)
+                except _READ_FAULTS as exc:
+                    self.recovery.fault = f"damaged chunk at byte {start} ({_short(exc)})"
+                    break
+                for item in inner:
+                    yield item, start
+            else:
+                yield record, start
+            start = f.tell()
+            self.recovery.valid_bytes = start
+        if self.recovery.complete:
+            self.recovery.valid_bytes = self.file_bytes
+
+    def _take(self, record: object, offset: int) -> None:
+        if isinstance(record, Schema):
+            self.schemas[record.id] = record
+        elif isinstance(record, Channel):
+            self.channels[record.id] = record
+            if record.topic == ms.FRAMES_TOPIC:
+                schema = self.schemas.get(record.schema_id)
+                if (record.message_encoding != "json" or schema is None
+                        or schema.name != ms.FRAME_SCHEMA_NAME):
+                    got = f"encoding {record.message_encoding!r}, schema {schema.name if schema else None!r}"
+                    raise BadRecording(f"{self.path}: not an emoglove recording: {ms.FRAMES_TOPIC} has "
+                                       f"{got}; expected json messages with schema {ms.FRAME_SCHEMA_NAME}")
+                self._frames_channel = record.id
+        elif isinstance(record, Metadata):
+            self.metadata[record.name] = dict(record.metadata)
+        elif isinstance(record, Footer):
+            self._footer = True
+        elif isinstance(record, Message):
+            channel = self.channels.get(record.channel_id)
+            if channel is None or channel.topic not in ms.TOPICS:
+                return  # a foreign topic in our file: ignored
+            payload = _json_object(self.path, record.data, channel.topic, offset)
+            if channel.topic == ms.SEGMENTS_TOPIC:
+                self.segments.append(payload)
+            elif channel.topic == ms.TRANSFERRED_TOPIC:
+                self.transferred.append(_checked_frame(self.path, payload, offset, channel.topic))
+
+    def _decode(self, payloads: list[bytes], offsets: list[int]) -> FrameChunk:
+        n = len(payloads)
+        seq = np.empty(n, dtype=np.int64)
+        dev = np.empty(n, dtype=np.int64)
+        host = np.empty(n, dtype=np.float64)
+        angles = np.empty((n, N_CHANNELS), dtype=np.float64)
+        texts, fast = [], []
+        left = None
+        for i, data in enumerate(payloads):
+            m = _FRAME_JSON.fullmatch(data)
+            if m is not None and m.group(5).count(b",") == N_CHANNELS - 1:
+                seq[i], dev[i], host[i] = int(m.group(1)), int(m.group(2)), float(m.group(3))
+                texts.append(m.group(5))
+                fast.append(i)
+                if left is None:
+                    left = m.group(4) == b"true"
+                continue
+            frame = _checked_frame(self.path, _json_object(self.path, data, ms.FRAMES_TOPIC, offsets[i]),
+                                   offsets[i], ms.FRAMES_TOPIC)
+            try:
+                seq[i] = int(frame.get("seq", self.frames_read + i))
+                dev[i] = int(frame.get("device_time_us", 0))
+                host[i] = float(frame["host_time_s"])
+            except (TypeError, ValueError, OverflowError) as exc:
+                raise BadRecording(f"{self.path}: a {ms.FRAMES_TOPIC} message in the chunk at byte "
+                                   f"{offsets[i]} has non-numeric fields ({_short(exc)})") from None
+            angles[i] = frame["angles"]
+            if left is None:
+                left = bool(frame.get("left_hand", False))
+        if fast:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)
+                values = np.fromstring(b",".join(texts), dtype=np.float64, sep=",")
+            if values.size != len(fast) * N_CHANNELS:  # a number numpy could not read: say which
+                for i, text in zip(fast, texts, strict=True):
+                    _checked_frame(self.path, {"host_time_s": 0.0, "angles": _json_list(self.path, text,
+                                   offsets[i])}, offsets[i], ms.FRAMES_TOPIC)
+                raise BadRecording(f"{self.path}: a {ms.FRAMES_TOPIC} message in the chunk at byte "
+                                   f"{offsets[fast[0]]} has non-numeric angles")
+            angles[fast] = values.reshape(len(fast), N_CHANNELS)
+        if self.timebase is None:
+            self.left_hand = bool(left)
+            self.first_host_s = float(host[0])
+            self.timebase = TimeBase(origin_s=self.time_origin_s,
+                                     host_stamped=_host_stamped(self.device_url))
+        times = self.timebase.times(seq, dev, host)
+        if self._last_time is None:
+            self._first_time = float(times[0])
+        self._last_time = float(times[-1])
+        self.frames_read += n
+        return FrameChunk(times, angles.reshape(n, N_JOINTS, 3), seq, dev, host, self.left_hand)
+
+    def _check_end(self) -> None:
+        topics = {c.topic for c in self.channels.values()}
+        if ms.FRAMES_TOPIC not in topics:
             if not self.recovery.complete:
-                raise BadRecording(f"{path}: {self.recovery.fault}; no complete chunk of frames "
+                raise BadRecording(f"{self.path}: {self.recovery.fault}; no complete chunk of frames "
                                    "before it, nothing to recover")
             found = ", ".join(sorted(topics)) or "no channels"
-            raise BadRecording(f"{path}: not an emoglove recording: no {ms.FRAMES_TOPIC} channel "
+            raise BadRecording(f"{self.path}: not an emoglove recording: no {ms.FRAMES_TOPIC} channel "
                                f"(found {found}); expected channels {', '.join(ms.TOPICS)}")
-        schema = self.schemas.get(frames_channel.schema_id)
-        if (frames_channel.message_encoding != "json" or schema is None
-                or schema.name != ms.FRAME_SCHEMA_NAME):
-            got = f"encoding {frames_channel.message_encoding!r}, schema {schema.name if schema else None!r}"
-            raise BadRecording(f"{path}: not an emoglove recording: {ms.FRAMES_TOPIC} has {got}; "
-                               f"expected json messages with schema {ms.FRAME_SCHEMA_NAME}")
-        if not self.frames and not self.recovery.complete:
-            raise BadRecording(f"{path}: {self.recovery.fault}; no complete chunk of frames before it, "
+        if not self.frames_read and not self.recovery.complete:
+            raise BadRecording(f"{self.path}: {self.recovery.fault}; no complete chunk of frames before it, "
                                "nothing to recover")
-        rec_meta = self.metadata.get(ms.RECORDING_METADATA, {})
-        origin = float(rec_meta.get("time_origin_s", "0") or 0.0)
-        motion = _frames_to_motion(path, self.frames, origin)
-        motion.meta.update({"source": str(path), "device_url": rec_meta.get("device_url", "")})
-        motion.meta.update(_decode_values(self.metadata.get(ms.USER_METADATA, {})))
-        host0 = self.frames[0]["host_time_s"] if self.frames else 0.0
-        recording = Recording(
+        if self.strict and not self.recovery.complete:
+            raise BadRecording(f"{self.path}: {self.recovery.fault}")
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> RecordingReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _host_stamped(device_url: str) -> bool | None:
+    """Senso frames carry only the host's arrival time; otherwise the time base decides."""
+    url = device_url.lower()
+    return True if url.startswith("senso") or "protocol=senso" in url else None
+
+
+def read_recording(path: str | os.PathLike, *, strict: bool = False) -> Recording:
+    """Read an emoglove MCAP recording, recovering a truncated one up to its last complete chunk.
+
+    The whole recording in memory (:class:`RecordingReader` streams it). Raises :class:`BadRecording`
+    for a file that is not MCAP, an MCAP file that is not an emoglove recording, a damaged file with no
+    frames left to recover, or (``strict``) any damaged file.
+    """
+    with RecordingReader(path, strict=strict) as reader:
+        chunks = list(reader.chunks())
+        path = reader.path
+        if chunks:
+            motion = HandMotion(np.concatenate([c.times for c in chunks]),
+                                np.concatenate([c.angles for c in chunks]), reader.left_hand,
+                                np.concatenate([c.seq for c in chunks]),
+                                np.concatenate([c.device_time_us for c in chunks]), {})
+        else:
+            motion = HandMotion(np.zeros(0), np.zeros((0, N_JOINTS, 3)))
+        del chunks
+        motion.meta.update(reader.motion_meta())
+        host0 = reader.first_host_s if reader.first_host_s is not None else 0.0
+        return Recording(
             path=path,
             motion=motion,
-            segments=self.segments,
-            transferred=_transferred_by_gesture(path, self.transferred, host0, origin),
-            metadata=self.metadata,
-            recovery=self.recovery,
-            device_url=rec_meta.get("device_url", ""),
-            device_stats=_decode_values(self.metadata.get(ms.DEVICE_STATS_METADATA, {})),
-            app_version=rec_meta.get("app_version", ""),
+            segments=reader.segments,
+            transferred=_transferred_by_gesture(path, reader.transferred, host0, reader.time_origin_s),
+            metadata=reader.metadata,
+            recovery=reader.recovery,
+            device_url=reader.device_url,
+            device_stats=_decode_values(reader.metadata.get(ms.DEVICE_STATS_METADATA, {})),
+            app_version=reader.recording_metadata.get("app_version", ""),
         )
-        if recording.truncated:
-            motion.meta["truncated"] = True
-            motion.meta["recovery"] = recording.recovery_message()
-        return recording
 
 
-def _scan(path: Path, f, file_bytes: int) -> _Scan:
-    scan = _Scan(Recovery(file_bytes=file_bytes, valid_bytes=0, complete=False))
-    reader = StreamReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=max(file_bytes, 1))
-    records = reader.records
-    start = len(MCAP_MAGIC)  # checked by the caller; the first record follows it
-    while True:
-        try:
-            record = next(records)
-        except StopIteration:
-            scan.recovery.complete = scan.footer
-            if not scan.footer:
-                scan.recovery.fault = f"truncated at byte {file_bytes}: no footer"
-            break
-        except _READ_FAULTS as exc:
-            scan.recovery.fault = (f"truncated at byte {file_bytes}: the closing magic after the footer "
-                                   "is missing (all data present)" if scan.footer
-                                   else _describe_fault(exc, start, file_bytes, f.tell()))
-            break
-        if isinstance(record, Chunk):
-            try:
-                inner = breakup_chunk(record, validate_crc=True)
-            except _READ_FAULTS as exc:
-                scan.recovery.fault = f"damaged chunk at byte {start} ({_short(exc)})"
-                break
-            for item in inner:
-                _take(path, scan, item, start)
-            scan.chunks += 1
-        else:
-            _take(path, scan, record, start)
-        start = f.tell()
-        scan.recovery.valid_bytes = start
-    if scan.recovery.complete:
-        scan.recovery.valid_bytes = file_bytes
-    return scan
+def _json_object(path: Path, data: bytes, topic: str, offset: int) -> dict:
+    try:
+        payload = json.loads(data)
+    except (ValueError, UnicodeDecodeError):
+        raise BadRecording(f"{path}: a {topic} message in the chunk at byte {offset} is not "
+                           "JSON; expected an emoglove recording") from None
+    if not isinstance(payload, dict):
+        raise BadRecording(f"{path}: a {topic} message in the chunk at byte {offset} is not a JSON object")
+    return payload
 
 
-def _take(path: Path, scan: _Scan, record: object, offset: int) -> None:
-    if isinstance(record, Schema):
-        scan.schemas[record.id] = record
-    elif isinstance(record, Channel):
-        scan.channels[record.id] = record
-    elif isinstance(record, Metadata):
-        scan.metadata[record.name] = dict(record.metadata)
-    elif isinstance(record, Footer):
-        scan.footer = True
-    elif isinstance(record, Message):
-        channel = scan.channels.get(record.channel_id)
-        if channel is None or channel.topic not in ms.TOPICS:
-            return  # a foreign topic in our file: ignored
-        try:
-            payload = json.loads(record.data)
-        except (ValueError, UnicodeDecodeError):
-            raise BadRecording(f"{path}: a {channel.topic} message in the chunk at byte {offset} is not "
-                               "JSON; expected an emoglove recording") from None
-        if not isinstance(payload, dict):
-            raise BadRecording(f"{path}: a {channel.topic} message in the chunk at byte {offset} is not "
-                               "a JSON object")
-        if channel.topic == ms.FRAMES_TOPIC:
-            scan.frames.append(_checked_frame(path, payload, offset, channel.topic))
-        elif channel.topic == ms.SEGMENTS_TOPIC:
-            scan.segments.append(payload)
-        else:
-            scan.transferred.append(_checked_frame(path, payload, offset, channel.topic))
+def _json_list(path: Path, text: bytes, offset: int) -> object:
+    try:
+        return json.loads(b"[" + text + b"]")
+    except (ValueError, UnicodeDecodeError):
+        raise BadRecording(f"{path}: a {ms.FRAMES_TOPIC} message in the chunk at byte {offset} is not "
+                           "JSON; expected an emoglove recording") from None
 
 
 def _checked_frame(path: Path, payload: dict, offset: int, topic: str) -> dict:
@@ -418,31 +641,6 @@ def _decode_values(values: dict[str, str]) -> dict:
         except ValueError:
             out[key] = text
     return out
-
-
-def _recording_times(device_us: np.ndarray, host_s: np.ndarray) -> np.ndarray:
-    """Seconds from the first frame: the device clock (u32 wrap undone) when it advances, else host."""
-    if len(device_us) > 1:
-        steps = np.diff(device_us)
-        steps[steps < -(_U32 // 2)] += _U32  # a 32-bit microsecond clock wraps every 71.6 minutes
-        if np.all(steps > 0):
-            return np.concatenate([[0], np.cumsum(steps)]) * 1e-6
-    return host_s - host_s[0] if len(host_s) else host_s
-
-
-def _frames_to_motion(path: Path, frames: list[dict], origin: float) -> HandMotion:
-    if not frames:
-        return HandMotion(np.zeros(0), np.zeros((0, N_JOINTS, 3)))
-    try:
-        angles = np.array([f["angles"] for f in frames], dtype=np.float64).reshape(-1, N_JOINTS, 3)
-        seq = np.array([f.get("seq", i) for i, f in enumerate(frames)], dtype=np.int64)
-        dev = np.array([f.get("device_time_us", 0) for f in frames], dtype=np.int64)
-        host = np.array([f["host_time_s"] for f in frames], dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise BadRecording(f"{path}: {ms.FRAMES_TOPIC} holds a frame with non-numeric fields "
-                           f"({_short(exc)})") from None
-    left = bool(frames[0].get("left_hand", False))
-    return HandMotion(_recording_times(dev, host) + origin, angles, left, seq, dev, {})
 
 
 def _transferred_by_gesture(path: Path, frames: list[dict], host0: float,
