@@ -11,6 +11,7 @@ here depends on the wall clock or on thread timing: the same input and model giv
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -18,9 +19,12 @@ import numpy as np
 from glove_io.errors import BadInput
 from glove_io.labels import check_emotion
 from glove_io.motion import HandMotion
+from glove_io.recording.io import MotionSummary
 from glove_io.skeleton import N_CHANNELS, N_JOINTS
 from realtime.playback import sample_motion, smoothstep
 from realtime.segmenter import GestureSegmenter, Segment, SegmenterConfig
+
+log = logging.getLogger(__name__)
 
 
 def find_gestures(motion: HandMotion, config: SegmenterConfig | None = None) -> list[Segment]:
@@ -29,53 +33,108 @@ def find_gestures(motion: HandMotion, config: SegmenterConfig | None = None) -> 
     return segmenter.push(motion.times, motion.angles) + segmenter.flush()
 
 
+class TransferStream:
+    """The whole-file transfer, frames in and frames out chunk by chunk (see the module docstring).
+
+    :meth:`push` takes the next input frames and returns the output frames that are final: the rests
+    the segmenter has settled and each ended gesture's transferred version. It holds only the frames
+    a gesture still to come may include (the open gesture and its pre-roll), so memory does not grow
+    with the file. :meth:`finish` closes the last gesture and returns the rest; ``spans`` lists, per
+    gesture, its span in the input and in the output.
+    """
+
+    def __init__(self, emotion: str, strength: float = 1.0, transfer=None,
+                 segmenter: SegmenterConfig | None = None, blend_s: float = 0.15) -> None:
+        if transfer is None:
+            from realtime.transfer import EmotionTransfer
+
+            transfer = EmotionTransfer()
+        check_emotion(emotion, tuple(transfer.emotions))
+        _check_strength(strength)
+        self.transfer, self.emotion, self.strength, self.blend_s = transfer, emotion, strength, blend_s
+        self.segmenter = GestureSegmenter(segmenter)
+        self.spans: list[dict] = []
+        self.rate = 0.0  # the input's frame rate, measured on its first frames
+        self._shift = 0.0  # output time minus input time for the frames after the last gesture
+        self._cursor = 0  # global index of the first input frame not yet passed on
+        self._held_t = np.zeros(0)  # input frames from _cursor on
+        self._held_a = np.zeros((0, N_CHANNELS))
+
+    def push(self, times: np.ndarray, angles: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Feed input frames (times (n,) s, angles (n, 27, 3)); returns output pieces (times, (m, 81))."""
+        times = np.asarray(times, dtype=np.float64)
+        flat = np.asarray(angles, dtype=np.float64).reshape(len(times), N_CHANNELS)
+        if not self.rate and len(self._held_t) + len(times) > 2:
+            first = np.concatenate([self._held_t, times])[:4096]
+            self.rate = 1.0 / float(np.median(np.diff(first)))
+        self._held_t = np.concatenate([self._held_t, times])
+        self._held_a = np.concatenate([self._held_a, flat])
+        out = self._gestures(self.segmenter.push(times, flat))
+        return out + self._rest_until(self.segmenter.settled_before())
+
+    def finish(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Close the open gesture and pass everything left on."""
+        out = self._gestures(self.segmenter.flush())
+        return out + self._rest_until(self._cursor + len(self._held_t))
+
+    def _rest_until(self, stop: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Input frames ``_cursor .. stop - 1``, unchanged but for the time shift."""
+        k = stop - self._cursor
+        if k <= 0:
+            return []
+        piece = (self._held_t[:k] + self._shift, self._held_a[:k])
+        self._held_t, self._held_a = self._held_t[k:], self._held_a[k:]
+        self._cursor = stop
+        return [piece]
+
+    def _gestures(self, segments: list[Segment]) -> list[tuple[np.ndarray, np.ndarray]]:
+        out = []
+        for seg in segments:
+            out += self._rest_until(seg.start_frame)  # the rest before the gesture, as it was
+            if seg.start_frame < self._cursor:  # settled_before() promises this cannot happen
+                log.warning("gesture %d starts at frame %d, before frames already written (%d)",
+                            seg.index, seg.start_frame, self._cursor)
+            s, e = 0, seg.end_frame - self._cursor  # positions in the held frames
+            t_s, t_e = float(self._held_t[s]), float(self._held_t[e])
+            result = self.transfer.transfer_gesture(seg.motion, self.emotion, self.strength)
+            t_out, a_out = _resampled(result, self.rate or result.rate or 120.0)
+            a_out = _blend_ends(t_out, a_out, self._held_a[s], self._held_a[e], self.blend_s)
+            t0 = t_s + self._shift
+            out.append((t0 + t_out, a_out))
+            self.spans.append({"index": seg.index, "input_start_s": t_s, "input_end_s": t_e,
+                               "output_start_s": float(t0), "output_end_s": float(t0 + t_out[-1])})
+            # the next input frame follows the transferred end as it followed the input's end
+            self._shift = float(t0 + t_out[-1] - t_e)
+            self._held_t, self._held_a = self._held_t[e + 1:], self._held_a[e + 1:]
+            self._cursor = seg.end_frame + 1
+        return out
+
+
 def transfer_motion(motion: HandMotion, emotion: str, strength: float = 1.0, transfer=None,
                     segmenter: SegmenterConfig | None = None, blend_s: float = 0.15,
-                    source: str = "neutral") -> HandMotion:
+                    source: str = "neutral", block: int = 4096) -> HandMotion:
     """``motion`` with every gesture re-performed in ``emotion`` (see the module docstring).
 
     ``transfer`` is an object with ``transfer_gesture(motion, emotion, strength)`` (default: the shipped
     :class:`realtime.transfer.EmotionTransfer`). ``meta["segments"]`` of the result lists, per gesture,
-    its span in the input and in the output.
+    its span in the input and in the output. The motion goes through :class:`TransferStream`
+    ``block`` frames at a time.
     """
-    if transfer is None:
-        from realtime.transfer import EmotionTransfer
-
-        transfer = EmotionTransfer()
-    check_emotion(emotion, tuple(transfer.emotions))
-    _check_strength(strength)
+    stream = TransferStream(emotion, strength, transfer, segmenter, blend_s)
     if len(motion) < 2:
         return HandMotion(motion.times.copy(), motion.angles.copy(), motion.left_hand, meta=dict(motion.meta))
-    rate = motion.rate
-    flat = motion.flat
-    pieces_t: list[np.ndarray] = []
-    pieces_a: list[np.ndarray] = []
-    spans: list[dict] = []
-    shift = 0.0  # output time minus input time for the part after the last gesture
-    cursor = 0  # next input frame not yet copied
-    for seg in find_gestures(motion, segmenter):
-        s, e = seg.start_frame, seg.end_frame
-        pieces_t.append(motion.times[cursor:s] + shift)  # rest before the gesture, as it was
-        pieces_a.append(flat[cursor:s])
-        out = transfer.transfer_gesture(seg.motion, emotion, strength)
-        t_out, a_out = _resampled(out, rate)
-        a_out = _blend_ends(t_out, a_out, flat[s], flat[e], blend_s)
-        t0 = motion.times[s] + shift
-        pieces_t.append(t0 + t_out)
-        pieces_a.append(a_out)
-        spans.append({"index": seg.index, "input_start_s": float(motion.times[s]),
-                      "input_end_s": float(motion.times[e]), "output_start_s": float(t0),
-                      "output_end_s": float(t0 + t_out[-1])})
-        # the next input frame follows the transferred end as it followed the input's end
-        shift = float(t0 + t_out[-1] - motion.times[e])
-        cursor = e + 1
-    pieces_t.append(motion.times[cursor:] + shift)
-    pieces_a.append(flat[cursor:])
-    times = np.concatenate(pieces_t)
-    angles = np.concatenate(pieces_a).reshape(-1, N_JOINTS, 3)
-    meta = {**motion.meta, "emotion": emotion, "strength": float(strength), "transferred_from": source,
-            "segments": spans}
-    return HandMotion(times, angles, motion.left_hand, meta=meta)
+    pieces = []
+    for a in range(0, len(motion), block):
+        pieces += stream.push(motion.times[a:a + block], motion.angles[a:a + block])
+    pieces += stream.finish()
+    times = np.concatenate([t for t, _ in pieces])
+    angles = np.concatenate([a for _, a in pieces]).reshape(-1, N_JOINTS, 3)
+    return HandMotion(times, angles, motion.left_hand, meta=_output_meta(motion.meta, stream, source))
+
+
+def _output_meta(meta: dict, stream: TransferStream, source: str) -> dict:
+    return {**meta, "emotion": stream.emotion, "strength": float(stream.strength), "transferred_from": source,
+            "segments": stream.spans}
 
 
 def _resampled(motion: HandMotion, rate: float) -> tuple[np.ndarray, np.ndarray]:
@@ -100,16 +159,33 @@ def _blend_ends(t: np.ndarray, a: np.ndarray, start_pose: np.ndarray, end_pose: 
 
 
 def transfer_file(in_path: str | Path, out_path: str | Path, emotion: str, strength: float = 1.0,
-                  transfer=None) -> HandMotion:
-    """Load a recording (.mcap/.csv/.bvh), transfer it, save it by ``out_path``'s extension."""
-    from glove_io.recording import load_motion, save_motion
+                  transfer=None, source: str = "neutral") -> MotionSummary:
+    """Transfer a recording (.mcap/.csv/.bvh) into ``out_path`` (by its extension), chunk by chunk: an
+    MCAP input is read and an MCAP or CSV output written as the transfer goes, so memory does not grow
+    with the file. A job that fails half-way removes its output. Returns what was written (``meta``
+    with the gestures' ``segments``)."""
+    from glove_io.recording.io import MotionSink, MotionSource
 
     _check_strength(strength)
-    motion = load_motion(in_path)
-    out = transfer_motion(motion, emotion, strength, transfer)
-    out.meta = {k: v for k, v in out.meta.items() if k not in ("path",)}
-    save_motion(out_path, out)
-    return out
+    stream = TransferStream(emotion, strength, transfer)
+    with MotionSource(in_path) as reader:
+        sink = MotionSink(out_path)
+        try:
+            for chunk in reader.chunks():
+                if sink.frames == 0:
+                    sink.meta, sink.left_hand = _kept_meta(reader.meta), reader.left_hand
+                for t, a in stream.push(chunk.times, chunk.angles):
+                    sink.write(t, a)
+            for t, a in stream.finish():
+                sink.write(t, a)
+            return sink.close(_output_meta(_kept_meta(reader.meta), stream, source))
+        except BaseException:
+            sink.abort()
+            raise
+
+
+def _kept_meta(meta: dict) -> dict:
+    return {k: v for k, v in meta.items() if k != "path"}
 
 
 def motion_files(folder: str | Path) -> list[Path]:
