@@ -25,23 +25,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from glove_io.errors import BadInput
     from glove_io.labels import check_action, check_emotion
     from glove_io.recording import save_motion
+    from glove_io.recording.io import MotionSink
     from glove_io.synth import generate_gesture
-    from glove_io.synth.stream import perform
+    from glove_io.synth.stream import Performance
 
     emotion = check_emotion(args.emotion)
     if args.clip:
         if args.action == "all":
             raise BadInput("--clip needs one --action (not all)")
         motion = generate_gesture(check_action(args.action), emotion, args.performer, args.seed, args.rate)
+        save_motion(args.out, motion)
         gestures = 1
-    else:
+    else:  # written as it is generated: memory does not grow with --seconds
         action = None if args.action == "all" else check_action(args.action)
-        motion, truths = perform(args.seconds, action, emotion, args.performer, args.seed, args.rate)
-        gestures = len(truths)
-    save_motion(args.out, motion)
+        performance = Performance(args.seconds, action, emotion, args.performer, args.seed, args.rate)
+        sink = MotionSink(args.out, performance.meta)
+        try:
+            for times, angles in performance.chunks():
+                sink.write(times, angles, np.arange(sink.frames, sink.frames + len(times)),
+                           np.round(times * 1e6).astype(np.int64))
+            motion = sink.close(performance.meta)
+        except BaseException:
+            sink.abort()
+            raise
+        gestures = len(performance.truths)
     print(f"wrote {args.out}: {len(motion)} frames, {motion.duration:.2f} s at {args.rate:g} Hz, "
           f"{gestures} gesture(s), emotion {emotion}, performer {args.performer}, seed {args.seed}")
     return 0

@@ -127,20 +127,45 @@ class SimulatedPerformer:
         self._next_is_rest = not self._next_is_rest
 
 
+class Performance:
+    """``seconds`` of the ``sim://`` stream, generated :meth:`chunks` at a time (what ``emoglove simulate``
+    writes, in constant memory); ``truths`` and ``meta`` are complete once the chunks are exhausted."""
+
+    def __init__(self, seconds: float, action: str | None = None, emotion: str = "neutral",
+                 performer: int = 0, seed: int = 0, rate: float = 120.0) -> None:
+        if not seconds > 0:
+            raise BadInput(f"seconds must be positive, got {seconds:g}")
+        self.rate = float(rate)
+        self.frames = max(2, int(round(seconds * rate)))
+        self._sim = SimulatedPerformer(action, emotion, performer, seed, rate, history=1 << 20)
+        self._meta = {"action": action or "all", "emotion": emotion, "performer": performer, "seed": seed,
+                      "rate": rate, "source": "synth-sim", "generator_version": GENERATOR_VERSION}
+
+    def chunks(self, block: int = 4096):
+        """(times, angles (n, 27, 3)) of the next ``block`` frames, to the end."""
+        for a in range(0, self.frames, block):
+            b = min(a + block, self.frames)
+            angles, _ = self._sim.read(b - a)
+            yield np.arange(a, b) / self.rate, angles
+
+    @property
+    def truths(self) -> list[GestureTruth]:
+        """The gestures that start within the performance (one cut by the end keeps its full end)."""
+        return [g for g in self._sim.truths if g.start_s < self.frames / self.rate]
+
+    @property
+    def meta(self) -> dict:
+        return {**self._meta, "gestures": [asdict(g) for g in self.truths]}
+
+
 def perform(seconds: float, action: str | None = None, emotion: str = "neutral", performer: int = 0,
             seed: int = 0, rate: float = 120.0) -> tuple[HandMotion, list[GestureTruth]]:
-    """``seconds`` of the ``sim://`` stream as one motion (what ``emoglove simulate`` writes), with
-    the gestures that start within it (a gesture cut by the end keeps its full ``end_s``).
-    ``meta["gestures"]`` lists them as dicts."""
-    if not seconds > 0:
-        raise BadInput(f"seconds must be positive, got {seconds:g}")
-    sim = SimulatedPerformer(action, emotion, performer, seed, rate, history=1 << 20)
-    n = max(2, int(round(seconds * rate)))
-    angles, _ = sim.read(n)
-    truths = [g for g in sim.truths if g.start_s < n / rate]
-    meta = {"action": action or "all", "emotion": emotion, "performer": performer, "seed": seed,
-            "rate": rate, "source": "synth-sim", "generator_version": GENERATOR_VERSION,
-            "gestures": [asdict(g) for g in truths]}
-    times = np.arange(n) / rate
+    """``seconds`` of the ``sim://`` stream as one motion, with the gestures that start within it
+    (a gesture cut by the end keeps its full ``end_s``). ``meta["gestures"]`` lists them as dicts."""
+    performance = Performance(seconds, action, emotion, performer, seed, rate)
+    parts = list(performance.chunks(block=performance.frames))
+    times = np.concatenate([t for t, _ in parts])
+    angles = np.concatenate([a for _, a in parts])
+    n = len(times)
     return HandMotion(times, angles, seq=np.arange(n), device_time_us=np.round(times * 1e6).astype(np.int64),
-                      meta=meta), truths
+                      meta=performance.meta), performance.truths
