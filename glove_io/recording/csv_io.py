@@ -180,3 +180,4 @@ def _parse_rows(path: Path, rows: list[tuple[int, str]], names: list[str], wante
                 raise BadRecording(f"{path}: row {r} (line {line_no}), column {names[column]}: "
                                    f"{fields[column].strip()!r} is not a number") from None
     raise BadRecording(f"{path}: cannot parse the rows as numbers")
+

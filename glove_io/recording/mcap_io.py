@@ -21,10 +21,12 @@ import warnings
 import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from io import BytesIO
 from pathlib import Path
 
 import numpy as np
 import zstandard  # a dependency of mcap; its errors mark a damaged chunk
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError, RecordLengthLimitExceeded
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
@@ -106,7 +108,7 @@ class RecordingWriter:
         if meta:
             self._writer.add_metadata(ms.USER_METADATA, ms.to_metadata_values(meta))
         self._pending = 0
-        self._last_flush = clock()
+        self._last_flush = self._clock()
         self._sync()
 
     # -- messages ---------------------------------------------------------------------------
@@ -396,12 +398,17 @@ class RecordingReader:
         pending: list[bytes] = []
         offsets: list[int] = []
         for record, offset in self._records():
-            if isinstance(record, Message) and record.channel_id == self._frames_channel:
-                pending.append(record.data)
-                offsets.append(offset)
-                if len(pending) >= self.chunk_frames:
-                    yield self._decode(pending, offsets)
-                    pending, offsets = [], []
+            if isinstance(record, Message):
+                record = (record.channel_id, record.data)
+            if type(record) is tuple:  # a message: (channel id, data)
+                if record[0] == self._frames_channel:
+                    pending.append(record[1])
+                    offsets.append(offset)
+                    if len(pending) >= self.chunk_frames:
+                        yield self._decode(pending, offsets)
+                        pending, offsets = [], []
+                else:
+                    self._take_message(record[0], record[1], offset)
             else:
                 self._take(record, offset)
         if pending:
@@ -430,7 +437,7 @@ class RecordingReader:
                 break
             if isinstance(record, Chunk):
                 try:
-                    inner = breakup_chunk(record, validate_crc=True)
+                    inner = _chunk_records(record)
                 except _READ_FAULTS as exc:
                     self.recovery.fault = f"damaged chunk at byte {start} ({_short(exc)})"
                     break
@@ -460,15 +467,16 @@ class RecordingReader:
             self.metadata[record.name] = dict(record.metadata)
         elif isinstance(record, Footer):
             self._footer = True
-        elif isinstance(record, Message):
-            channel = self.channels.get(record.channel_id)
-            if channel is None or channel.topic not in ms.TOPICS:
-                return  # a foreign topic in our file: ignored
-            payload = _json_object(self.path, record.data, channel.topic, offset)
-            if channel.topic == ms.SEGMENTS_TOPIC:
-                self.segments.append(payload)
-            elif channel.topic == ms.TRANSFERRED_TOPIC:
-                self.transferred.append(_checked_frame(self.path, payload, offset, channel.topic))
+
+    def _take_message(self, channel_id: int, data: bytes, offset: int) -> None:
+        channel = self.channels.get(channel_id)
+        if channel is None or channel.topic not in ms.TOPICS:
+            return  # a foreign topic in our file: ignored
+        payload = _json_object(self.path, data, channel.topic, offset)
+        if channel.topic == ms.SEGMENTS_TOPIC:
+            self.segments.append(payload)
+        elif channel.topic == ms.TRANSFERRED_TOPIC:
+            self.transferred.append(_checked_frame(self.path, payload, offset, channel.topic))
 
     def _decode(self, payloads: list[bytes], offsets: list[int]) -> FrameChunk:
         n = len(payloads)
@@ -545,6 +553,39 @@ class RecordingReader:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+_OPCODE_SCHEMA, _OPCODE_CHANNEL, _OPCODE_MESSAGE = 0x03, 0x04, 0x05
+
+
+def _chunk_records(chunk: Chunk) -> list[object]:
+    """The records inside a chunk, its CRC checked; messages as (channel id, data) tuples (reading
+    them with ``mcap``'s record classes costs more than decoding their JSON)."""
+    if chunk.compression == "zstd":
+        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:  # lz4 and anything else: the library's own reader
+        return breakup_chunk(chunk, validate_crc=True)
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise McapError(f"chunk CRC mismatch (expected {chunk.uncompressed_crc:#010x})")
+    out: list[object] = []
+    view, pos, end = memoryview(data), 0, len(data)
+    while pos < end:
+        opcode, length = _RECORD_HEAD.unpack_from(data, pos)
+        pos += _RECORD_HEAD.size
+        if pos + length > end:
+            raise McapError(f"a record runs past the end of its chunk (opcode {opcode:#04x})")
+        if opcode == _OPCODE_MESSAGE:
+            channel_id = _MESSAGE_HEAD.unpack_from(data, pos)[0]
+            out.append((channel_id, bytes(view[pos + _MESSAGE_HEAD.size:pos + length])))
+        elif opcode in (_OPCODE_SCHEMA, _OPCODE_CHANNEL):
+            stream = ReadDataStream(BytesIO(data[pos:pos + length]))
+            out.append(Schema.read(stream) if opcode == _OPCODE_SCHEMA else Channel.read(stream))
+        pos += length
+    return out
 
 
 def _host_stamped(device_url: str) -> bool | None:
