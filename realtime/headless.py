@@ -108,12 +108,15 @@ class LiveRunResult:
 def run_live(device_url: str, emotion: str, strength: float = 1.0, out: str | Path | None = None,
              duration_s: float | None = None, model_path: str | Path | None = None, transfer=None,
              report: Callable[[str], None] | None = print, interval_s: float = 1.0,
-             stop: Callable[[], bool] | None = None) -> LiveRunResult:
+             stop: Callable[[], bool] | None = None, outputs=None) -> LiveRunResult:
     """Run the live pipeline on ``device_url`` until ``duration_s``, the device finishes, ``stop()`` says
-    so, or Ctrl-C; ``report`` gets a stats line every ``interval_s``."""
+    so, or Ctrl-C; ``report`` gets a stats line every ``interval_s``; ``outputs``: an opened
+    :class:`realtime.outputs.OutputHub` the session streams to (the caller closes it)."""
     from realtime.session import LiveSession
 
     session = LiveSession(device_url, model_path, emotion, strength, transfer=transfer)
+    if outputs is not None:
+        session.outputs = outputs
     session.start()
     t0 = time.monotonic()
     next_report = t0 + interval_s

@@ -239,6 +239,7 @@ class Pipeline:
         self._last_arrival = 0.0
         self.on_gesture = None  # optional callback(GestureResult), called from the pipeline thread
         self.on_chunk = None  # optional callback(RingSlice) with every block of input frames consumed
+        self.on_output = None  # optional callback(times, host_times, live, output poses) per block rendered
         self.keep_input = False  # keep each gesture's input frames in the history (offline tools, tests)
         self.played_first = played_first
 
@@ -333,7 +334,10 @@ class Pipeline:
             k = min(max(seg.close_frame - base, 0), len(times) - 1)
             # the clip starts at the closing frame, whose output is rendered below with this chunk
             results.append(self._handle(seg, float(times[k]), float(host[k]), float(times[k])))
-        self.output.extend(times, self.player.render(times, angles))
+        rendered = self.player.render(times, angles)
+        self.output.extend(times, rendered)
+        if self.on_output is not None:  # live outputs (realtime.outputs): the frames and what was played
+            self.on_output(times, host, angles, rendered)
         self._processed += len(times)
         return results
 

@@ -33,6 +33,7 @@ from glove_io.frame import Frame
 from glove_io.labels import check_emotion
 from glove_io.motion import HandMotion
 from glove_io.skeleton import N_CHANNELS
+from realtime.outputs import OutputHub
 from realtime.pipeline import LIVE_MODEL_THREADS, GestureResult, Pipeline, PipelineStats
 from realtime.ring_buffer import RingSlice
 from realtime.segmenter import SegmenterConfig
@@ -97,6 +98,7 @@ class LiveSession:
         self._writer = None
         self._rec_path: Path | None = None
         self._rec_started = 0.0
+        self.outputs = OutputHub()  # live outputs (realtime.outputs): add/remove any time; the caller closes
 
     # -- life cycle ---------------------------------------------------------------------------------
 
@@ -309,6 +311,7 @@ class LiveSession:
         pipe.warm_up()
         pipe.on_chunk = self._record_chunk
         pipe.on_gesture = self._on_gesture
+        self.outputs.attach(pipe, left_hand=lambda: self._left_hand)
         return pipe
 
     def _set_status(self, status: str, error: str) -> None:
@@ -345,6 +348,7 @@ class LiveSession:
 
     def _on_gesture(self, result: GestureResult) -> None:
         summary = result.summary()
+        self.outputs.gesture_ended(result)
         with self._lock:
             self._summaries.append(summary)
             del self._summaries[: -self.pipeline.gestures.maxlen]

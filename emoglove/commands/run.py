@@ -3,6 +3,8 @@
 Prints a stats line every second (frames/s, frames, dropped, gestures, gesture-end-to-output latency)
 and a summary at the end. With --out, the session is recorded to MCAP: raw frames, gesture segments
 and the transferred output. Runs until Ctrl-C, --duration seconds, or the end of a replay:// device.
+--stream URL (repeatable) streams the hands live: vmc://HOST:PORT to Unity, Blender or VSeeFace,
+lsl:// to Lab Streaming Layer (docs/streaming.md).
 """
 
 from __future__ import annotations
@@ -20,6 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
     parser.add_argument("--model", metavar="M.onnx", default=None,
                         help="model file (default: the shipped one)")
+    parser.add_argument("--stream", action="append", default=[], metavar="URL",
+                        help="stream live (repeatable): vmc://HOST:PORT[?hand=transferred|live] "
+                             "(VMC over UDP, default port 39539) or lsl://[PREFIX] (Lab Streaming Layer)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,6 +38,15 @@ def run(args: argparse.Namespace) -> int:
         raise BadInput(f"--duration must be positive, got {args.duration}")
     if args.out is not None and not str(args.out).lower().endswith(".mcap"):
         raise BadInput(f"{args.out}: --out must be an .mcap file")
-    run_live(args.device, args.emotion, args.strength, args.out, args.duration, args.model,
-             report=lambda line: print(line, flush=True))
+    from realtime.outputs import open_hub
+
+    outputs = open_hub(args.stream)  # a target that cannot be opened: exit 2 before anything starts
+    streams = outputs.outputs
+    try:
+        run_live(args.device, args.emotion, args.strength, args.out, args.duration, args.model,
+                 report=lambda line: print(line, flush=True), outputs=outputs)
+    finally:
+        outputs.close()
+    for output in streams:
+        print(output.stats().summary(), flush=True)
     return 0
