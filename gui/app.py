@@ -35,6 +35,7 @@ from gui.gl_support import opengl_support
 from gui.plots import DEFAULT_CHANNELS, AnglePlots
 from gui.recording_panel import RecordingPanel
 from gui.settings import APPLICATION, ORGANISATION, GuiSettings
+from gui.streaming_panel import StreamingPanel
 from gui.timeline import GestureTimeline
 
 FRAME_INTERVAL_MS = 16  # ~60 frames/s
@@ -138,6 +139,8 @@ class MainWindow(QMainWindow):
         side.addWidget(self.device_picker)
         side.addWidget(self.emotion_panel)
         side.addWidget(self.recording_panel)
+        self.streaming_panel = StreamingPanel(self.session.outputs)
+        side.addWidget(self.streaming_panel)
         side.addWidget(QLabel("Gestures"))
         side.addWidget(self.timeline, 1)
         side_widget = QWidget()

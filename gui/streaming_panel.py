@@ -1,0 +1,144 @@
+"""Streaming on/off to one target URL (vmc://, lsl://), with packets per second and the last error.
+
+The panel opens the output on a worker thread (a target may take a moment, e.g. LSL's outlets), adds it
+to the session's :class:`realtime.outputs.OutputHub` and reads its stats twice a second; turning it
+off removes it from the hub and closes it. When its window closes, the output is closed too.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import logging
+
+from PySide6.QtCore import QEvent, QObject, QTimer
+from PySide6.QtWidgets import QFormLayout, QGroupBox, QHBoxLayout, QLabel, QLineEdit, QPushButton, QVBoxLayout
+
+from glove_io.errors import BadInput
+
+log = logging.getLogger(__name__)
+DEFAULT_TARGET = "vmc://127.0.0.1:39539"
+REFRESH_MS = 500
+
+
+class StreamingPanel(QGroupBox):
+    def __init__(self, outputs, target: str = DEFAULT_TARGET, parent=None) -> None:
+        super().__init__("Streaming", parent)
+        self.outputs = outputs  # the session's OutputHub
+        self.output = None
+        self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="gui-stream")
+        self._pending: concurrent.futures.Future | None = None
+        self._watched = None
+        self.target_edit = QLineEdit(target)
+        self.target_edit.setToolTip("vmc://HOST:PORT[?hand=transferred|live] (Unity, Blender, VSeeFace) "
+                                    "or lsl://[PREFIX] (Lab Streaming Layer)")
+        self.stream_button = QPushButton("Stream")
+        self.stream_button.setCheckable(True)
+        self.stream_button.setToolTip("Send the hand to the target while the session runs")
+        self.stream_button.clicked.connect(self._on_clicked)
+        self.labels = {key: QLabel("-") for key in ("state", "packets_per_s", "packets", "errors",
+                                                    "last_error")}
+        self.labels["state"].setText("off")
+        self.labels["last_error"].setWordWrap(True)
+        row = QHBoxLayout()
+        row.addWidget(self.target_edit, 1)
+        row.addWidget(self.stream_button)
+        form = QFormLayout()
+        for key, caption in (("state", "State"), ("packets_per_s", "Packets/s"), ("packets", "Packets"),
+                             ("errors", "Send errors"), ("last_error", "Last error")):
+            form.addRow(caption, self.labels[key])
+        layout = QVBoxLayout(self)
+        layout.addLayout(row)
+        layout.addLayout(form)
+        self.timer = QTimer(self)
+        self.timer.timeout.connect(self.refresh)
+        self.timer.start(REFRESH_MS)
+
+    @property
+    def streaming(self) -> bool:
+        return self.output is not None
+
+    def start_streaming(self, url: str | None = None) -> None:
+        """Open ``url`` (default: the target field) on the worker and stream to it once open."""
+        if self._pending is not None or self.output is not None:
+            return
+        url = (url or self.target_edit.text()).strip()
+        self.target_edit.setText(url)
+        self.labels["state"].setText(f"opening {url} ...")
+        self.stream_button.setChecked(True)
+        self.target_edit.setEnabled(False)
+
+        def open_and_add():
+            from realtime.outputs import open_output
+
+            output = open_output(url)
+            self.outputs.add(output)
+            return output
+
+        self._pending = self._worker.submit(open_and_add)
+
+    def stop_streaming(self, wait: bool = False) -> None:
+        """Stop sending and close the output (on the worker; ``wait`` blocks until it is closed)."""
+        output, self.output = self.output, None
+        if output is not None:
+            def remove_and_close():
+                self.outputs.remove(output)
+                output.close()
+
+            done = self._worker.submit(remove_and_close)
+            if wait:
+                done.result()
+        self.stream_button.setChecked(False)
+        self.target_edit.setEnabled(True)
+        self.labels["state"].setText("off")
+        self.labels["packets_per_s"].setText("-")
+
+    def refresh(self) -> None:
+        """Finish an open in flight; show the output's stats."""
+        if self._pending is not None and self._pending.done():
+            future, self._pending = self._pending, None
+            error = future.exception()
+            if error is None:
+                self.output = future.result()
+                if not self.stream_button.isChecked():  # switched off while it was opening
+                    self.stop_streaming()
+            else:
+                text = str(error) if isinstance(error, BadInput) else f"{type(error).__name__}: {error}"
+                if not isinstance(error, BadInput):
+                    log.warning("cannot stream: %s", text)
+                self.stop_streaming()
+                self.labels["state"].setText("cannot open")
+                self.labels["last_error"].setText(text.splitlines()[0] if text else "")
+        if self.output is not None:
+            s = self.output.stats()
+            self.labels["state"].setText(f"streaming to {s.url}")
+            self.labels["packets_per_s"].setText(f"{s.packets_per_s:.0f}")
+            self.labels["packets"].setText(str(s.packets))
+            self.labels["errors"].setText(str(s.errors))
+            self.labels["last_error"].setText(s.last_error or "-")
+
+    def _on_clicked(self, checked: bool) -> None:
+        if checked:
+            self.start_streaming()
+        elif self._pending is None:
+            self.stop_streaming()
+
+    # the window closing closes the output (its socket or LSL outlets) with it
+    def showEvent(self, event) -> None:
+        window = self.window()
+        if window is not self._watched:
+            window.installEventFilter(self)
+            self._watched = window
+        super().showEvent(event)
+
+    def eventFilter(self, watched: QObject, event: QEvent) -> bool:
+        if watched is self._watched and event.type() == QEvent.Type.Close:
+            self.shutdown()
+        return False
+
+    def shutdown(self) -> None:
+        self.timer.stop()
+        if self._pending is not None:  # an open in flight: let it finish, then close what it opened
+            concurrent.futures.wait([self._pending])
+            self.refresh()
+        self.stop_streaming(wait=True)
+        self._worker.shutdown(wait=True)
