@@ -95,3 +95,44 @@ class ClipPlayer:
         while self._clips and self._clips[0].end_s < times[-1]:
             self._clips.popleft()
         return out.reshape(len(times), -1, 3)
+
+
+def played_output(live: HandMotion, clips, blend_s: float = 0.15) -> HandMotion:
+    """A recorded session's output hand: the live frames with each transferred clip (times on the live
+    motion's axis, as a recording holds them) played over them by a :class:`ClipPlayer`, blended in and
+    out as the live pipeline did: what the transferred view showed and a live export writes."""
+    clips = sorted((c for c in clips if len(c)), key=lambda c: float(c.times[0]))
+    player = ClipPlayer(blend_s, max_queued=len(clips) + 1)
+    for clip in clips:
+        player.schedule(clip, float(clip.times[0]), int(clip.meta.get("gesture_index", -1)))
+    angles = player.render(live.times, live.angles) if len(live) else live.angles
+    meta = {**live.meta, "topic": "transferred", "gestures": len(clips)}
+    return HandMotion(live.times, angles, live.left_hand, live.seq, live.device_time_us, meta)
+
+
+def convert_transferred(src, dst, *, strict: bool = False) -> HandMotion:
+    """Write the output hand of the session recorded in ``src`` (.mcap) to ``dst`` (.mcap/.csv/.bvh)."""
+    from pathlib import Path
+
+    from glove_io.errors import BadRecording
+    from glove_io.recording import read_recording, save_motion
+    from glove_io.recording.io import MOTION_EXTENSIONS
+
+    src, dst = Path(src), Path(dst)
+    if dst.suffix.lower() not in MOTION_EXTENSIONS:  # fail before reading a large input
+        raise BadRecording(f"{dst}: unknown file type {dst.suffix.lower() or '(no extension)'!r}; "
+                           f"expected one of: {', '.join(MOTION_EXTENSIONS)}")
+    if src.suffix.lower() != ".mcap":
+        raise BadRecording(f"{src}: --topic transferred needs an MCAP session recording")
+    if src.resolve() == dst.resolve():
+        raise BadRecording(f"{dst}: the output would overwrite the input")
+    if not src.is_file():
+        raise BadRecording(f"{src}: no such file")
+    recording = read_recording(src, strict=strict)
+    if not recording.transferred:
+        raise BadRecording(f"{src}: no transferred output in this recording (no gesture was transferred)")
+    motion = played_output(recording.motion, recording.transferred.values())
+    if recording.truncated:
+        motion.meta.update(truncated=True, recovery=recording.recovery_message())
+    save_motion(dst, motion)
+    return motion

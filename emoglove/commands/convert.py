@@ -1,8 +1,11 @@
 """Convert a hand recording between MCAP, CSV and BVH, by file extension.
 
 A truncated MCAP (a killed recording) is converted up to its last complete chunk, with a warning
-saying how much was recovered; --strict refuses damaged input instead (exit 2).
+saying how much was recovered; --strict refuses damaged input instead (exit 2). --topic transferred
+writes a recorded session's output hand instead of the glove's frames: each transferred gesture played
+over the live hand where it played, as the GUI showed it.
 Examples: emoglove convert take1.mcap take1.csv     emoglove convert take1.csv take1.bvh
+          emoglove convert session.mcap angry.bvh --topic transferred
 """
 
 from __future__ import annotations
@@ -16,12 +19,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("output", metavar="OUT", help="the file to write: .mcap, .csv or .bvh")
     parser.add_argument("--strict", action="store_true",
                         help="refuse a truncated or damaged recording instead of recovering it")
+    parser.add_argument("--topic", choices=("frames", "transferred"), default="frames",
+                        help="frames: the glove's input (default); transferred: a session's output hand")
 
 
 def run(args: argparse.Namespace) -> int:
     from glove_io.recording.io import convert_motion
 
-    motion = convert_motion(args.input, args.output, strict=args.strict)
+    if args.topic == "transferred":
+        from realtime.playback import convert_transferred
+
+        motion = convert_transferred(args.input, args.output, strict=args.strict)
+    else:
+        motion = convert_motion(args.input, args.output, strict=args.strict)
     if motion.meta.get("truncated"):
         print(f"emoglove convert: warning: {motion.meta['recovery']}", file=sys.stderr)
     print(f"wrote {args.output}: {len(motion)} frames, {motion.duration:.3f} s")
