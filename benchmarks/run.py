@@ -39,9 +39,15 @@ TARGETS: list[tuple[str, str, object, str]] = [
     ("bench_gui", "gui_fps", 60.0, ">="),
     ("bench_recording", "record_frames_per_s", None, ""),
     ("bench_recording", "record_over_1khz", 1.0, ">="),
+    ("bench_stream", "stream_latency_ms_p99", 2.0, "<="),
+    ("bench_stream", "stream_bundles_per_frame", 1.0, ">="),
+    ("bench_stream", "stream_bundles_per_s", 120.0 * 0.99, ">="),
+    ("bench_stream", "stream_end_to_ready_ms_p99", None, ""),
+    ("bench_stream", "nostream_end_to_ready_ms_p99", None, ""),
 ]
 MODULES = [
-    "bench_decode", "bench_keyframes", "bench_transfer", "bench_pipeline", "bench_recording", "bench_gui",
+    "bench_decode", "bench_keyframes", "bench_transfer", "bench_pipeline", "bench_recording", "bench_stream",
+    "bench_gui",
 ]
 
 

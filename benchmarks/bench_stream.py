@@ -1,0 +1,130 @@
+"""Live streaming's cost: frame arrival -> its VMC bundle leaving, and what streaming does to the pipeline.
+
+A feeder thread plays a 120 Hz glove in real time (the simulated performer's stream, one frame every
+1/120 s handed to ``Pipeline.feed`` with its host arrival time, as a device thread does); the pipeline
+thread segments, transfers (shipped model) and renders; an :class:`realtime.outputs.OutputHub` on the
+pipeline's ``on_output`` hook streams to a VMC receiver (a UDP socket on loopback, drained by a thread)
+and to LSL outlets (no consumer).
+
+- ``stream_latency_ms_p99`` (p50, max): per frame, host arrival -> its bundle handed to the socket, over
+  every frame of the streaming run (it includes waking the pipeline thread and, for the few frames that
+  arrive while a gesture is being transferred, that wait).
+- ``stream_bundles_per_frame`` (1.0: one bundle per frame), ``stream_bundles_per_s`` (the device's rate),
+  ``stream_bones_per_bundle`` (17: lower arm, hand, 15 finger bones), ``stream_bundles_received``.
+- ``stream_end_to_ready_ms_p99`` vs ``nostream_end_to_ready_ms_p99``: the pipeline's gesture end (closing
+  frame's arrival) -> transferred motion ready, with and without streaming, same input; ``..._delta``.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+RATE = 120.0
+SECONDS = 40.0
+
+
+class _Receiver:
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.1)
+        self.count, self.last = 0, b""
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.last = self.sock.recv(65536)
+                self.count += 1
+            except TimeoutError:
+                continue
+
+    def close(self) -> None:
+        time.sleep(0.2)
+        self._stop.set()
+        self._thread.join()
+        self.sock.close()
+
+
+def _run(transfer, angles: np.ndarray, stream: bool) -> dict:
+    from glove_io.frame import Frame
+    from realtime.outputs import OutputHub, open_output
+    from realtime.pipeline import Pipeline
+
+    pipe = Pipeline(transfer, "angry")
+    pipe.warm_up()
+    hub = OutputHub()
+    receiver = None
+    if stream:
+        receiver = _Receiver()
+        hub.add(open_output(f"vmc://127.0.0.1:{receiver.sock.getsockname()[1]}"))
+        hub.add(open_output(f"lsl://emoglove-bench-{uuid.uuid4().hex[:6]}?rate={RATE:g}"))
+    hub.attach(pipe)
+    pipe.on_gesture = hub.gesture_ended
+    pipe.start()
+    t0 = time.monotonic()
+    for i in range(len(angles)):  # a device thread: one frame per 1/120 s, stamped on arrival
+        due = t0 + i / RATE
+        wait = due - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        pipe.feed([Frame(angles[i], i, int(round(i * 1e6 / RATE)), time.monotonic())])
+    wall = time.monotonic() - t0
+    pipe.stop()
+    stats = pipe.stats()
+    out = {"end_to_ready_ms_p99": stats.end_to_ready_ms_p99, "gestures": stats.gestures,
+           "frames": stats.frames_processed}
+    if stream:
+        vmc, lsl = hub.outputs
+        receiver.close()
+        lat = np.array(vmc._latencies)
+        from pythonosc.osc_bundle import OscBundle
+
+        out.update(latency_ms_p99=float(np.percentile(lat, 99)), latency_ms_p50=float(np.percentile(lat, 50)),
+                   latency_ms_max=float(lat.max()), bundles=vmc.stats().packets, received=receiver.count,
+                   bundles_per_s=vmc.stats().packets / wall,
+                   bones=sum(m.address == "/VMC/Ext/Bone/Pos" for m in OscBundle(receiver.last)),
+                   lsl_latency_ms_p99=lsl.stats().latency_ms_p99,
+                   errors=vmc.stats().errors + lsl.stats().errors)
+        hub.close()
+    return out
+
+
+def bench(seconds: float = SECONDS) -> dict:
+    from bench_pipeline import _model
+
+    from glove_io.synth import SimulatedPerformer
+
+    transfer, model = _model()
+    angles, _ = SimulatedPerformer(None, "neutral", performer=2, seed=5, rate=RATE).read(int(seconds * RATE))
+    off = _run(transfer, angles, stream=False)
+    on = _run(transfer, angles, stream=True)
+    return {
+        "stream_model": model,
+        "stream_latency_ms_p99": on["latency_ms_p99"], "stream_latency_ms_p50": on["latency_ms_p50"],
+        "stream_latency_ms_max": on["latency_ms_max"], "stream_lsl_latency_ms_p99": on["lsl_latency_ms_p99"],
+        "stream_bundles_per_frame": on["bundles"] / on["frames"], "stream_bundles_per_s": on["bundles_per_s"],
+        "stream_bundles_received": on["received"], "stream_frames": on["frames"],
+        "stream_bones_per_bundle": on["bones"], "stream_send_errors": on["errors"],
+        "stream_end_to_ready_ms_p99": on["end_to_ready_ms_p99"],
+        "nostream_end_to_ready_ms_p99": off["end_to_ready_ms_p99"],
+        "stream_end_to_ready_ms_p99_delta": on["end_to_ready_ms_p99"] - off["end_to_ready_ms_p99"],
+        "stream_gestures": on["gestures"],
+    }
+
+
+if __name__ == "__main__":
+    print(json.dumps(bench(), indent=1))
