@@ -17,7 +17,9 @@ An outlet with no consumer just drops its samples; a consumer that joins late ge
 
 from __future__ import annotations
 
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -30,6 +32,18 @@ from realtime.outputs.base import Output, OutputBlock
 DEFAULT_PREFIX = "emoglove"
 #: frames the nominal rate is measured over before the Mocap outlets are made (held, then sent)
 RATE_FRAMES = 32
+
+
+#: where liblsl looks for its configuration (besides $LSLAPICFG); a lab's own file is left alone
+_LSL_CONFIG_FILES = ("lsl_api.cfg", "~/lsl_api/lsl_api.cfg", "/etc/lsl_api/lsl_api.cfg")
+
+
+def _quiet_liblsl(pylsl) -> None:
+    """Without a configuration of the user's, keep liblsl to warnings and errors: its start-up INFO lines
+    on stderr would mix with a command's own one-line errors."""
+    if os.environ.get("LSLAPICFG") or any(Path(p).expanduser().is_file() for p in _LSL_CONFIG_FILES):
+        return
+    pylsl.set_config_content("[log]\nlevel = -1\n")
 
 
 class LslClockMap:
@@ -77,6 +91,7 @@ class LslOutput(Output):
         try:
             import pylsl
 
+            _quiet_liblsl(pylsl)
             self._pylsl = pylsl
             info = pylsl.StreamInfo(self.stream_names[2], "Markers", 1, pylsl.IRREGULAR_RATE,
                                     pylsl.cf_string, f"{self.prefix}-events")
