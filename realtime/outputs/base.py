@@ -104,7 +104,7 @@ class Output(ABC):
             self._close()
 
     def stats(self) -> OutputStats:
-        lat = np.array(self._latencies) if self._latencies else np.zeros(1)
+        lat = np.array(tuple(self._latencies) or (0.0,))  # tuple(): one C call, safe while it grows
         # the meter is only advanced by the sending thread; a stalled output reads as 0/s
         rate = self._meter.rate if time.monotonic() - self._last_sent_s < 2.0 else 0.0
         return OutputStats(self.url, self._packets, rate, self._frames, self._errors,
