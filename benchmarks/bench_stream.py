@@ -11,8 +11,11 @@ and to LSL outlets (no consumer).
   arrive while a gesture is being transferred, that wait).
 - ``stream_bundles_per_frame`` (1.0: one bundle per frame), ``stream_bundles_per_s`` (the device's rate),
   ``stream_bones_per_bundle`` (17: lower arm, hand, 15 finger bones), ``stream_bundles_received``.
+- ``stream_cpu_ms_per_frame``: CPU time of the pipeline thread inside the streaming hook (VMC and LSL),
+  per frame: the streaming's own work, whatever else the machine runs.
 - ``stream_end_to_ready_ms_p99`` vs ``nostream_end_to_ready_ms_p99``: the pipeline's gesture end (closing
-  frame's arrival) -> transferred motion ready, with and without streaming, same input; ``..._delta``.
+  frame's arrival) -> transferred motion ready, with and without streaming, same input (without: the mean
+  of a run before and one after, both in ``..._runs``, so the noise shows); ``..._delta``.
 """
 
 from __future__ import annotations
@@ -74,6 +77,15 @@ def _run(transfer, angles: np.ndarray, stream: bool) -> dict:
         hub.add(open_output(f"lsl://emoglove-bench-{uuid.uuid4().hex[:6]}?rate={RATE:g}"))
     hub.attach(pipe)
     pipe.on_gesture = hub.gesture_ended
+    cpu = [0, 0]  # thread CPU ns spent in the hook, calls
+
+    def timed_hook(*args) -> None:
+        t = time.thread_time_ns()
+        hub.frames(*args)
+        cpu[0] += time.thread_time_ns() - t
+        cpu[1] += 1
+
+    pipe.on_output = timed_hook
     pipe.start()
     t0 = time.monotonic()
     for i in range(len(angles)):  # a device thread: one frame per 1/120 s, stamped on arrival
@@ -86,7 +98,8 @@ def _run(transfer, angles: np.ndarray, stream: bool) -> dict:
     pipe.stop()
     stats = pipe.stats()
     out = {"end_to_ready_ms_p99": stats.end_to_ready_ms_p99, "gestures": stats.gestures,
-           "frames": stats.frames_processed}
+           "frames": stats.frames_processed,
+           "hook_cpu_ms_per_frame": cpu[0] / 1e6 / max(1, stats.frames_processed)}
     if stream:
         vmc, lsl = hub.outputs
         receiver.close()
@@ -112,6 +125,7 @@ def bench(seconds: float = SECONDS) -> dict:
     angles, _ = SimulatedPerformer(None, "neutral", performer=2, seed=5, rate=RATE).read(int(seconds * RATE))
     off = _run(transfer, angles, stream=False)
     on = _run(transfer, angles, stream=True)
+    off_again = _run(transfer, angles, stream=False)  # the same run twice without: how big the noise is
     return {
         "stream_model": model,
         "stream_latency_ms_p99": on["latency_ms_p99"], "stream_latency_ms_p50": on["latency_ms_p50"],
@@ -120,8 +134,11 @@ def bench(seconds: float = SECONDS) -> dict:
         "stream_bundles_received": on["received"], "stream_frames": on["frames"],
         "stream_bones_per_bundle": on["bones"], "stream_send_errors": on["errors"],
         "stream_end_to_ready_ms_p99": on["end_to_ready_ms_p99"],
-        "nostream_end_to_ready_ms_p99": off["end_to_ready_ms_p99"],
-        "stream_end_to_ready_ms_p99_delta": on["end_to_ready_ms_p99"] - off["end_to_ready_ms_p99"],
+        "nostream_end_to_ready_ms_p99": (off["end_to_ready_ms_p99"] + off_again["end_to_ready_ms_p99"]) / 2,
+        "nostream_end_to_ready_ms_p99_runs": [off["end_to_ready_ms_p99"], off_again["end_to_ready_ms_p99"]],
+        "stream_end_to_ready_ms_p99_delta": on["end_to_ready_ms_p99"]
+        - (off["end_to_ready_ms_p99"] + off_again["end_to_ready_ms_p99"]) / 2,
+        "stream_cpu_ms_per_frame": on["hook_cpu_ms_per_frame"],
         "stream_gestures": on["gestures"],
     }
 

@@ -42,6 +42,7 @@ TARGETS: list[tuple[str, str, object, str]] = [
     ("bench_stream", "stream_latency_ms_p99", 2.0, "<="),
     ("bench_stream", "stream_bundles_per_frame", 1.0, ">="),
     ("bench_stream", "stream_bundles_per_s", 120.0 * 0.99, ">="),
+    ("bench_stream", "stream_cpu_ms_per_frame", None, ""),
     ("bench_stream", "stream_end_to_ready_ms_p99", None, ""),
     ("bench_stream", "nostream_end_to_ready_ms_p99", None, ""),
 ]
