@@ -143,9 +143,10 @@ def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
     Rotation.from_matrix orthogonalises first, which costs ten times as much per frame.)
     """
     m = np.asarray(m, dtype=np.float64)
-    k = m.reshape(m.shape[:-2] + (9,)) @ _K_W + _K_C
-    best = np.argmax(k[..., _K_DIAGONAL], axis=-1)
-    rows = k.reshape(k.shape[:-1] + (4, 4))
-    q = np.take_along_axis(rows, best[..., None, None], axis=-2)[..., 0, :]
-    q /= np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
-    return q * np.where(q[..., 3:4] < 0, -1.0, 1.0)  # of the two equal quaternions, the one with w >= 0
+    batch = m.shape[:-2]
+    k = (m.reshape(-1, 9) @ _K_W + _K_C).reshape(-1, 4, 4)
+    best = np.argmax(k.reshape(-1, 16)[:, _K_DIAGONAL], axis=-1)
+    q = k[np.arange(len(k)), best]
+    q /= np.sqrt((q * q).sum(axis=-1))[:, None]
+    q *= np.where(q[:, 3:4] < 0, -1.0, 1.0)  # of the two equal quaternions, the one with w >= 0
+    return q.reshape(batch + (4,))
