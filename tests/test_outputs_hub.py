@@ -88,3 +88,20 @@ def test_a_removed_output_gets_nothing_more():
     count = len(output.blocks)
     pipe.run_motion(type(motion)(motion.times[100:], motion.angles[100:]), block=10)
     assert len(output.blocks) == count and output.stats().frames == 100
+
+
+def test_an_output_added_mid_session_gets_the_current_state_and_the_right_gesture_numbers():
+    motion, truths = generate_session(["gripping", "pointing", "patting"], "neutral", seed=4)
+    output = KeepingOutput()
+    output.open()
+    pipe, hub = _pipeline_with(output)
+    hub.remove(output)
+    first = int(truths[1].start_s * 120) - 30  # after the first gesture, before the second starts
+    pipe.run_motion(type(motion)(motion.times[:first], motion.angles[:first]), block=10)
+    assert len(pipe.gestures) == 1
+    hub.add(output)
+    rest = type(motion)(motion.times[first:], motion.angles[first:])
+    pipe.run_motion(rest, block=10)
+    events = [e.text for b in output.blocks for e in b.events]
+    assert events[:2] == ["emotion=sad", "strength=0.80"]
+    assert "gesture_start index=1" in events and "gesture_start index=0" not in events

@@ -76,16 +76,16 @@ class OutputHub:
 
     def gesture_ended(self, result) -> None:
         """A :class:`~realtime.pipeline.GestureResult` the pipeline just closed (and transferred)."""
+        seg = result.segment
+        started, self._open_gesture = self._open_gesture, None
+        self._next_index = seg.index + 1  # kept up to date with no outputs too, for one added later
         if not self._outputs:
             return
-        seg = result.segment
         events = []
-        if self._open_gesture is None:  # it started and ended within one block: say both
+        if started is None:  # it started and ended within one block: say both
             events.append(OutputEvent(seg.start_s, f"gesture_start index={seg.index}"))
         events.append(OutputEvent(seg.end_s, f"gesture_end index={seg.index} emotion={result.emotion} "
                                              f"strength={result.strength:.2f}"))
-        self._open_gesture = None
-        self._next_index = seg.index + 1
         self._send(OutputBlock(_EMPTY_TIMES, _EMPTY_TIMES, _EMPTY_POSES, _EMPTY_POSES,
                                self._left_hand(), events))
 
