@@ -11,6 +11,9 @@ and to LSL outlets (no consumer).
   arrive while a gesture is being transferred, that wait).
 - ``stream_bundles_per_frame`` (1.0: one bundle per frame), ``stream_bundles_per_s`` (the device's rate),
   ``stream_bones_per_bundle`` (17: lower arm, hand, 15 finger bones), ``stream_bundles_received``.
+- ``stream_hook_entry_ms_p99``: per frame, host arrival -> the pipeline handing it to the hook (waking
+  the pipeline thread, segmenting, rendering; for frames that arrive while a gesture is transferred, that
+  wait too): the part of ``stream_latency_ms_p99`` that is the pipeline's, not the streaming's.
 - ``stream_cpu_ms_per_frame``: CPU time of the pipeline thread inside the streaming hook (VMC and LSL),
   per frame: the streaming's own work, whatever else the machine runs.
 - ``stream_end_to_ready_ms_p99`` vs ``nostream_end_to_ready_ms_p99``: the pipeline's gesture end (closing
@@ -78,10 +81,12 @@ def _run(transfer, angles: np.ndarray, stream: bool) -> dict:
     hub.attach(pipe)
     pipe.on_gesture = hub.gesture_ended
     cpu = [0, 0]  # thread CPU ns spent in the hook, calls
+    entry: list[np.ndarray] = []  # per frame: arrival -> the pipeline handing it to the hook, ms
 
-    def timed_hook(*args) -> None:
+    def timed_hook(times, host_times, live, output) -> None:
+        entry.append((time.monotonic() - host_times) * 1e3)
         t = time.thread_time_ns()
-        hub.frames(*args)
+        hub.frames(times, host_times, live, output)
         cpu[0] += time.thread_time_ns() - t
         cpu[1] += 1
 
@@ -99,7 +104,8 @@ def _run(transfer, angles: np.ndarray, stream: bool) -> dict:
     stats = pipe.stats()
     out = {"end_to_ready_ms_p99": stats.end_to_ready_ms_p99, "gestures": stats.gestures,
            "frames": stats.frames_processed,
-           "hook_cpu_ms_per_frame": cpu[0] / 1e6 / max(1, stats.frames_processed)}
+           "hook_cpu_ms_per_frame": cpu[0] / 1e6 / max(1, stats.frames_processed),
+           "entry_ms_p99": float(np.percentile(np.concatenate(entry), 99)) if entry else 0.0}
     if stream:
         vmc, lsl = hub.outputs
         receiver.close()
@@ -139,6 +145,7 @@ def bench(seconds: float = SECONDS) -> dict:
         "stream_end_to_ready_ms_p99_delta": on["end_to_ready_ms_p99"]
         - (off["end_to_ready_ms_p99"] + off_again["end_to_ready_ms_p99"]) / 2,
         "stream_cpu_ms_per_frame": on["hook_cpu_ms_per_frame"],
+        "stream_hook_entry_ms_p99": on["entry_ms_p99"],
         "stream_gestures": on["gestures"],
     }
 
