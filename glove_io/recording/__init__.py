@@ -5,10 +5,13 @@ from glove_io.recording.hand_bvh import read_hand_bvh, write_hand_bvh
 from glove_io.recording.io import MOTION_EXTENSIONS, convert_motion, load_motion, save_motion
 from glove_io.recording.mcap_io import Recording, RecordingWriter, Recovery, read_recording
 from glove_io.recording.recorder import RecordProgress, record_device, record_url
+from glove_io.recording.session_recorder import RecorderStatus, SessionRecorder
 
 __all__ = [
     "MOTION_EXTENSIONS",
     "RecordProgress",
+    "RecorderStatus",
+    "SessionRecorder",
     "Recording",
     "RecordingWriter",
     "Recovery",

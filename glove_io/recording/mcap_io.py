@@ -113,6 +113,8 @@ class RecordingWriter:
             "left_hand": bool(frame.left_hand),
             "angles": _angles_list(frame.angles),
         }
+        if frame.extras:  # what the device sent besides the pose (battery, gestures, ...)
+            payload["extras"] = frame.extras
         self._add(ms.FRAMES_TOPIC, host, payload, int(frame.seq))
         self.frames_written += 1
 

@@ -67,6 +67,7 @@ FRAME_SCHEMA = {
         "host_time_s": {"type": "number", "description": "host monotonic clock at decode, seconds"},
         "left_hand": {"type": "boolean"},
         "angles": _ANGLES,
+        "extras": {"type": "object", "description": "what the device sent besides the pose (battery, ...)"},
     },
     "required": ["seq", "device_time_us", "host_time_s", "left_hand", "angles"],
 }

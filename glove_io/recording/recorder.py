@@ -1,4 +1,9 @@
-"""Record a device to MCAP until a duration passes, the source finishes, or someone asks to stop."""
+"""Record a device to MCAP until a duration passes, the source finishes, or someone asks to stop.
+
+The frames go through :class:`~glove_io.recording.session_recorder.SessionRecorder` (the writer thread and
+flush timer every recording shares); a source that is not paced in real time (a replay at full speed, the
+simulator with ``realtime=0``) waits for the writer instead of dropping frames.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from glove_io.device import Device, DeviceStats, open_device
-from glove_io.recording.mcap_io import RecordingWriter
+from glove_io.recording.session_recorder import RecorderStatus, SessionRecorder
 
 
 @dataclass
@@ -20,15 +25,23 @@ class RecordProgress:
     path: Path
     device_url: str
     elapsed_s: float  # wall time since recording started
-    recorded_s: float  # span of the frames written (host clock)
+    recorded_s: float  # span of the frames written (their host clock; for a full-speed replay, file time)
     frames: int
     stats: DeviceStats
     stopped_by: str = ""  # "", "duration", "finished", "stop"
     file_bytes: int = 0
+    frames_dropped: int = 0
+    error: str = ""  # a write failure ("" when none)
 
     @property
     def mean_rate(self) -> float:
         return self.frames / self.recorded_s if self.recorded_s > 0 else 0.0
+
+
+def is_paced(device: Device) -> bool:
+    """True for a source that delivers in real time (a glove); False for a replay at full speed or the
+    simulator with ``realtime=0``, which can wait for the disk without losing anything."""
+    return bool(getattr(device, "realtime", True)) and getattr(device, "speed", 1.0) != 0
 
 
 def record_device(
@@ -44,18 +57,17 @@ def record_device(
     """Record an opened ``device`` to ``out``; the file is closed cleanly however the loop ends
     (the device is not closed: the caller opened it). Returns the final progress."""
     stop = stop or threading.Event()
-    path = Path(out)
-    writer = RecordingWriter(path, device.url, meta)
+    recorder = SessionRecorder(out, device.url, meta, block=not is_paced(device)).start()
     start = time.monotonic()
     last_report = start
     stopped_by = ""
     try:
         while not stopped_by:
-            for frame in device.read(timeout=0.05):
-                writer.write_frame(frame)
-            writer.flush_if_due()  # also when the device is quiet
+            recorder.write_frames(device.read(timeout=0.05))
             now = time.monotonic()
-            if stop.is_set():
+            if recorder.error:
+                stopped_by = "error"
+            elif stop.is_set():
                 stopped_by = "stop"
             elif duration_s is not None and now - start >= duration_s:
                 stopped_by = "duration"
@@ -63,12 +75,11 @@ def record_device(
                 stopped_by = "finished"
             if progress and (stopped_by or now - last_report >= progress_interval_s):
                 last_report = now
-                progress(_progress(writer, device, start, stopped_by))
+                progress(_progress(recorder.status(), device, start, stopped_by))
     finally:
-        writer.set_device_stats(device.stats().as_dict())
-        writer.close()
-    final = _progress(writer, device, start, stopped_by or "error")
-    final.file_bytes = path.stat().st_size
+        final_status = recorder.stop(device.stats().as_dict())
+    final = _progress(final_status, device, start, stopped_by or "error")
+    final.file_bytes = Path(out).stat().st_size
     return final
 
 
@@ -81,6 +92,7 @@ def record_url(url: str, out: str | os.PathLike, **kwargs) -> RecordProgress:
         device.close()
 
 
-def _progress(writer: RecordingWriter, device: Device, start: float, stopped_by: str) -> RecordProgress:
-    return RecordProgress(writer.path, device.url, time.monotonic() - start, writer.duration_s,
-                          writer.frames_written, device.stats(), stopped_by)
+def _progress(status: RecorderStatus, device: Device, start: float, stopped_by: str) -> RecordProgress:
+    return RecordProgress(Path(status.path), device.url, time.monotonic() - start, status.recorded_s,
+                          status.frames_written, device.stats(), stopped_by, status.file_bytes,
+                          status.frames_dropped, status.error)
