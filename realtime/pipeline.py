@@ -19,6 +19,17 @@ read them (``frames_lost``) and transferred gestures dropped because too many we
 to the transferred motion being ready to play; ``end_to_ready_ms`` also counts the wait in the ring
 (from the closing frame's arrival on the host).
 
+Ownership: the pipeline thread owns the live state (segmenter, clip player, each gesture's lazy
+outputs). Other threads send it commands with :meth:`Pipeline.post` (replay a gesture, change the
+emotion or strength), which run on that thread between chunks and answer through a future; without a
+running thread (replays, tests) a command runs at once in the caller. Observers (:meth:`add_observer`)
+see every chunk of live frames with the output poses rendered for them, and every gesture, on the
+pipeline thread; a fault in one is logged and counted, never taken for a pipeline fault.
+
+A fault while handling a chunk (a bug, a segmenter limit) is logged with its traceback and counted
+(``frames_failed``, ``pipeline_errors``); those frames still pass through to the output as the live pose,
+the open gesture is dropped, and the next chunk starts clean.
+
 Every emotion of every gesture is computed; by default
 (``played_first=True``) the emotion that plays now runs alone first (a batch of one) and the other four
 in one batch right after its clip is queued, off the latency path. On the shipped model a batch of five
@@ -32,22 +43,28 @@ HandMotion}``, normally :class:`realtime.transfer.EmotionTransfer`.
 
 from __future__ import annotations
 
+import logging
+import queue
 import threading
 import time
+from array import array
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
-from glove_io.errors import BadInput
+from glove_io.errors import BadInput, BadModel
 from glove_io.frame import Frame
 from glove_io.labels import check_emotion
 from glove_io.motion import HandMotion
 from realtime.playback import ClipPlayer
-from realtime.ring_buffer import FrameRing
+from realtime.ring_buffer import FrameRing, RingSlice
 from realtime.segmenter import GestureSegmenter, Segment, SegmenterConfig
+
+log = logging.getLogger(__name__)
 
 U32 = 1 << 32
 #: onnxruntime intra-op threads for the live path's model: one gesture (5 small images) is too little work
@@ -60,6 +77,19 @@ class TransferModel(Protocol):
     emotions: tuple[str, ...]
 
     def transfer_all(self, motion: HandMotion, strength: float = 1.0) -> dict[str, HandMotion]: ...
+
+
+class PipelineObserver(Protocol):
+    """What :meth:`Pipeline.add_observer` takes; both methods are optional and run on the pipeline thread.
+
+    ``on_chunk(chunk, output)``: a block of live frames as consumed (``RingSlice``: times on the device
+    clock in seconds, host arrival times, seq, angles (n, 27, 3)) and the output poses rendered for the same
+    times ((n, 27, 3): the transferred gesture where one plays, else the live pose).
+    ``on_gesture(result)``: a gesture ended and was transferred (:class:`GestureResult`)."""
+
+    def on_chunk(self, chunk: RingSlice, output: np.ndarray) -> None: ...
+
+    def on_gesture(self, result: GestureResult) -> None: ...
 
 
 class LazyOutputs(Mapping):
@@ -161,11 +191,14 @@ class PipelineStats:
     gestures: int = 0
     gestures_rejected: int = 0  # shorter than the segmenter's minimum
     clips_dropped: int = 0  # transferred gestures dropped because too many were waiting to play
-    transfer_errors: int = 0
+    transfer_errors: int = 0  # gestures the model failed on (the live pose passed through instead)
+    frames_failed: int = 0  # frames of chunks whose handling raised (passed through as the live pose)
+    pipeline_errors: int = 0  # faults handling chunks, commands or observers (each logged with its traceback)
+    gestures_transferred: int = 0  # gestures with a transferred version
     last_error: str = ""
     in_gesture: bool = False
     energy_deg_s: float = 0.0
-    latency_ms_last: float = 0.0
+    latency_ms_last: float = 0.0  # every latency figure covers all gestures of the session (0 with none)
     latency_ms_p50: float = 0.0
     latency_ms_p99: float = 0.0
     end_to_ready_ms_p99: float = 0.0
@@ -222,16 +255,21 @@ class Pipeline:
         self.input = FrameRing(ring_capacity)
         self.output = FrameRing(output_capacity or ring_capacity)  # output poses, one per input frame
         self.player = ClipPlayer(blend_s, max_queued)
-        self.gestures: deque[GestureResult] = deque(maxlen=history)
+        self.gestures: deque[GestureResult] = deque(maxlen=history)  # the newest, for display and replay
         self._clock = DeviceClock()
         self._read_index = 0
         self._lost = 0
         self._processed = 0
+        self._failed = 0
         self._errors = 0
+        self._pipeline_errors = 0
+        self._transferred = 0
         self._last_error = ""
-        self._latencies: deque[float] = deque(maxlen=2000)
-        self._end_to_ready: deque[float] = deque(maxlen=2000)
-        self._process_lock = threading.Lock()  # one consumer at a time (thread or synchronous caller)
+        self._latencies = array("d")  # every gesture's (8 bytes each: an hour of gestures is a few kB)
+        self._end_to_ready = array("d")
+        self._process_lock = threading.RLock()  # one consumer at a time (thread or synchronous caller)
+        self._commands: queue.SimpleQueue = queue.SimpleQueue()
+        self._observers: list[PipelineObserver] = []
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -239,7 +277,7 @@ class Pipeline:
         self._last_arrival = 0.0
         self.on_gesture = None  # optional callback(GestureResult), called from the pipeline thread
         self.on_chunk = None  # optional callback(RingSlice) with every block of input frames consumed
-        self.keep_input = False  # keep each gesture's input frames in the history (offline tools, tests)
+        self.keep_input = True  # kept for callers that set it: the history always holds each gesture's input
         self.played_first = played_first
 
     # -- controls (any thread) ----------------------------------------------------------------------
@@ -252,23 +290,55 @@ class Pipeline:
     def strength(self) -> float:
         return self._strength
 
-    def set_emotion(self, name: str) -> None:
-        """Applies to the next gesture that ends."""
-        self._emotion = check_emotion(name, tuple(self.transfer.emotions))
+    def set_emotion(self, name: str) -> Future:
+        """Applies to the next gesture that ends (checked here, applied on the pipeline thread)."""
+        name = check_emotion(name, tuple(self.transfer.emotions))
+        return self.post(lambda: setattr(self, "_emotion", name))
 
-    def set_strength(self, value: float) -> None:
-        self._strength = _check_strength(value)
+    def set_strength(self, value: float) -> Future:
+        value = _check_strength(value)
+        return self.post(lambda: setattr(self, "_strength", value))
 
-    def warm_up(self) -> None:
+    def post(self, command: Callable[[], object]) -> Future:
+        """Run ``command`` on the pipeline thread, between chunks; its result or exception comes back
+        through the returned future. Without a running thread, or called from it, it runs now."""
+        future: Future = Future()
+        if self._thread is None or threading.current_thread() is self._thread:
+            with self._process_lock:
+                _run_command(command, future)
+        else:
+            self._commands.put((command, future))
+            self._wake.set()
+        return future
+
+    def add_observer(self, observer: PipelineObserver) -> None:
+        """See :class:`PipelineObserver`; call before :meth:`start` or through :meth:`post`."""
+        self._observers.append(observer)
+
+    def remove_observer(self, observer: PipelineObserver) -> None:
+        if observer in self._observers:
+            self._observers.remove(observer)
+
+    def warm_up(self, check: bool = True) -> None:
         """Run one made-up gesture through the model so the first real one is not slowed by lazy set-up
-        (codec construction, first-call allocations); not counted in the stats."""
+        (codec construction, first-call allocations); not counted in the stats. A model that cannot
+        transfer a gesture at all is :class:`BadModel` here (``check``), not a silent failure per gesture."""
         t = np.arange(60) / 120.0
         angles = np.zeros((60, 27, 3))
         angles[:, 7:27, 0] = 30.0 * np.sin(np.pi * t / t[-1])[:, None]
         try:
-            self.transfer.transfer_all(HandMotion(t, angles), strength=self._strength)
-        except Exception:  # a broken model shows up (and is counted) on the first real gesture
-            pass
+            outputs = transfer_batch(self.transfer, HandMotion(t, angles), self._emotion, self._strength)
+            for emotion in outputs:
+                outputs[emotion]  # noqa: B018 (decode every emotion once)
+        except Exception as exc:
+            where = getattr(self.transfer, "path", type(self.transfer).__name__)
+            if check:
+                text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                if isinstance(exc, BadInput):
+                    raise type(exc)(text) from None
+                raise BadModel(f"{where}: the model cannot transfer a gesture ({type(exc).__name__}: "
+                               f"{text[:160]})") from None
+            log.warning("%s: warm-up transfer failed", where, exc_info=True)
 
     # -- device side ----------------------------------------------------------------------------------
 
@@ -297,13 +367,41 @@ class Pipeline:
         """Consume every frame waiting in the input ring; returns the gestures that ended."""
         with self._process_lock:
             chunk = self.input.since(self._read_index)
+            if chunk.lost:
+                log.warning("%d frames overwritten in the input ring before the pipeline read them",
+                            chunk.lost)
             self._lost += chunk.lost
             self._read_index = chunk.stop
             if not len(chunk):
                 return []
             if self.on_chunk is not None:
-                self.on_chunk(chunk)
-            return self._process_chunk(chunk.times, chunk.angles, chunk.host_times)
+                self._notify(self.on_chunk, chunk)
+            written = self.output.written
+            try:
+                results, output = self._process_chunk(chunk.times, chunk.angles, chunk.host_times)
+            except Exception as exc:
+                results, output = [], self._chunk_failed(chunk, exc, self.output.written > written)
+            for observer in list(self._observers):
+                hook = getattr(observer, "on_chunk", None)
+                if hook is not None:
+                    self._notify(hook, chunk, output)
+            return results
+
+    def _chunk_failed(self, chunk: RingSlice, exc: Exception, output_written: bool) -> np.ndarray:
+        """Count and log a chunk whose handling raised; pass its frames through; drop the open gesture."""
+        log.exception("handling %d frames (from frame %d) failed; passed through as the live pose",
+                      len(chunk), chunk.start)
+        self._failed += len(chunk)
+        self._pipeline_errors += 1
+        self._last_error = f"pipeline: {type(exc).__name__}: {exc}"
+        output = np.array(chunk.angles, copy=True)
+        if not output_written:  # one output pose per input frame, as always
+            self.output.extend(chunk.times, output)
+        try:
+            self.segmenter.flush()  # whatever the failure left open is not a gesture to trust
+        except Exception:
+            log.exception("the segmenter could not drop its open gesture after the failure")
+        return output
 
     def flush(self) -> list[GestureResult]:
         """Close an open gesture (the stream ended or went silent) and transfer it."""
@@ -316,6 +414,12 @@ class Pipeline:
                 results.append(self._handle(seg, t, host, t))
             return results
 
+    def drain(self) -> list[GestureResult]:
+        """Consume everything waiting and close the open gesture (on the owner thread, or with no thread)."""
+        with self._process_lock:
+            self._run_commands()
+            return self.process() + self.flush()
+
     def run_motion(self, motion: HandMotion, block: int = 64) -> list[GestureResult]:
         """Synchronously push a whole motion through, ``block`` frames at a time (replay, tests)."""
         results: list[GestureResult] = []
@@ -325,7 +429,8 @@ class Pipeline:
             results += self.process()
         return results + self.flush()
 
-    def _process_chunk(self, times: np.ndarray, angles: np.ndarray, host: np.ndarray) -> list[GestureResult]:
+    def _process_chunk(self, times: np.ndarray, angles: np.ndarray,
+                       host: np.ndarray) -> tuple[list[GestureResult], np.ndarray]:
         base = self.segmenter.frames_seen  # segmenter index of this chunk's first frame
         segments = self.segmenter.push(times, angles)
         results = []
@@ -333,9 +438,10 @@ class Pipeline:
             k = min(max(seg.close_frame - base, 0), len(times) - 1)
             # the clip starts at the closing frame, whose output is rendered below with this chunk
             results.append(self._handle(seg, float(times[k]), float(host[k]), float(times[k])))
-        self.output.extend(times, self.player.render(times, angles))
+        output = self.player.render(times, angles)
+        self.output.extend(times, output)
         self._processed += len(times)
-        return results
+        return results, output
 
     def _handle(self, seg: Segment, closed_at_s: float, arrival_host_s: float,
                 play_at_s: float) -> GestureResult:
@@ -348,34 +454,67 @@ class Pipeline:
             outputs, error = {}, f"{type(exc).__name__}: {exc}"
             self._errors += 1
             self._last_error = error
+            log.exception("gesture %d: transfer failed; the live pose passes through", seg.index)
         ready = time.perf_counter()
         latency = (ready - t0) * 1e3
         end_to_ready = max(0.0, (time.monotonic() - arrival_host_s) * 1e3) if arrival_host_s else latency
         result = GestureResult(seg, outputs, emotion, strength, latency, end_to_ready, error=error,
                                closed_at_s=closed_at_s, closed_host_s=arrival_host_s)
-        if not self.keep_input:
-            seg.motion = _timing_only(seg.motion)  # the history keeps outputs, not the input frames
+        # the history keeps the recorded input (the GUI draws it beside a replay); the decode of the other
+        # emotions needs only its times (transfer_batch)
         if result.output is not None:
             clip = self.player.schedule(result.output, play_at_s, seg.index)
             result.play_start_s = clip.start_s if clip else None
+            self._transferred += 1
         if isinstance(outputs, LazyOutputs):
-            outputs.compute()  # played_first: the other emotions, in one batch, off the latency path
+            try:
+                outputs.compute()  # played_first: the other emotions, in one batch, off the latency path
+            except Exception:
+                log.exception("gesture %d: transferring the other emotions failed", seg.index)
         self._latencies.append(latency)
         self._end_to_ready.append(end_to_ready)
         self.gestures.append(result)
         if self.on_gesture is not None:
-            self.on_gesture(result)
+            self._notify(self.on_gesture, result)
+        for observer in list(self._observers):
+            hook = getattr(observer, "on_gesture", None)
+            if hook is not None:
+                self._notify(hook, result)
         return result
 
     def replay_gesture(self, index: int, emotion: str | None = None) -> bool:
-        """Play a past gesture's transferred version again (in ``emotion``, default the current one)."""
+        """Play a past gesture's transferred version again (in ``emotion``, default the current one);
+        False if the gesture is unknown or has no such version. Runs on the pipeline thread: from another
+        thread it waits for it (use :meth:`post` with :meth:`replay_now` not to wait)."""
         emotion = check_emotion(emotion or self._emotion, tuple(self.transfer.emotions))
-        for g in self.gestures:
+        result = self.post(lambda: self.replay_now(index, emotion)).result(timeout=30.0)
+        return result is not None
+
+    def replay_now(self, index: int, emotion: str | None = None) -> GestureResult | None:
+        """:meth:`replay_gesture` on the owner thread: the replayed gesture, or None."""
+        emotion = check_emotion(emotion or self._emotion, tuple(self.transfer.emotions))
+        for g in list(self.gestures):
             if g.index == index and emotion in g.outputs:
                 latest = self.input.latest()
                 self.player.schedule(g.outputs[emotion], latest[0] if latest else 0.0, index)
-                return True
-        return False
+                return g
+        return None
+
+    def _notify(self, hook: Callable, *args) -> None:
+        try:
+            hook(*args)
+        except Exception as exc:  # an observer's fault (a full disk, a closed socket) is not the pipeline's
+            self._pipeline_errors += 1
+            self._last_error = f"{getattr(hook, '__qualname__', hook)}: {type(exc).__name__}: {exc}"
+            log.exception("observer %r failed", hook)
+
+    def _run_commands(self) -> None:
+        while True:
+            try:
+                command, future = self._commands.get_nowait()
+            except queue.Empty:
+                return
+            _run_command(command, future)
 
     # -- thread -------------------------------------------------------------------------------------
 
@@ -387,13 +526,18 @@ class Pipeline:
         self._thread.start()
 
     def stop(self) -> None:
+        """Stop the thread; what is waiting (commands, frames) is handled here, in the caller."""
         if self._thread is None:
             return
         self._stop.set()
         self._wake.set()
         self._thread.join(timeout=5.0)
+        if self._thread.is_alive():
+            log.error("the pipeline thread did not stop within 5 s")
         self._thread = None
-        self.process()
+        with self._process_lock:
+            self._run_commands()
+            self.process()
 
     @property
     def running(self) -> bool:
@@ -404,33 +548,47 @@ class Pipeline:
             self._wake.wait(0.02)
             self._wake.clear()
             try:
-                self.process()
-                # a glove that went silent: close the open gesture after silence_s of wall time
-                if self.segmenter.in_gesture and time.monotonic() - self._last_arrival > self.silence_s:
-                    self.flush()
+                with self._process_lock:
+                    self._run_commands()
+                    self.process()
+                    # a glove that went silent: close the open gesture after silence_s of wall time
+                    if self.segmenter.in_gesture and time.monotonic() - self._last_arrival > self.silence_s:
+                        self.flush()
             except Exception as exc:  # keep the thread alive; report the fault
-                self._errors += 1
-                self._last_error = f"{type(exc).__name__}: {exc}"
+                self._pipeline_errors += 1
+                self._last_error = f"pipeline: {type(exc).__name__}: {exc}"
+                log.exception("pipeline loop fault")
 
     # -- read-outs ----------------------------------------------------------------------------------
 
     @property
     def latencies_ms(self) -> np.ndarray:
-        """Segmenter-closed -> transferred-ready times of the last 2000 gestures, oldest first."""
+        """Segmenter-closed -> transferred-ready times of every gesture, oldest first."""
         return np.array(self._latencies)
 
     def stats(self) -> PipelineStats:
-        lat = np.array(self._latencies) if self._latencies else np.zeros(1)
-        e2r = np.array(self._end_to_ready) if self._end_to_ready else np.zeros(1)
+        lat = np.array(self._latencies) if len(self._latencies) else np.zeros(1)
+        e2r = np.array(self._end_to_ready) if len(self._end_to_ready) else np.zeros(1)
         return PipelineStats(
             frames_in=self.input.written, frames_processed=self._processed, frames_lost=self._lost,
             gestures=self.segmenter.segments_emitted, gestures_rejected=self.segmenter.rejected,
-            clips_dropped=self.player.dropped, transfer_errors=self._errors, last_error=self._last_error,
+            clips_dropped=self.player.dropped, transfer_errors=self._errors, frames_failed=self._failed,
+            pipeline_errors=self._pipeline_errors, gestures_transferred=self._transferred,
+            last_error=self._last_error,
             in_gesture=self.segmenter.in_gesture, energy_deg_s=self.segmenter.energy,
             latency_ms_last=float(lat[-1]), latency_ms_p50=float(np.percentile(lat, 50)),
             latency_ms_p99=float(np.percentile(lat, 99)), end_to_ready_ms_p99=float(np.percentile(e2r, 99)),
             emotion=self._emotion, strength=self._strength,
         )
+
+
+def _run_command(command: Callable[[], object], future: Future) -> None:
+    if not future.set_running_or_notify_cancel():
+        return
+    try:
+        future.set_result(command())
+    except BaseException as exc:  # handed to whoever sent the command
+        future.set_exception(exc)
 
 
 def _check_strength(value: float) -> float:
