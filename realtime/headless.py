@@ -5,20 +5,35 @@ frames pushed through the same :class:`~realtime.pipeline.Pipeline` the live pat
 as a device would deliver them (speed 0: as fast as possible, synchronously, so the gestures and their
 transferred output are the same on every run). ``run_live`` is ``emoglove run`` (and ``replay --speed X``
 with X > 0): a :class:`~realtime.session.LiveSession` on a device URL, printing stats as it goes.
+
+``run_live`` checks the model before it opens anything (a model that cannot transfer a gesture is
+:class:`~glove_io.errors.BadModel`), starts the recording before the device so the first frame is in the
+file, and ends on ``duration_s``, the end of a finite device, ``stop()``, or SIGINT, SIGTERM or SIGHUP
+(when run on the main thread). Every way out takes the same path: the device is closed, the pipeline
+drains (the gesture in progress is closed, transferred and recorded), then the recording is closed with
+its summary and footer.
 """
 
 from __future__ import annotations
 
+import logging
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
+from glove_io.errors import DeviceOpenError
 from glove_io.motion import HandMotion
 from realtime.pipeline import LIVE_MODEL_THREADS, GestureResult, Pipeline, PipelineStats
 from realtime.segmenter import SegmenterConfig
+
+log = logging.getLogger(__name__)
+
+#: the signals that end a run the way Ctrl-C does (a service manager's stop, a closed terminal)
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP")
+                     if hasattr(signal, name))
 
 #: frames handed to the pipeline at a time in a replay (one second at 120 Hz; the result does not depend
 #: on it, the speed does: fewer, larger blocks)
@@ -43,9 +58,11 @@ class ReplayResult:
         s = self.stats
         return {"file": self.path, "frames": len(self.motion), "duration_s": self.motion.duration,
                 "gestures": len(self.gestures), "wall_s": self.wall_s,
-                "realtime_factor": self.realtime_factor, "latency_ms_p50": s.latency_ms_p50,
-                "latency_ms_p99": s.latency_ms_p99, "frames_lost": s.frames_lost,
-                "transfer_errors": s.transfer_errors, "emotion": s.emotion, "strength": s.strength,
+                "realtime_factor": self.realtime_factor,
+                "latency_ms_p50": s.latency_ms_p50 if self.gestures else None,
+                "latency_ms_p99": s.latency_ms_p99 if self.gestures else None, "frames_lost": s.frames_lost,
+                "transferred": s.gestures_transferred, "transfer_errors": s.transfer_errors,
+                "emotion": s.emotion, "strength": s.strength,
                 "gesture_list": [g.summary() for g in self.gestures]}
 
 
@@ -55,7 +72,7 @@ def replay_motion(motion: HandMotion, transfer, emotion: str = "angry", strength
     """Push ``motion`` through a fresh pipeline as fast as possible; deterministic."""
     pipe = Pipeline(transfer, emotion, strength, segmenter=segmenter,
                     ring_capacity=max(8192, 4 * block), played_first=played_first)
-    pipe.warm_up()
+    pipe.warm_up()  # BadModel for a model that cannot transfer a gesture, before any work
     t0 = time.perf_counter()
     gestures = pipe.run_motion(motion, block=block)
     wall = time.perf_counter() - t0
@@ -76,6 +93,13 @@ def replay_recording(path: str | Path, transfer=None, emotion: str = "angry", st
     return replay_motion(motion, transfer, emotion, strength, segmenter, block, str(path))
 
 
+def latency_text(p: PipelineStats | None) -> str:
+    """"latency p50 X ms p99 Y ms" over every gesture so far, or "latency -" before the first."""
+    if p is None or not p.gestures_transferred + p.transfer_errors:
+        return "latency -"
+    return f"latency p50 {p.latency_ms_p50:.2f} ms p99 {p.latency_ms_p99:.2f} ms"
+
+
 def stats_line(elapsed_s: float, snap) -> str:
     """One line of live stats: frames/s, frames, dropped, gestures, gesture-end-to-output latency."""
     d, p = snap.device, snap.pipeline
@@ -83,11 +107,16 @@ def stats_line(elapsed_s: float, snap) -> str:
     frames = d.frames if d else 0
     dropped = d.dropped if d else 0
     parts = [f"{elapsed_s:6.1f} s", f"{fps:6.1f} frames/s", f"frames {frames}", f"dropped {dropped}",
-             f"gestures {len(snap.gestures)}"]
+             f"gestures {snap.gestures_total}"]
     if p is not None:
-        parts += [f"latency p50 {p.latency_ms_p50:.2f} ms p99 {p.latency_ms_p99:.2f} ms",
-                  f"lost {p.frames_lost}"]
-    if snap.status != "running":
+        parts += [latency_text(p), f"lost {p.frames_lost}"]
+        if p.transfer_errors:
+            parts.append(f"transfer errors {p.transfer_errors}")
+    rec = snap.recorder
+    if snap.recording and rec is not None:
+        parts.append(f"recorded {rec.frames_written}" + (f" (dropped {rec.frames_dropped})"
+                                                         if rec.frames_dropped else ""))
+    if snap.status != "running" or snap.error:
         parts.append(snap.status + (f": {snap.error}" if snap.error else ""))
     return " | ".join(parts)
 
@@ -95,14 +124,35 @@ def stats_line(elapsed_s: float, snap) -> str:
 @dataclass
 class LiveRunResult:
     elapsed_s: float
-    frames: int
-    gestures: list[dict]
-    latency_ms_p50: float
-    latency_ms_p99: float
-    frames_lost: int
+    frames: int  # frames the pipeline received
+    gestures: list[dict]  # the newest 100 gestures' summaries (``gestures_total`` counts them all)
+    latency_ms_p50: float | None  # over every gesture; None without any
+    latency_ms_p99: float | None
+    frames_lost: int  # frames the pipeline could not keep up with, plus frames the recording dropped
     recording: str | None
     status: str
+    gestures_total: int = 0
+    transferred: int = 0
+    transfer_errors: int = 0
+    frames_recorded: int = 0
+    recording_error: str = ""
+    stopped_by: str = ""  # "duration", "finished", "stop", or the signal's name
     extra: dict = field(default_factory=dict)
+
+    def summary_line(self) -> str:
+        if self.latency_ms_p50 is None:
+            latency = "no gesture-end-to-output latency (no gestures)"
+        else:
+            latency = (f"gesture-end-to-output latency p50 {self.latency_ms_p50:.2f} ms "
+                       f"p99 {self.latency_ms_p99:.2f} ms")
+        text = (f"done: {self.elapsed_s:.1f} s, {self.frames} frames, {self.gestures_total} gestures "
+                f"({self.transferred} transferred, {self.transfer_errors} transfer errors), {latency}, "
+                f"{self.frames_lost} frames lost")
+        if self.recording:
+            text += f", recorded {self.frames_recorded} frames to {self.recording}"
+        if self.recording_error:
+            text += f"; recording error: {self.recording_error}"
+        return text
 
 
 def run_live(device_url: str, emotion: str, strength: float = 1.0, out: str | Path | None = None,
@@ -110,43 +160,80 @@ def run_live(device_url: str, emotion: str, strength: float = 1.0, out: str | Pa
              report: Callable[[str], None] | None = print, interval_s: float = 1.0,
              stop: Callable[[], bool] | None = None) -> LiveRunResult:
     """Run the live pipeline on ``device_url`` until ``duration_s``, the device finishes, ``stop()`` says
-    so, or Ctrl-C; ``report`` gets a stats line every ``interval_s``."""
+    so, or SIGINT/SIGTERM/SIGHUP; ``report`` gets a stats line every ``interval_s`` and the summary."""
     from realtime.session import LiveSession
 
     session = LiveSession(device_url, model_path, emotion, strength, transfer=transfer)
-    session.start()
+    session.prepare()  # the model first: BadModel before any file or device is opened
+    signalled: list[str] = []
+    previous = _catch_stop_signals(signalled)
     t0 = time.monotonic()
-    next_report = t0 + interval_s
+    stopped_by = ""
     try:
         if out is not None:
-            session.start_recording(out)
+            session.start_recording(out)  # before the device, so its first frame is in the file
+        try:
+            session.connect(device_url)
+        except DeviceOpenError:
+            if out is not None:
+                session.finish_recording()
+                Path(out).unlink(missing_ok=True)  # nothing was recorded; leave no empty take behind
+            raise
+        next_report = t0 + interval_s
         while True:
             now = time.monotonic()
             snap = session.snapshot(traces=False)
+            if signalled:
+                stopped_by = signalled[0]
+                break
             if duration_s is not None and now - t0 >= duration_s:
+                stopped_by = "duration"
                 break
             if snap.status == "finished" or (stop is not None and stop()):
+                stopped_by = "finished" if snap.status == "finished" else "stop"
                 session.wait_finished(timeout=10.0)
                 break
             if report is not None and now >= next_report:
                 report(stats_line(now - t0, snap))
                 next_report += interval_s
             time.sleep(0.05)
-    except KeyboardInterrupt:
-        pass  # Ctrl-C ends the run like --duration does; the recording is closed below
+    except KeyboardInterrupt:  # off the main thread (no handler installed): the same path
+        stopped_by = "SIGINT"
     finally:
-        path = session.stop_recording() if out is not None else None
-        session.stop()
+        log.info("stopping (%s)", stopped_by or "error")
+        session.stop()  # device closed, pipeline drained, then the recording closed
+        _restore_signals(previous)
     snap = session.snapshot(traces=False)
     elapsed = time.monotonic() - t0
     p = snap.pipeline
-    result = LiveRunResult(elapsed, p.frames_in if p else 0, snap.gestures,
-                           p.latency_ms_p50 if p else 0.0, p.latency_ms_p99 if p else 0.0,
-                           p.frames_lost if p else 0, str(path) if path else None, snap.status)
+    rec = snap.recorder if out is not None else None
+    any_gesture = bool(p and p.gestures_transferred + p.transfer_errors)
+    result = LiveRunResult(
+        elapsed, p.frames_in if p else 0, snap.gestures,
+        p.latency_ms_p50 if any_gesture else None, p.latency_ms_p99 if any_gesture else None,
+        (p.frames_lost if p else 0) + (rec.frames_dropped + rec.frames_not_written if rec else 0),
+        rec.path if rec else None, snap.status, gestures_total=p.gestures if p else 0,
+        transferred=p.gestures_transferred if p else 0, transfer_errors=p.transfer_errors if p else 0,
+        frames_recorded=rec.frames_written if rec else 0, recording_error=rec.error if rec else "",
+        stopped_by=stopped_by)
     if report is not None:
-        lat = [g["latency_ms"] for g in snap.gestures]
-        report(f"done: {elapsed:.1f} s, {result.frames} frames, {len(snap.gestures)} gestures, "
-               f"gesture-end-to-output latency p50 {np.median(lat) if lat else 0:.2f} ms "
-               f"p99 {result.latency_ms_p99:.2f} ms, {result.frames_lost} frames lost"
-               + (f", recorded to {path}" if path else ""))
+        report(result.summary_line())
     return result
+
+
+def _catch_stop_signals(signalled: list[str]) -> dict:
+    """On the main thread, SIGINT/SIGTERM/SIGHUP set a flag the run loop ends on; returns the old handlers."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    previous = {}
+    for sig in STOP_SIGNALS:
+        try:
+            previous[sig] = signal.signal(sig, lambda num, _frame: signalled.append(signal.Signals(num).name))
+        except (ValueError, OSError):  # not settable here
+            log.debug("cannot handle %s", sig, exc_info=True)
+    return previous
+
+
+def _restore_signals(previous: dict) -> None:
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)

@@ -592,7 +592,7 @@ def _run_command(command: Callable[[], object], future: Future) -> None:
 
 
 def _check_strength(value: float) -> float:
-    value = float(value)
+    value = float(value) + 0.0  # -0.0 -> 0.0 (shown as "0", not "-0")
     if not 0.0 <= value <= 1.0:
         raise BadInput(f"emotion strength must be in [0, 1], got {value}")
     return value

@@ -1,17 +1,24 @@
 """LiveSession: the Qt-free core of a live glove session, driven by the GUI, ``emoglove run`` and tests.
 
 One session owns a device (by URL), a device thread, a :class:`~realtime.pipeline.Pipeline` (with its
-own thread) and, while recording, a :class:`glove_io.recording.RecordingWriter`.
+own thread) and, while recording, a :class:`glove_io.recording.SessionRecorder` (with its own writer thread).
 
-- The device thread only reads the device and hands frames to the pipeline's ring (never waits on the
-  pipeline, the model or the disk).
-- The pipeline thread segments, transfers and plays back, and writes the recording (raw frames, gesture
-  segments, transferred frames), so the writer is used from one thread only. Frames reach the recording
-  through the ring: were the pipeline ever to fall a whole ring (8192 frames, 68 s at 120 Hz) behind, the
-  overwritten frames would be missing from it too, and counted in ``PipelineStats.frames_lost``.
+- The device thread only reads the device, hands the frames as delivered (raw seq, raw device time,
+  hand side, extras) to the recorder's queue and the pipeline's ring, and never waits on the pipeline,
+  the model or the disk (a replay at full speed, which is not paced, does wait for the recorder).
+- The pipeline thread owns the live state (segmenter, player, each gesture's outputs). Every other
+  thread's request (replay a gesture, emotion, strength, stop recording) is a command posted to it
+  (:meth:`Pipeline.post`), answered through a future. It also hands each gesture's segment and
+  transferred output to the recorder.
+- Stopping a recording (and the session) drains first: the pipeline consumes what is waiting and
+  closes the open gesture, whose segment and transferred output go to the file; then the recorder
+  writes what it holds, the device stats, the summary and the footer.
 - :meth:`LiveSession.snapshot` copies out what a display needs (live and output pose, device and
-  pipeline stats, gestures, recent traces, status) under short locks; it never waits for a gesture's
-  transfer or a disk write.
+  pipeline stats, gestures, recent traces, status, recording state) under short locks; it never waits
+  for a gesture's transfer or a disk write.
+- :meth:`LiveSession.add_observer` hooks an output (a stream, a network sender) onto the pipeline
+  thread: it sees every chunk of live frames with the output poses rendered for them, and every gesture
+  (:class:`realtime.pipeline.PipelineObserver`).
 
 A device that cannot be opened raises :class:`~glove_io.errors.DeviceOpenError` from :meth:`connect`
 / :meth:`start` and the snapshot says so; one that vanishes later is retried by the device itself while
@@ -20,8 +27,10 @@ the session keeps everything it has (status ``"reconnecting"``).
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,12 +41,16 @@ from glove_io.errors import BadInput
 from glove_io.frame import Frame
 from glove_io.labels import check_emotion
 from glove_io.motion import HandMotion
+from glove_io.recording.recorder import is_paced
+from glove_io.recording.session_recorder import RecorderStatus, SessionRecorder
 from glove_io.skeleton import N_CHANNELS
-from realtime.pipeline import LIVE_MODEL_THREADS, GestureResult, Pipeline, PipelineStats
-from realtime.ring_buffer import RingSlice
+from realtime.pipeline import LIVE_MODEL_THREADS, GestureResult, Pipeline, PipelineObserver, PipelineStats
 from realtime.segmenter import SegmenterConfig
 
-U32 = 1 << 32
+log = logging.getLogger(__name__)
+
+#: how long a stop waits for the pipeline to drain (a transfer in progress) before going on without it
+DRAIN_TIMEOUT_S = 30.0
 
 
 @dataclass
@@ -64,6 +77,8 @@ class SessionSnapshot:
     recording_path: str = ""
     recording_elapsed_s: float = 0.0
     in_gesture: bool = False
+    recorder: RecorderStatus | None = None  # the recording in progress, else the last one made
+    gestures_total: int = 0  # every gesture of the session (``gestures`` holds the newest 100)
     extra: dict = field(default_factory=dict)
 
 
@@ -93,10 +108,10 @@ class LiveSession:
         self._left_hand = False
         self._lock = threading.Lock()  # status, error, gesture summaries
         self._summaries: list[dict] = []
-        self._rec_lock = threading.Lock()  # the writer, used from the pipeline thread
-        self._writer = None
-        self._rec_path: Path | None = None
-        self._rec_started = 0.0
+        self._rec_lock = threading.Lock()  # starting/stopping a recording
+        self._recorder: SessionRecorder | None = None  # cleared on the pipeline thread at stop
+        self._last_recording: RecorderStatus | None = None
+        self._observers: list[PipelineObserver] = []
 
     # -- life cycle ---------------------------------------------------------------------------------
 
@@ -105,6 +120,11 @@ class LiveSession:
         self._ensure_pipeline()
         if self.device is None:
             self.connect(self.device_url)
+
+    def prepare(self) -> None:
+        """Load and check the model and start the pipeline thread, without a device (BadModel if the
+        model cannot transfer a gesture); :meth:`start_recording` and :meth:`connect` may follow."""
+        self._ensure_pipeline()
 
     def _ensure_pipeline(self) -> Pipeline:
         if self.pipeline is None:
@@ -117,13 +137,16 @@ class LiveSession:
         return self.pipeline
 
     def stop(self) -> None:
-        """Disconnect, let the pipeline finish what it has, close any recording."""
+        """Disconnect, let the pipeline finish what it has (the open gesture is closed and transferred),
+        then close any recording with everything in it."""
         self.disconnect()
         if self.pipeline is not None:
-            self.pipeline.stop()
-            self.pipeline.flush()
-        if self._writer is not None:
-            self.stop_recording()
+            self.pipeline.stop()  # the thread ends; what was waiting is handled here
+            try:
+                self.pipeline.drain()
+            except Exception:
+                log.exception("draining the pipeline at stop failed")
+        self.finish_recording()
         self._set_status("stopped", self._error)
 
     def __enter__(self) -> LiveSession:
@@ -149,6 +172,9 @@ class LiveSession:
             device.close()
             raise
         self.device = device
+        if self._recorder is not None:
+            self._recorder.block = not is_paced(device)
+        log.info("connected to %s", url)
         self._device_stop.clear()
         self._device_thread = threading.Thread(target=self._device_loop, name="emoglove-device", daemon=True)
         self._device_thread.start()
@@ -174,17 +200,21 @@ class LiveSession:
                 return False
             self._device_thread.join(0.05)
         if self.pipeline is not None:
-            while self.pipeline.stats().frames_processed + self.pipeline.stats().frames_lost \
-                    < self.pipeline.input.written:
+            while True:
+                p = self.pipeline.stats()
+                if p.frames_processed + p.frames_lost + p.frames_failed >= p.frames_in:
+                    break
                 if deadline is not None and time.monotonic() > deadline:
                     return False
                 time.sleep(0.01)
-            self.pipeline.flush()
+            remaining = None if deadline is None else max(0.1, deadline - time.monotonic())
+            self.pipeline.post(self.pipeline.drain).result(remaining)
         return True
 
     # -- controls -----------------------------------------------------------------------------------
 
     def set_emotion(self, name: str) -> None:
+        """The emotion of the next gesture that ends (a command to the pipeline thread)."""
         self._emotion = check_emotion(name)
         if self.pipeline is not None:
             self.pipeline.set_emotion(name)
@@ -196,44 +226,98 @@ class LiveSession:
             raise BadInput(f"emotion strength must be in [0, 1], got {value}")
         self._strength = float(value)
 
-    def replay_gesture(self, index: int) -> bool:
-        """Play gesture ``index``'s transferred version again (current emotion); False if unknown."""
-        return self.pipeline.replay_gesture(index) if self.pipeline is not None else False
+    def replay_gesture(self, index: int, emotion: str | None = None) -> Future:
+        """Play gesture ``index``'s transferred version again (``emotion``, default the current one), as a
+        command to the pipeline thread; never waits. The future gives the replayed
+        :class:`GestureResult` (its ``segment.motion`` is the recorded input), or None when the session
+        holds no such gesture."""
+        pipe = self.pipeline
+        if pipe is None:
+            done: Future = Future()
+            done.set_result(None)
+            return done
+        check_emotion(emotion or self._emotion, tuple(pipe.transfer.emotions))
+        return pipe.post(lambda: pipe.replay_now(index, emotion))
+
+    def add_observer(self, observer: PipelineObserver) -> None:
+        """Hook ``observer`` onto the pipeline thread (see :class:`realtime.pipeline.PipelineObserver`)."""
+        self._observers.append(observer)
+        if self.pipeline is not None:
+            self.pipeline.post(lambda: self.pipeline.add_observer(observer))
+
+    def remove_observer(self, observer: PipelineObserver) -> None:
+        if observer in self._observers:
+            self._observers.remove(observer)
+        if self.pipeline is not None:
+            self.pipeline.post(lambda: self.pipeline.remove_observer(observer))
 
     # -- recording ----------------------------------------------------------------------------------
 
-    def start_recording(self, path: str | Path) -> None:
-        """Record raw frames, gesture segments and transferred output to an MCAP file."""
-        from glove_io.recording import RecordingWriter
-
+    def start_recording(self, path: str | Path, **recorder_options) -> None:
+        """Record the device's frames as delivered, the gesture segments and the transferred output to
+        an MCAP file (:class:`SessionRecorder`; BadInput if the file cannot be written). May be called
+        before :meth:`start`, so a session's first frame is in the file."""
+        failed = self._recorder
+        if failed is not None and failed.error:  # a recording that stopped on a write error: close it first
+            self.finish_recording()
         with self._rec_lock:
-            if self._writer is not None:
-                raise BadInput(f"{path}: already recording to {self._rec_path}")
+            if self._recorder is not None:
+                raise BadInput(f"{path}: already recording to {self._recorder.path}")
             meta = {"emotion": self._emotion, "strength": self._strength,
                     "segmenter": (self._segmenter_config or SegmenterConfig()).as_dict()}
-            try:
-                self._writer = RecordingWriter(path, self.device_url, meta)
-            except OSError as exc:
-                raise BadInput(f"{path}: cannot write the recording: {exc.strerror or exc}") from None
-            self._rec_path = Path(path)
-            self._rec_started = time.monotonic()
+            device = self.device
+            if device is not None:
+                recorder_options.setdefault("block", not is_paced(device))
+            recorder = SessionRecorder(path, self.device_url, meta, **recorder_options)
+            recorder.start()
+            self._recorder = recorder
 
     def stop_recording(self) -> Path | None:
-        """Close the recording; returns its path (None when not recording)."""
-        if self.pipeline is not None:
-            self.pipeline.process()  # write what is still waiting in the ring
+        """Drain the pipeline (the open gesture is closed and written), then close the recording; returns
+        its path (None when not recording). Waits for the disk: call it off a GUI thread."""
+        status = self.finish_recording()
+        return Path(status.path) if status is not None else None
+
+    def finish_recording(self, timeout: float = DRAIN_TIMEOUT_S) -> RecorderStatus | None:
+        """:meth:`stop_recording`, returning the recorder's final status (what was written, any error)."""
         with self._rec_lock:
-            writer, self._writer = self._writer, None
-            if writer is None:
+            recorder = self._recorder
+            if recorder is None:
                 return None
-            if self.device is not None:
-                writer.set_device_stats(self.device.stats().as_dict())
-            writer.close()
-            return self._rec_path
+            pipe = self.pipeline
+
+            def drain_and_detach() -> None:
+                try:
+                    pipe.drain()  # its segments and output reach the recorder through _on_gesture
+                finally:
+                    self._recorder = None
+
+            if pipe is not None:
+                try:
+                    pipe.post(drain_and_detach).result(timeout)
+                except Exception:
+                    log.exception("draining the pipeline before closing %s failed", recorder.path)
+            self._recorder = None
+            device = self.device
+            stats = None
+            if device is not None:
+                try:
+                    stats = device.stats().as_dict()
+                except Exception:
+                    log.exception("device stats for %s", recorder.path)
+            status = recorder.stop(stats)
+            self._last_recording = status
+            return status
 
     @property
     def recording_elapsed_s(self) -> float:
-        return time.monotonic() - self._rec_started if self._writer is not None else 0.0
+        recorder = self._recorder
+        return recorder.status().elapsed_s if recorder is not None else 0.0
+
+    def recording_status(self) -> RecorderStatus | None:
+        """The recording in progress, else the last one made (None before any)."""
+        recorder = self._recorder
+        return recorder.status() if recorder is not None else self._last_recording
 
     def export_output(self, path: str | Path) -> Path:
         """Write the output hand (the transferred gestures between the live pose) held so far
@@ -277,9 +361,13 @@ class LiveSession:
             trace = (np.zeros(0), empty, np.zeros(0), empty)
         with self._lock:
             status, error, gestures = self._status, self._error, list(self._summaries)
+        recorder = self._recorder
+        rec_status = recorder.status() if recorder is not None else self._last_recording
         if status == "running" and dev_stats is not None and not dev_stats.connected:
             status = "reconnecting"
             error = error or dev_stats.last_error
+        if rec_status is not None and rec_status.error and not error:
+            error = f"recording error: {rec_status.error}"
         if stats is not None and stats.last_error and not error:
             error = stats.last_error
         return SessionSnapshot(
@@ -287,9 +375,12 @@ class LiveSession:
             connected=bool(dev_stats and dev_stats.connected), live_pose=live, output_pose=output,
             left_hand=self._left_hand, device=dev_stats, pipeline=stats, gestures=gestures,
             trace_times=trace[0], trace_input=trace[1], trace_output_times=trace[2], trace_output=trace[3],
-            emotion=self._emotion, strength=self._strength, recording=self._writer is not None,
-            recording_path=str(self._rec_path or ""), recording_elapsed_s=self.recording_elapsed_s,
-            in_gesture=bool(stats and stats.in_gesture),
+            emotion=self._emotion, strength=self._strength,
+            recording=recorder is not None and not (rec_status and rec_status.error),
+            recording_path=rec_status.path if rec_status is not None else "",
+            recording_elapsed_s=rec_status.elapsed_s if recorder is not None and rec_status else 0.0,
+            in_gesture=bool(stats and stats.in_gesture), recorder=rec_status,
+            gestures_total=stats.gestures if stats is not None else 0,
         )
 
     @property
@@ -306,9 +397,10 @@ class LiveSession:
             transfer = self._transfer = EmotionTransfer(self.model_path, threads=LIVE_MODEL_THREADS)
         pipe = Pipeline(transfer, self._emotion, self._strength, segmenter=self._segmenter_config,
                         output_capacity=self.output_capacity)
-        pipe.warm_up()
-        pipe.on_chunk = self._record_chunk
+        pipe.warm_up()  # BadModel here for a model that cannot transfer a gesture
         pipe.on_gesture = self._on_gesture
+        for observer in self._observers:
+            pipe.add_observer(observer)
         return pipe
 
     def _set_status(self, status: str, error: str) -> None:
@@ -318,51 +410,49 @@ class LiveSession:
     def _device_loop(self) -> None:
         device, pipe = self.device, self.pipeline
         assert device is not None and pipe is not None
+        faulted = False
         while not self._device_stop.is_set():
             try:
                 frames = device.read(self.read_timeout_s)
             except Exception as exc:  # a device fault is shown, not fatal; the device reconnects itself
+                if not faulted:
+                    log.warning("%s: read failed", self.device_url, exc_info=True)
+                faulted = True
                 self._set_status("running", f"{self.device_url}: {type(exc).__name__}: {exc}")
                 time.sleep(0.1)
                 continue
+            faulted = False
             if frames:
                 self._left_hand = frames[-1].left_hand
+                recorder = self._recorder
+                if recorder is not None:
+                    recorder.write_frames(frames)  # as delivered; before the pipeline sees them
                 pipe.feed(frames)
             elif device.finished:  # the pipeline thread closes the last gesture after silence_s
+                log.info("%s: finished", self.device_url)
                 self._set_status("finished", self._error)
                 return
 
-    def _record_chunk(self, chunk: RingSlice) -> None:
-        if self._writer is None:
-            return
-        with self._rec_lock:
-            if self._writer is None:
-                return
-            for i in range(len(chunk)):
-                self._writer.write_frame(Frame(chunk.angles[i], int(chunk.seq[i]),
-                                               int(round(chunk.times[i] * 1e6)) % U32,
-                                               float(chunk.host_times[i]), self._left_hand))
-
     def _on_gesture(self, result: GestureResult) -> None:
+        """Pipeline thread: the gesture list, and its segment and transferred output into the recording."""
         summary = result.summary()
         with self._lock:
             self._summaries.append(summary)
             del self._summaries[: -self.pipeline.gestures.maxlen]
-        if self._writer is None:
+        recorder = self._recorder
+        if recorder is None:
             return
-        with self._rec_lock:
-            if self._writer is None:
-                return
-            to_host = result.closed_host_s - result.closed_at_s  # input clock -> host clock
-            seg = result.segment
-            self._writer.write_segment({**seg.as_dict(), "start_s": seg.start_s + to_host,
-                                        "end_s": seg.end_s + to_host, "emotion": result.emotion,
-                                        "strength": result.strength, "latency_ms": result.latency_ms})
-            out = result.output
-            if out is None or result.play_start_s is None:
-                return
-            t0 = result.play_start_s + to_host
-            for i in range(len(out)):
-                self._writer.write_transferred(
-                    Frame(out.angles[i], i, 0, float(t0 + out.times[i] - out.times[0]), self._left_hand),
-                    seg.index, result.emotion, result.strength)
+        to_host = result.closed_host_s - result.closed_at_s  # input clock -> host clock
+        seg = result.segment
+        recorder.write_segment({**seg.as_dict(), "start_s": seg.start_s + to_host,
+                                "end_s": seg.end_s + to_host, "emotion": result.emotion,
+                                "strength": result.strength, "latency_ms": result.latency_ms,
+                                "error": result.error})
+        out = result.output
+        if out is None or result.play_start_s is None:
+            return
+        t0 = result.play_start_s + to_host
+        left = self._left_hand
+        shown = t0 + out.times - out.times[0]
+        frames = (Frame(out.angles[i], i, 0, float(shown[i]), left) for i in range(len(out)))
+        recorder.write_transferred(frames, seg.index, result.emotion, result.strength)

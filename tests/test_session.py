@@ -45,7 +45,7 @@ def test_a_live_session_transfers_gestures_records_and_exports(tmp_path):
         assert (second["emotion"], second["strength"]) == ("angry", 0.5)
         assert snap.recording and snap.recording_elapsed_s > 0
         path = session.stop_recording()
-        assert session.replay_gesture(0)
+        assert session.replay_gesture(0).result(5) is not None
         exported = session.export_output(tmp_path / "out.csv")
     finally:
         session.stop()

@@ -1,6 +1,8 @@
 """Record a device to MCAP until Ctrl-C or --duration, with live stats and a summary.
 
-The file stays readable if the process is killed (at most the last 0.25 s chunk is lost).
+The file stays readable if the process is killed (at most the last 0.25 s chunk is lost). Ctrl-C,
+SIGTERM and SIGHUP stop it cleanly (summary and footer written). A write failure (a full disk) ends
+the recording with exit status 1; what was written stays readable.
 Examples: emoglove record --device sim:// --out take1.mcap --duration 30
           emoglove record --device serial:///dev/ttyUSB0?baud=921600 --out take2.mcap
 """
@@ -32,7 +34,8 @@ def run(args: argparse.Namespace) -> int:
         raise BadInput(f"--duration must be positive, got {args.duration:g}")
     device = open_device(args.device)  # DeviceOpenError -> exit 2 naming the device
     stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    signals = [getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in signals}
     show = _LiveLine() if sys.stderr.isatty() else _PlainLines()
     until = "Ctrl-C to stop" if args.duration is None else f"for {args.duration:g} s"
     print(f"recording {args.device} to {args.out} ({until})", file=sys.stderr, flush=True)
@@ -45,6 +48,9 @@ def run(args: argparse.Namespace) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     print(_summary(final), flush=True)
+    if final.error:
+        print(f"emoglove record: error: {final.error}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -57,13 +63,16 @@ def _status(p) -> str:
 
 def _summary(p) -> str:
     s = p.stats
-    why = {"stop": "stopped", "duration": "duration reached", "finished": "source finished"}.get(
-        p.stopped_by, p.stopped_by)
+    why = {"stop": "stopped", "duration": "duration reached", "finished": "source finished",
+           "error": "write failed"}.get(p.stopped_by, p.stopped_by)
+    # the frames' span is on their host clock: wall time for a glove, file time for a full-speed replay
     lines = [
-        f"wrote {p.path} ({p.file_bytes / 1e6:.2f} MB): {p.frames} frames, {p.recorded_s:.2f} s, "
-        f"{p.mean_rate:.1f} frames/s ({why})",
+        f"wrote {p.path} ({p.file_bytes / 1e6:.2f} MB): {p.frames} frames spanning {p.recorded_s:.2f} s "
+        f"({p.mean_rate:.1f} frames/s), recorded in {p.elapsed_s:.2f} s wall time ({why})",
         f"device {p.device_url}: dropped {s.dropped}, errors {s.errors}, reconnects {s.reconnects}"
-        + (f", last error: {s.last_error}" if s.last_error else ""),
+        + (f", last error: {s.last_error}" if s.last_error else "")
+        + (f"; {p.frames_dropped} frames not recorded (the disk did not keep up)"
+           if p.frames_dropped else ""),
     ]
     return "\n".join(lines)
 

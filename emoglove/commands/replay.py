@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", metavar="FILE.mcap",
-                        help="a recording (.mcap; .csv and .bvh work at speed 0)")
+    parser.add_argument("file", metavar="FILE",
+                        help="a recording: .mcap, .csv or .bvh (at any speed)")
     parser.add_argument("--speed", type=float, default=0.0, metavar="X",
-                        help="playback speed (default 0: as fast as possible)")
+                        help="playback speed, a finite number >= 0 (default 0: as fast as possible)")
     parser.add_argument("--to", metavar="EMOTION", dest="emotion", default="angry",
                         help="emotion to transfer each gesture to (default angry)")
     parser.add_argument("--strength", type=float, default=1.0, metavar="F", help="emotion strength 0..1")
@@ -34,8 +35,9 @@ def run(args: argparse.Namespace) -> int:
 
     check_emotion(args.emotion)
     check_strength(args.strength)
-    if args.speed < 0:
-        raise BadInput(f"--speed must be 0 (as fast as possible) or positive, got {args.speed}")
+    if not math.isfinite(args.speed) or args.speed < 0:
+        raise BadInput(f"--speed must be 0 (as fast as possible) or a finite positive number, "
+                       f"got {args.speed}")
     if not Path(args.file).is_file():
         raise BadInput(f"{args.file}: no such file")
     if args.speed > 0:
@@ -43,8 +45,11 @@ def run(args: argparse.Namespace) -> int:
                           args.strength, model_path=args.model,
                           report=None if args.json else (lambda line: print(line, flush=True)))
         if args.json:
-            print(json.dumps({"file": args.file, "frames": result.frames, "gestures": len(result.gestures),
-                              "latency_ms_p99": result.latency_ms_p99, "frames_lost": result.frames_lost}))
+            print(json.dumps({
+                "file": args.file, "frames": result.frames, "gestures": result.gestures_total,
+                "transferred": result.transferred, "transfer_errors": result.transfer_errors,
+                "latency_ms_p50": result.latency_ms_p50, "latency_ms_p99": result.latency_ms_p99,
+                "frames_lost": result.frames_lost}))
         return 0
     result = replay_recording(args.file, emotion=args.emotion, strength=args.strength, model_path=args.model)
     summary = result.summary()
@@ -52,10 +57,22 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(summary))
         return 0
     for g in summary["gesture_list"]:
-        print(f"gesture {g['index']}: {g['start_s']:8.3f} - {g['end_s']:8.3f} s ({g['reason']}) -> "
-              f"{g['emotion']} {g['output_duration_s']:.2f} s, transfer {g['latency_ms']:.2f} ms")
+        print(gesture_line(g))
+    if summary["latency_ms_p50"] is None:
+        latency = "no gestures"
+    else:
+        latency = (f"gesture-end-to-output latency p50 {summary['latency_ms_p50']:.2f} ms "
+                   f"p99 {summary['latency_ms_p99']:.2f} ms")
     print(f"{args.file}: {summary['frames']} frames, {summary['duration_s']:.1f} s, "
-          f"{summary['gestures']} gestures, {summary['realtime_factor']:.0f}x real time, "
-          f"gesture-end-to-output latency p50 {summary['latency_ms_p50']:.2f} ms "
-          f"p99 {summary['latency_ms_p99']:.2f} ms")
+          f"{summary['gestures']} gestures ({summary['transferred']} transferred, "
+          f"{summary['transfer_errors']} transfer errors), {summary['realtime_factor']:.0f}x real time, "
+          f"{latency}")
     return 0
+
+
+def gesture_line(g: dict) -> str:
+    """One gesture of a replay: where it is, and its transferred version or why there is none."""
+    where = f"gesture {g['index']}: {g['start_s']:8.3f} - {g['end_s']:8.3f} s ({g['reason']}) -> "
+    if g.get("output_duration_s") is None:
+        return where + f"{g['emotion']} not transferred: {g.get('error') or 'no output'}"
+    return where + f"{g['emotion']} {g['output_duration_s']:.2f} s, transfer {g['latency_ms']:.2f} ms"

@@ -2,7 +2,10 @@
 
 Prints a stats line every second (frames/s, frames, dropped, gestures, gesture-end-to-output latency)
 and a summary at the end. With --out, the session is recorded to MCAP: raw frames, gesture segments
-and the transferred output. Runs until Ctrl-C, --duration seconds, or the end of a replay:// device.
+and the transferred output, from the device's first frame. Runs until Ctrl-C (or SIGTERM, SIGHUP),
+--duration seconds, or the end of a replay:// device; each of these closes the gesture in progress,
+transfers and records it, then closes the file with its summary. The model is checked before anything
+is opened. Exit status 1 when the recording failed (a full disk; the live transfer went on).
 """
 
 from __future__ import annotations
@@ -33,6 +36,11 @@ def run(args: argparse.Namespace) -> int:
         raise BadInput(f"--duration must be positive, got {args.duration}")
     if args.out is not None and not str(args.out).lower().endswith(".mcap"):
         raise BadInput(f"{args.out}: --out must be an .mcap file")
-    run_live(args.device, args.emotion, args.strength, args.out, args.duration, args.model,
-             report=lambda line: print(line, flush=True))
+    import sys
+
+    result = run_live(args.device, args.emotion, args.strength, args.out, args.duration, args.model,
+                      report=lambda line: print(line, flush=True))
+    if result.recording_error:
+        print(f"emoglove run: error: recording failed: {result.recording_error}", file=sys.stderr)
+        return 1
     return 0
