@@ -10,9 +10,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 
+from emoglove.logs import LONG_RUNNING, setup_logging
 from glove_io.errors import BadInput
+
+log = logging.getLogger("emoglove")
 
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -44,6 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
         module = importlib.import_module(f"emoglove.commands.{module_name}")
         p = sub.add_parser(name, help=help_text, description=(module.__doc__ or help_text).strip())
         module.add_arguments(p)
+        if name in LONG_RUNNING:
+            where = "; default: emoglove-gui.log in the user's log folder" if name == "gui" else ""
+            p.add_argument("--log-file", metavar="FILE", default=None,
+                           help=f"also log to FILE (timestamps, thread names, full tracebacks){where}")
         p.set_defaults(_run=module.run)
     return parser
 
@@ -61,13 +69,19 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if args.command != "gui":  # the GUI sets up its own (a file in the user's log folder by default)
+            setup_logging(getattr(args, "log_file", None))
         return int(args._run(args) or 0)
     except BadInput as exc:
+        log.info("%s: bad input: %s", args.command, exc)
         print(f"emoglove {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"emoglove {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception:  # a fault of the program: its traceback in the log file, and on stderr (exit 1)
+        log.exception("%s failed", args.command)
+        raise
 
 
 if __name__ == "__main__":

@@ -47,6 +47,9 @@ def check_arguments(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_arguments(args)
+    from emoglove.logs import default_log_dir, setup_logging
     from gui.app import run_gui
+
+    setup_logging(getattr(args, "log_file", None) or default_log_dir() / "emoglove-gui.log")
 
     return run_gui(args.device, screenshot=args.screenshot, after_s=args.after, model_path=args.model)
