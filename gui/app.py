@@ -1,13 +1,17 @@
 """The main window: a thin shell over :class:`realtime.session.LiveSession`.
 
 A 60 Hz QTimer polls ``session.snapshot()`` (non-blocking) and redraws; the device and pipeline threads
-live in the session and never wait on the GUI. Calls that may block (connect, disconnect, export) run on
-one worker thread and report back on a later tick, so a device that hangs never freezes the window.
+live in the session and never wait on the GUI. Calls that may block (connect, disconnect, start and stop
+recording, export) run on one worker thread and report back on a later tick, so a device that hangs or a
+slow disk never freezes the window. Replaying a gesture is a command to the session's pipeline thread,
+answered through a future checked on the tick. Closing the window stops the session, which drains the
+pipeline (the gesture in progress is closed and recorded) before it closes the recording.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import logging
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -44,6 +48,8 @@ LIVE_COLOUR = (0.35, 0.80, 0.95, 1.0)
 PASS_THROUGH_COLOUR = (0.78, 0.80, 0.84, 1.0)  # the output hand between gestures (the live pose)
 DEFAULT_DEVICE = "sim://"
 
+log = logging.getLogger(__name__)
+
 
 class MainWindow(QMainWindow):
     """``session`` is a started-or-not LiveSession (anything with its API); the window owns its life."""
@@ -65,6 +71,7 @@ class MainWindow(QMainWindow):
         self._output_emotion = ""
         self._gestures: list[dict] = []
         self._ghost: tuple[object, float] | None = None  # (input gesture HandMotion, replay start)
+        self._recording_busy = False  # a start or stop is on the worker: the panel shows the request
 
         support = opengl_support()
         self.use_gl = support.available if use_gl is None else (use_gl and support.available)
@@ -212,33 +219,53 @@ class MainWindow(QMainWindow):
         self.connect_device(url)
 
     def start_recording(self, path: str) -> None:
-        try:
-            if not path:
-                raise BadInput("no file name to record to")
+        """Start recording to ``path`` on the worker thread (opening the file may wait on the disk)."""
+        if not path:
+            self._say("cannot record: no file name to record to")
+            self.recording_panel.set_recording(False)
+            return
+
+        def start() -> None:
             Path(path).parent.mkdir(parents=True, exist_ok=True)
             self.session.start_recording(path)
-            self._say(f"recording to {path}")
-            self.recording_panel.set_recording(True)
-        except (BadInput, OSError) as exc:
-            self._say(f"cannot record: {_one_line(exc)}")
-            self.recording_panel.set_recording(False)
 
-    def stop_recording(self) -> str | None:
-        try:
-            path = self.session.stop_recording()
-        except (BadInput, OSError) as exc:
-            self._say(f"recording failed: {_one_line(exc)}")
+        def done(_result, error):
+            self._recording_busy = False
+            if error is None:
+                self._say(f"recording to {path}")
+                self.recording_panel.set_recording(True)
+            else:
+                if not isinstance(error, BadInput | OSError):
+                    log.error("starting the recording failed", exc_info=error)
+                self._say(f"cannot record: {_one_line(error)}")
+                self.recording_panel.set_recording(False)
+
+        self._recording_busy = True
+        self._in_background(start, done)
+
+    def stop_recording(self) -> None:
+        """Stop recording on the worker thread: the pipeline drains (the open gesture is closed and
+        written), then the file is closed; the panel says when it is saved."""
+        def done(status, error):
+            self._recording_busy = False
             self.recording_panel.set_recording(False)
-            return None
-        self.recording_panel.set_recording(False)
-        if path is None:  # nothing was being recorded
-            return None
-        saved = str(path)
-        self._say(f"saved {saved}")
-        self.recording_panel.set_recording(False, path=saved)
-        self.recording_panel.next_file(saved)
-        self.settings.recording_folder = Path(saved).parent
-        return saved
+            if error is not None:
+                log.error("stopping the recording failed", exc_info=error)
+                self._say(f"recording failed: {_one_line(error)}")
+                return
+            if status is None:  # nothing was being recorded
+                return
+            saved = status.path
+            if status.error:
+                self._say(f"recording error: {status.error}; kept what was written in {saved}", sticky=True)
+            else:
+                self._say(f"saved {saved}")
+            self.recording_panel.set_recording(False, path=saved)
+            self.recording_panel.next_file(saved)
+            self.settings.recording_folder = Path(saved).parent
+
+        self._recording_busy = True
+        self._in_background(self.session.finish_recording, done)
 
     def export_output(self, path: str) -> None:
         def done(_result, error):
@@ -251,24 +278,25 @@ class MainWindow(QMainWindow):
         if not 0 <= row < len(self._gestures):
             return
         index = int(self._gestures[row]["index"])
+        emotion = self.emotion_panel.emotion
         try:
-            played = self.session.replay_gesture(index)
+            replay = self.session.replay_gesture(index)  # a command to the pipeline thread; never waits
         except BadInput as exc:
             self._say(f"cannot replay gesture {row + 1}: {_one_line(exc)}")
             return
-        if played:
-            self._say(f"replaying gesture {row + 1} as {self.emotion_panel.emotion}")
-            original = self._input_gesture(index)
-            self._ghost = (original, time.monotonic()) if original is not None else None
-        else:
-            self._say(f"gesture {row + 1} has no transferred version to replay")
 
-    def _input_gesture(self, index: int):
-        """The recorded input of gesture ``index`` (a HandMotion), when the session still holds it."""
-        for result in getattr(self.session, "gestures", []):
-            if result.index == index:
-                return result.segment.motion
-        return None
+        def done(result, error):
+            if error is not None:
+                log.error("replaying gesture %d failed", index, exc_info=error)
+                self._say(f"cannot replay gesture {row + 1}: {_one_line(error)}")
+            elif result is None:
+                self._say(f"gesture {row + 1} has no transferred version to replay")
+            else:
+                self._say(f"replaying gesture {row + 1} as {emotion}")
+                # the recorded input, drawn faintly over the replay to compare
+                self._ghost = (result.segment.motion, time.monotonic())
+
+        self._pending.append((replay, done))
 
     def _draw_ghost(self) -> None:
         """During a replay, the original gesture plays faintly in the transferred view, to compare."""
@@ -331,7 +359,7 @@ class MainWindow(QMainWindow):
         if snap.error:
             self.device_picker.stats_labels["last_error"].setText(snap.error)
         self.timeline.set_rows([gesture_row(i, g) for i, g in enumerate(snap.gestures)])
-        if self.recording_panel.recording != snap.recording or snap.recording:
+        if not self._recording_busy and (self.recording_panel.recording != snap.recording or snap.recording):
             self.recording_panel.set_recording(snap.recording, snap.recording_elapsed_s)
         self.status_label.setText(self._status_text(snap, playing))
         self.fps_label.setText(f"GUI {self.gui_fps:.0f} fps")
@@ -360,7 +388,8 @@ class MainWindow(QMainWindow):
         still = []
         for future, done in self._pending:
             if future.done():
-                done(future.result() if future.exception() is None else None, future.exception())
+                error = future.exception() if not future.cancelled() else None
+                done(future.result() if error is None and not future.cancelled() else None, error)
             else:
                 still.append((future, done))
         self._pending = still
@@ -369,12 +398,12 @@ class MainWindow(QMainWindow):
     def closeEvent(self, event) -> None:
         self.timer.stop()
         self.settings.window_geometry = bytes(self.saveGeometry())
-        if self.recording_panel.recording:
-            self.stop_recording()
-        # Let a connect in flight finish (a queued one is cancelled), so stop() really stops it.
+        # Let a call in flight finish (a queued one is cancelled), so stop() really stops what it opened.
         self._worker.shutdown(wait=True, cancel_futures=True)
         self._finish_background_calls()  # e.g. remember the device a finished connect opened
         self.settings.sync()
+        # The device is closed, the pipeline drains (the open gesture is closed, transferred and recorded),
+        # and only then is a recording closed, with its summary.
         self.session.stop()
         super().closeEvent(event)
 

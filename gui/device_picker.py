@@ -1,11 +1,15 @@
 """Pick a device (simulator, serial port, HID device, Senso provider, replay file), connect, see its stats.
 
 The fields of each kind compose a device URL (the same URLs as the CLI, see :mod:`glove_io.device`)
-in an editable line; Connect uses that line, so any URL can be typed in directly.
+in an editable line; Connect uses that line, so any URL can be typed in directly. Listing serial ports and
+HID devices can take a while (a busy USB bus), so it runs on a thread of its own and fills the lists when
+it is done.
 """
 
 from __future__ import annotations
 
+import logging
+import threading
 from urllib.parse import urlencode
 
 from PySide6.QtCore import Qt, Signal
@@ -37,6 +41,8 @@ KINDS: tuple[tuple[str, str], ...] = (
 )
 _ANY = "(cycle)"
 
+log = logging.getLogger(__name__)
+
 
 def serial_port_choices() -> list[tuple[str, str]]:
     """(device path, description) per serial port (glove_io.devices.listing)."""
@@ -58,6 +64,7 @@ def hid_device_choices() -> list[tuple[str, str]]:
 class DevicePicker(QGroupBox):
     connect_requested = Signal(str)
     disconnect_requested = Signal()
+    ports_listed = Signal(object, object)  # (serial choices, HID choices), from the listing thread
 
     def __init__(self, parent=None) -> None:
         super().__init__("Device", parent)
@@ -194,16 +201,39 @@ class DevicePicker(QGroupBox):
 
     # --- URL ---------------------------------------------------------------------------------
     def refresh_ports(self) -> None:
+        """List serial ports and HID devices on a thread; the lists are filled when it is done."""
+        if getattr(self, "_listing", None) is not None and self._listing.is_alive():
+            return
+        if not getattr(self, "_listing_connected", False):
+            self.ports_listed.connect(self._fill_ports)  # queued: runs on the GUI thread
+            self._listing_connected = True
+
+        def list_ports() -> None:
+            try:
+                serial = serial_port_choices()
+                try:
+                    hid = hid_device_choices()
+                except Exception:
+                    log.warning("listing HID devices failed", exc_info=True)
+                    hid = []
+                self.ports_listed.emit(serial, hid)
+            except RuntimeError:  # the widget went away while listing
+                log.debug("device list arrived after the picker closed", exc_info=True)
+
+        self._listing = threading.Thread(target=list_ports, name="gui-list-devices", daemon=True)
+        self._listing.start()
+
+    def _fill_ports(self, serial: list[tuple[str, str]], hid: list[tuple[str, str]]) -> None:
         current = self.serial_port.currentText()
         self.serial_port.clear()
-        for path, name in serial_port_choices():
+        for path, name in serial:
             self.serial_port.addItem(path)
             self.serial_port.setItemData(self.serial_port.count() - 1, name, Qt.ItemDataRole.ToolTipRole)
         if current:
             self.serial_port.setCurrentText(current)
         current = self.hid_device.currentText()
         self.hid_device.clear()
-        for key, name in hid_device_choices():
+        for key, name in hid:
             self.hid_device.addItem(f"{key}  {name}".strip(), key)
         if current:
             self.hid_device.setCurrentText(current)

@@ -20,6 +20,26 @@ QUICK_SIM = "sim://?action=gripping&seed=1&emotion=neutral&rate=120"
 GESTURE_TIMEOUT_MS = 15000
 
 
+def recorded_input(window, gesture: dict) -> np.ndarray:
+    """The frames the device delivered over a gesture, read back from the session's input ring (the
+    pipeline's frame numbers are its global indices), not from the gesture result the ghost is drawn from."""
+    ring = window.session.pipeline.input
+    held = ring.since(gesture["start_frame"])
+    assert held.lost == 0 and held.start == gesture["start_frame"]
+    return held.angles[: gesture["end_frame"] - gesture["start_frame"] + 1]
+
+
+def assert_ghost_is_the_recorded_input(window) -> None:
+    gesture = window.session.snapshot().gestures[0]
+    frames = recorded_input(window, gesture)
+    assert np.ptp(frames, axis=0).max() > 10.0  # a real gesture, not a rest pose
+    original = forward_kinematics(frames)
+    ghost = window.output_view.ghost_hand.joints
+    rest = forward_kinematics(np.zeros((27, 3)))
+    assert np.abs(ghost - rest).max() > 1.0  # not the flat rest pose
+    assert np.abs(original - ghost).max(axis=(1, 2)).min() < 1e-3  # one of the frames the glove sent
+
+
 def frames_seen(window) -> int:
     snap = window.session.snapshot()
     return snap.device.frames if snap.device is not None else 0
@@ -59,9 +79,7 @@ def test_a_gesture_ends_and_the_transferred_hand_replays_it(open_window, qtbot):
     window.timeline.cellClicked.emit(0, 0)  # click the gesture: it plays again, its input beside it
     qtbot.waitUntil(lambda: window.message == "replaying gesture 1 as angry", timeout=1000)
     assert window.output_view.ghost.visible()
-    original = forward_kinematics(window.session.gestures[0].segment.motion.angles)
-    ghost = window.output_view.ghost_hand.joints
-    assert np.abs(original - ghost).max(axis=(1, 2)).min() < 1e-3  # a frame of the recorded gesture
+    assert_ghost_is_the_recorded_input(window)
 
 
 def test_switching_emotion_changes_the_next_transferred_gesture(open_window, qtbot):
@@ -104,13 +122,13 @@ def test_record_then_stop_writes_a_readable_mcap(open_window, qtbot, tmp_path):
     qtbot.waitUntil(lambda: frames_seen(window) > 0, timeout=10000)
     target = tmp_path / "take.mcap"
     window.recording_panel.path_edit.setText(str(target))
-    qtbot.keyClick(window, Qt.Key.Key_R)  # R = record
-    assert window.session.snapshot().recording
+    qtbot.keyClick(window, Qt.Key.Key_R)  # R = record (opened on the worker thread)
+    qtbot.waitUntil(lambda: window.session.snapshot().recording, timeout=5000)
     qtbot.waitUntil(lambda: window.recording_panel.elapsed_label.text().startswith("recording 00:01"),
                     timeout=5000)
-    qtbot.keyClick(window, Qt.Key.Key_R)  # R again = stop
+    qtbot.keyClick(window, Qt.Key.Key_R)  # R again = stop: drains, then closes the file
+    qtbot.waitUntil(lambda: window.recording_panel.elapsed_label.text() == "saved take.mcap", timeout=10000)
     assert not window.session.snapshot().recording
-    assert window.recording_panel.elapsed_label.text() == "saved take.mcap"
     assert window.recording_panel.path_edit.text() != str(target)  # a fresh name for the next take
     recording = read_recording(target)
     assert len(recording.motion) > 60 and not recording.truncated
