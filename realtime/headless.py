@@ -110,6 +110,8 @@ def stats_line(elapsed_s: float, snap) -> str:
              f"gestures {snap.gestures_total}"]
     if p is not None:
         parts += [latency_text(p), f"lost {p.frames_lost}"]
+        if p.in_gesture:
+            parts.append("in gesture")
         if p.transfer_errors:
             parts.append(f"transfer errors {p.transfer_errors}")
     rec = snap.recorder

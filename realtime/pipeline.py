@@ -279,6 +279,7 @@ class Pipeline:
         self.on_chunk = None  # optional callback(RingSlice) with every block of input frames consumed
         self.keep_input = True  # kept for callers that set it: the history always holds each gesture's input
         self.played_first = played_first
+        self.max_chunk = 1024  # frames handed to the segmenter at a time
 
     # -- controls (any thread) ----------------------------------------------------------------------
 
@@ -352,6 +353,17 @@ class Pipeline:
             self._last_arrival = now
             self._wake.set()
 
+    def wait_for_room(self, n: int, timeout: float = 5.0) -> bool:
+        """Device side of a source that is not paced (a replay at full speed): wait until ``n`` more frames
+        fit in the input ring without overwriting unread ones, rather than lose them. False on timeout."""
+        deadline = time.monotonic() + timeout
+        while self.input.written + n - self._read_index > self.input.capacity:
+            if self._thread is None or time.monotonic() > deadline:
+                return False
+            self._wake.set()
+            time.sleep(0.001)
+        return True
+
     def feed_arrays(self, times: np.ndarray, angles: np.ndarray, seq: np.ndarray | None = None,
                     host_times: np.ndarray | None = None) -> None:
         """Block version of :meth:`feed` for replays and benchmarks (times already in seconds)."""
@@ -364,16 +376,26 @@ class Pipeline:
     # -- pipeline side ------------------------------------------------------------------------------
 
     def process(self) -> list[GestureResult]:
-        """Consume every frame waiting in the input ring; returns the gestures that ended."""
+        """Consume every frame waiting in the input ring, at most ``max_chunk`` at a time (a pipeline that
+        fell behind catches up in device-sized steps); returns the gestures that ended."""
         with self._process_lock:
-            chunk = self.input.since(self._read_index)
+            results: list[GestureResult] = []
+            while True:
+                done = self._process_once()
+                if done is None:
+                    return results
+                results += done
+
+    def _process_once(self) -> list[GestureResult] | None:
+        with self._process_lock:
+            chunk = self.input.since(self._read_index, self.max_chunk)
             if chunk.lost:
                 log.warning("%d frames overwritten in the input ring before the pipeline read them",
                             chunk.lost)
             self._lost += chunk.lost
             self._read_index = chunk.stop
             if not len(chunk):
-                return []
+                return None
             if self.on_chunk is not None:
                 self._notify(self.on_chunk, chunk)
             written = self.output.written

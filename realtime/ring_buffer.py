@@ -117,12 +117,14 @@ class FrameRing:
             n = max(0, min(n, len(self)))
             return self._copy(self._written - n, n, 0)
 
-    def since(self, index: int) -> RingSlice:
-        """Copies of every frame from global ``index`` on; ``lost`` counts those already overwritten."""
+    def since(self, index: int, limit: int | None = None) -> RingSlice:
+        """Copies of every frame from global ``index`` on (the first ``limit`` of them when given);
+        ``lost`` counts those already overwritten."""
         with self._lock:
             lost = max(0, self.oldest - index)
             start = max(index, self.oldest)
-            return self._copy(start, max(0, self._written - start), lost)
+            n = max(0, self._written - start)
+            return self._copy(start, n if limit is None else min(n, limit), lost)
 
     def latest(self) -> tuple[float, np.ndarray] | None:
         """The newest frame's time and a copy of its angles, or None when empty."""

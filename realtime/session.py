@@ -410,6 +410,7 @@ class LiveSession:
     def _device_loop(self) -> None:
         device, pipe = self.device, self.pipeline
         assert device is not None and pipe is not None
+        paced = is_paced(device)  # a full-speed replay waits for the pipeline instead of losing frames
         faulted = False
         while not self._device_stop.is_set():
             try:
@@ -427,6 +428,8 @@ class LiveSession:
                 recorder = self._recorder
                 if recorder is not None:
                     recorder.write_frames(frames)  # as delivered; before the pipeline sees them
+                if not paced:
+                    pipe.wait_for_room(len(frames))
                 pipe.feed(frames)
             elif device.finished:  # the pipeline thread closes the last gesture after silence_s
                 log.info("%s: finished", self.device_url)
