@@ -112,6 +112,7 @@ class LiveSession:
         self._recorder: SessionRecorder | None = None  # cleared on the pipeline thread at stop
         self._last_recording: RecorderStatus | None = None
         self._observers: list[PipelineObserver] = []
+        self._last_device_stats: dict | None = None  # the device's stats when it was disconnected
 
     # -- life cycle ---------------------------------------------------------------------------------
 
@@ -186,6 +187,10 @@ class LiveSession:
             self._device_thread.join(timeout=5.0)
             self._device_thread = None
         if self.device is not None:
+            try:
+                self._last_device_stats = self.device.stats().as_dict()  # for a recording closed after this
+            except Exception:
+                log.exception("%s: stats", self.device_url)
             try:
                 self.device.close()
             finally:
@@ -299,7 +304,7 @@ class LiveSession:
                     log.exception("draining the pipeline before closing %s failed", recorder.path)
             self._recorder = None
             device = self.device
-            stats = None
+            stats = self._last_device_stats
             if device is not None:
                 try:
                     stats = device.stats().as_dict()

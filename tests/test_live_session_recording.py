@@ -32,8 +32,9 @@ FLEX = [JOINT_INDEX[f"{f}_{p}"] for f in ("index", "middle", "ring", "little")
 def bumps(durations, rest_s, amplitude=50.0, lead_s=None, tail_s=None, seed=0) -> HandMotion:
     """Finger-flexion bumps with rests between (``lead_s``/``tail_s``: the first and last rest)."""
     rng = np.random.default_rng(seed)
-    rests = [rest_s if lead_s is None else lead_s] + [rest_s] * (len(durations) - 1) + [
+    rests = [rest_s if lead_s is None else lead_s] + [rest_s] * max(len(durations) - 1, 0) + [
         rest_s if tail_s is None else tail_s]
+    rests = rests[:len(durations) + 1]
     parts = [np.zeros((int(rests[0] * RATE), 27, 3))]
     for d, rest in zip(durations, rests[1:], strict=True):
         u = np.linspace(0.0, 1.0, int(d * RATE))
