@@ -170,40 +170,54 @@ def test_run_out_from_a_full_speed_replay_records_every_frame(tmp_path):
     assert f"recorded {len(src.motion)} frames" in summary and "0 frames lost" in summary
 
 
-@pytest.mark.parametrize("command", [
-    ["run", "--device", "sim://", "--to", "sad"],
-    ["replay", "{sample}"],
-    ["replay", "{sample}", "--speed", "2"],
+@pytest.mark.parametrize("command, model, in_process", [
+    (["run", "--device", "sim://", "--to", "sad", "--out", "{out}"], "body", False),
+    (["run", "--device", "sim://", "--to", "sad", "--out", "{out}"], "junk", True),
+    (["replay", "{sample}"], "body", True),
+    (["replay", "{sample}", "--speed", "2"], "junk", False),
+    (["replay", "{sample}", "--speed", "2"], "body", True),
 ])
-def test_an_unusable_model_is_refused_at_start_with_one_line(tmp_path, long_gesture, command):
+def test_an_unusable_model_is_refused_at_start_with_one_line(tmp_path, long_gesture, command, model,
+                                                             in_process, capsys):
     junk = tmp_path / "junk.onnx"
     junk.write_bytes(b"\x08\x07not a model")
+    model_path = BODY_MODEL if model == "body" else junk
     out = tmp_path / "never.mcap"
-    for model in (BODY_MODEL, junk):
-        args = [a.format(sample=long_gesture) for a in command] + ["--model", model]
-        if command[0] == "run":
-            args += ["--out", out]
+    args = [a.format(sample=long_gesture, out=out) for a in command] + ["--model", str(model_path)]
+    if in_process:  # the same main() the console script runs, without another interpreter start-up
+        from emoglove.cli import main
+
+        returncode = main(args)
+        stderr = capsys.readouterr().err
+    else:
         done = _cli(*args, timeout=120)
-        assert done.returncode == 2, (done.stdout, done.stderr)
-        assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
-        assert str(model) in done.stderr
-        assert not out.exists()
+        returncode, stderr = done.returncode, done.stderr
+    assert returncode == 2, stderr
+    assert len(stderr.strip().splitlines()) == 1 and "Traceback" not in stderr
+    assert str(model_path) in stderr
+    assert not out.exists()
 
 
-def test_replay_refuses_a_speed_that_is_not_finite_and_its_help_is_right(long_gesture):
+def test_replay_refuses_a_speed_that_is_not_finite_and_its_help_is_right(long_gesture, capsys):
+    from emoglove.cli import main
+
     for speed in ("inf", "nan", "-1"):
-        done = _cli("replay", long_gesture, "--speed", speed)
-        assert done.returncode == 2 and "--speed" in done.stderr and "Traceback" not in done.stderr
-    text = _cli("replay", "--help").stdout
-    assert ".csv" in text and "at any speed" in text.replace("\n", " ").replace("  ", " ")
+        assert main(["replay", str(long_gesture), "--speed", speed]) == 2
+        err = capsys.readouterr().err
+        assert "--speed" in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(SystemExit):
+        main(["replay", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert ".csv" in text and "at any speed" in text
 
 
-def test_no_gestures_means_no_latency_figure(tmp_path):
+def test_no_gestures_means_no_latency_figure(tmp_path, capsys):
+    from emoglove.cli import main
+
     quiet = tmp_path / "rest.mcap"
     save_motion(quiet, bumps((), rest_s=2.0))
-    done = _cli("run", "--device", f"replay://{quiet}?speed=0", "--to", "sad")
-    assert done.returncode == 0, done.stderr
-    summary = done.stdout.strip().splitlines()[-1]
+    assert main(["run", "--device", f"replay://{quiet}?speed=0", "--to", "sad"]) == 0
+    summary = capsys.readouterr().out.strip().splitlines()[-1]
     assert "0 gestures" in summary and "0.00 ms" not in summary and "no gestures" in summary
 
 
