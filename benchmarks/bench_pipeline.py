@@ -16,6 +16,12 @@
   first quarter (by then the bounded gesture history, 100 gestures, is full) versus at the end, scaled to
   an hour of input.
 
+- ``command_round_trip_ms_p50/p99``: a command posted to the running pipeline thread (``Pipeline.post``,
+  how the GUI asks for a replay) until its future is done, while a feeder keeps 120 Hz input coming.
+- ``session_recorder_frames_per_s``: frames per second through ``SessionRecorder`` (queue, writer
+  thread, JSON, zstd chunks, an fsync every 0.25 s) for 20,000 frames handed over in 12-frame blocks,
+  the producer waiting when the queue is full (``block=True``).
+
 Uses the shipped model; until it exists, a small random model in the shipped format (said in
 ``model``). ``python benchmarks/bench_pipeline.py`` prints the figures as JSON.
 """
@@ -145,6 +151,56 @@ def _latency(transfer, seconds: float = 200.0, repeats: int = 3, played_first: b
             "gesture_to_output_ms_max": float(np.max(worst)), "latency_gestures": count}
 
 
+def _command_round_trip(transfer, commands: int = 300) -> dict:
+    from glove_io.synth import SimulatedPerformer
+    from realtime.pipeline import Pipeline
+
+    angles, _ = SimulatedPerformer(None, "neutral", performer=1, seed=4, rate=RATE).read(int(60 * RATE))
+    pipe = Pipeline(transfer, "angry")
+    pipe.warm_up()
+    pipe.start()
+    stop = threading.Event()
+
+    def feed() -> None:
+        sent = 0
+        while not stop.is_set() and sent + BLOCK <= len(angles):
+            pipe.feed_arrays(np.arange(sent, sent + BLOCK) / RATE, angles[sent:sent + BLOCK])
+            sent += BLOCK
+            time.sleep(BLOCK / RATE)
+
+    feeder = threading.Thread(target=feed)
+    feeder.start()
+    times = []
+    for _ in range(commands):
+        t0 = time.perf_counter()
+        pipe.post(lambda: None).result(10)
+        times.append((time.perf_counter() - t0) * 1e3)
+        time.sleep(0.01)
+    stop.set()
+    feeder.join()
+    pipe.stop()
+    return {"command_round_trip_ms_p50": float(np.percentile(times, 50)),
+            "command_round_trip_ms_p99": float(np.percentile(times, 99))}
+
+
+def _recorder_throughput(frames: int = 20_000) -> dict:
+    from glove_io.frame import Frame
+    from glove_io.recording.session_recorder import SessionRecorder
+
+    rng = np.random.default_rng(0)
+    pool = [Frame(rng.uniform(-40, 40, (27, 3)), seq=i, device_time_us=int(i * 1e6 / RATE),
+                  host_time_s=i / RATE) for i in range(frames)]
+    with tempfile.TemporaryDirectory() as folder:
+        t0 = time.perf_counter()
+        recorder = SessionRecorder(Path(folder) / "bench.mcap", block=True).start()
+        for a in range(0, frames, BLOCK):
+            recorder.write_frames(pool[a:a + BLOCK])
+        status = recorder.stop()
+        wall = time.perf_counter() - t0
+    return {"session_recorder_frames_per_s": status.frames_written / wall,
+            "session_recorder_frames_dropped": status.frames_dropped}
+
+
 def bench(seconds: float = HOUR_S) -> dict:
     """The three pipeline figures (plus spreads and context); keep to a couple of minutes."""
     transfer, model = _model()
@@ -154,6 +210,8 @@ def bench(seconds: float = HOUR_S) -> dict:
     single = _latency(transfer, played_first=False)
     out.update({f"{k}_one_batch": v for k, v in single.items() if k.startswith("gesture_to_output_ms_p")})
     out.update(_hour_of_input(transfer, seconds))
+    out.update(_command_round_trip(transfer))
+    out.update(_recorder_throughput())
     return out
 
 
