@@ -278,6 +278,10 @@ class Pipeline:
         self.on_gesture = None  # optional callback(GestureResult), called from the pipeline thread
         self.on_chunk = None  # optional callback(RingSlice) with every block of input frames consumed
         self.keep_input = True  # kept for callers that set it: the history always holds each gesture's input
+        # ... within a budget: the newest gestures' input frames up to this many in all (39 MB of angles;
+        # every gesture of the history at 120 Hz, the last half minute of gestures at 2 kHz); older ones keep
+        # their times only
+        self.input_history_frames = 60_000
         self.played_first = played_first
         self.max_chunk = 1024  # frames handed to the segmenter at a time
 
@@ -310,6 +314,9 @@ class Pipeline:
         else:
             self._commands.put((command, future))
             self._wake.set()
+            if self._thread is None:  # the thread stopped meanwhile: nobody else will run it
+                with self._process_lock:
+                    self._run_commands()
         return future
 
     def add_observer(self, observer: PipelineObserver) -> None:
@@ -496,6 +503,7 @@ class Pipeline:
         self._latencies.append(latency)
         self._end_to_ready.append(end_to_ready)
         self.gestures.append(result)
+        self._trim_input_history()
         if self.on_gesture is not None:
             self._notify(self.on_gesture, result)
         for observer in list(self._observers):
@@ -503,6 +511,16 @@ class Pipeline:
             if hook is not None:
                 self._notify(hook, result)
         return result
+
+    def _trim_input_history(self) -> None:
+        kept = 0
+        for g in reversed(self.gestures):
+            motion = g.segment.motion
+            if motion.angles.strides[0] == 0:  # already times only
+                continue
+            kept += len(motion)
+            if kept > self.input_history_frames:
+                g.segment.motion = _timing_only(motion)
 
     def replay_gesture(self, index: int, emotion: str | None = None) -> bool:
         """Play a past gesture's transferred version again (in ``emotion``, default the current one);

@@ -290,3 +290,17 @@ def test_bad_model_at_start_is_bad_model_before_anything_is_opened(tmp_path):
     with pytest.raises(BadModel, match="cannot transfer a gesture"):
         run_live("sim://", "sad", transfer=Unusable(), out=out, report=None)
     assert not out.exists()
+
+
+def test_the_history_keeps_each_gestures_recorded_input_within_its_budget():
+    motion = bumps((1.0, 1.0, 1.0), rest_s=1.5)
+    pipe = Pipeline(TableOneStandIn())
+    pipe.input_history_frames = 300  # about two of these gestures
+    results = pipe.run_motion(motion)
+    assert len(results) == 3
+    for r in results[1:]:  # the newest: their input exactly as it came in
+        s = r.segment
+        np.testing.assert_array_equal(s.motion.angles, motion.angles[s.start_frame:s.end_frame + 1])
+    oldest = results[0].segment.motion
+    assert oldest.angles.strides[0] == 0 and len(oldest) == results[0].segment.end_frame - \
+        results[0].segment.start_frame + 1  # over the budget: its times only
