@@ -29,4 +29,4 @@ def check_strength(value: float, what: str = "--strength") -> float:
     """Return ``value`` as a float if it is an emotion strength in [0, 1], else raise :class:`BadInput`."""
     if not 0.0 <= float(value) <= 1.0:
         raise BadInput(f"{what} must be between 0 and 1, got {value}")
-    return float(value)
+    return float(value) + 0.0  # -0.0 -> 0.0, so it is never shown as "-0"

@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from realtime.headless import replay_recording, run_live
 
     check_emotion(args.emotion)
-    check_strength(args.strength)
+    args.strength = check_strength(args.strength)
     if not math.isfinite(args.speed) or args.speed < 0:
         raise BadInput(f"--speed must be 0 (as fast as possible) or a finite positive number, "
                        f"got {args.speed}")

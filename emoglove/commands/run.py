@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from realtime.headless import run_live
 
     check_emotion(args.emotion)
-    check_strength(args.strength)
+    args.strength = check_strength(args.strength)
     if args.duration is not None and args.duration <= 0:
         raise BadInput(f"--duration must be positive, got {args.duration}")
     if args.out is not None and not str(args.out).lower().endswith(".mcap"):
