@@ -2,7 +2,10 @@
 
 Prints a stats line every second (frames/s, frames, dropped, gestures, gesture-end-to-output latency)
 and a summary at the end. With --out, the session is recorded to MCAP: raw frames, gesture segments
-and the transferred output. Runs until Ctrl-C, --duration seconds, or the end of a replay:// device.
+and the transferred output, from the device's first frame. Runs until Ctrl-C (or SIGTERM, SIGHUP),
+--duration seconds, or the end of a replay:// device; each of these closes the gesture in progress,
+transfers and records it, then closes the file with its summary. The model is checked before anything
+is opened. Exit status 1 when the recording failed (a full disk; the live transfer went on).
 --stream URL (repeatable) streams the hands live: vmc://HOST:PORT to Unity, Blender or VSeeFace,
 lsl:// to Lab Streaming Layer (docs/streaming.md).
 """
@@ -33,20 +36,25 @@ def run(args: argparse.Namespace) -> int:
     from realtime.headless import run_live
 
     check_emotion(args.emotion)
-    check_strength(args.strength)
+    args.strength = check_strength(args.strength)
     if args.duration is not None and args.duration <= 0:
         raise BadInput(f"--duration must be positive, got {args.duration}")
     if args.out is not None and not str(args.out).lower().endswith(".mcap"):
         raise BadInput(f"{args.out}: --out must be an .mcap file")
+    import sys
+
     from realtime.outputs import open_hub
 
     outputs = open_hub(args.stream)  # a target that cannot be opened: exit 2 before anything starts
     streams = outputs.outputs
     try:
-        run_live(args.device, args.emotion, args.strength, args.out, args.duration, args.model,
-                 report=lambda line: print(line, flush=True), outputs=outputs)
+        result = run_live(args.device, args.emotion, args.strength, args.out, args.duration, args.model,
+                          report=lambda line: print(line, flush=True), outputs=outputs)
     finally:
         outputs.close()
     for output in streams:
         print(output.stats().summary(), flush=True)
+    if result.recording_error:
+        print(f"emoglove run: error: recording failed: {result.recording_error}", file=sys.stderr)
+        return 1
     return 0
