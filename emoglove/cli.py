@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import NoReturn
 
 from glove_io.errors import BadInput
 
@@ -33,8 +34,19 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line on stderr (``emoglove CMD: error: ...; see --help``), exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+#: what to install for a missing optional module (the pyproject extras)
+EXTRAS = {"torch": "train", "onnx": "train", "onnxscript": "train", "bvhio": "dev"}
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="emoglove",
         description="Read a data glove, record sessions, and re-perform gestures with an emotion.",
     )
@@ -64,6 +76,13 @@ def main(argv: list[str] | None = None) -> int:
         return int(args._run(args) or 0)
     except BadInput as exc:
         print(f"emoglove {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:
+        extra = EXTRAS.get((exc.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(f"emoglove {args.command}: error: this command needs {exc.name}, which is not installed: "
+              f"pip install 'emoglove[{extra}]'", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"emoglove {args.command}: interrupted", file=sys.stderr)

@@ -125,7 +125,7 @@ def transfer_folder(in_dir: str | Path, out_dir: str | Path, emotion: str, stren
 
     A bad file does not stop the others: its one-line error is collected in ``failures``.
     """
-    from tqdm import tqdm
+    from glove_io.progress import progress_bar
 
     _check_strength(strength)
     files = motion_files(in_dir)
@@ -138,7 +138,7 @@ def transfer_folder(in_dir: str | Path, out_dir: str | Path, emotion: str, stren
 
         transfer = EmotionTransfer()
     written, failures = [], []
-    for path in tqdm(files, desc=f"transfer to {emotion}", unit="file", disable=not progress):
+    for path in progress_bar(files, desc=f"transfer to {emotion}", unit="file", disable=not progress):
         target = out_dir / path.name
         try:
             transfer_file(path, target, emotion, strength, transfer)

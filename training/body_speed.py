@@ -123,9 +123,9 @@ def train_speed_stage(generator, images: np.ndarray, labels: np.ndarray, pairs: 
     opt = torch.optim.Adam(generator.parameters(), config.speed_lr, betas=(0.5, 0.999))
     bar = None
     if progress:
-        from tqdm import tqdm
+        from glove_io.progress import progress_bar
 
-        bar = tqdm(total=config.speed_steps, desc="speed stage", unit="it", leave=False)
+        bar = progress_bar(total=config.speed_steps, desc="speed stage", unit="it", leave=False)
     log: list[dict] = []
     running: dict[str, list[float]] = {}
     generator.train()

@@ -38,9 +38,9 @@ def synthetic_motions(actions: Iterable[str] = ACTIONS, emotions: Iterable[str] 
     combos = [(a, p, s, e) for a in actions for p in performers for s in seeds for e in emotions]
     it: Iterable = combos
     if progress:
-        from tqdm import tqdm
+        from glove_io.progress import progress_bar
 
-        it = tqdm(combos, desc="synthesise gestures", unit="clip", leave=False)
+        it = progress_bar(combos, desc="synthesise gestures", unit="clip", leave=False)
     out = []
     for a, p, s, e in it:
         m = generate_gesture(a, e, performer=p, seed=s, rate=rate)
@@ -181,9 +181,9 @@ def build_dataset(motions: Sequence[HandMotion], codec, emotions: Sequence[str] 
         raise BadInput(f"no gestures labelled with any of: {', '.join(emotions)}")
     it: Iterable = motions
     if progress:
-        from tqdm import tqdm
+        from glove_io.progress import progress_bar
 
-        it = tqdm(motions, desc="encode gestures", unit="clip", leave=False)
+        it = progress_bar(motions, desc="encode gestures", unit="clip", leave=False)
     images = np.stack([np.asarray(codec.encode(m), np.float32) for m in it])
     labels = np.array([emotions.index(m.meta["emotion"]) for m in motions], dtype=np.int64)
     return MotionDataset(images, labels, emotions, list(motions), codec)

@@ -174,9 +174,9 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
     folds = spec.actions
     it = folds
     if progress:
-        from tqdm import tqdm
+        from glove_io.progress import progress_bar
 
-        it = tqdm(folds, desc=f"evaluate {spec.name} (folds)", unit="fold", leave=False)
+        it = progress_bar(folds, desc=f"evaluate {spec.name} (folds)", unit="fold", leave=False)
     transfer = None
     if model_path is not None:
         from realtime.transfer import EmotionTransfer

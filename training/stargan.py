@@ -397,9 +397,9 @@ def train_stargan(
     running: dict[str, list[float]] = {}
     bar = None
     if progress and rank == 0:
-        from tqdm import tqdm
+        from glove_io.progress import progress_bar
 
-        bar = tqdm(total=config.iterations, desc="train stargan", unit="it", leave=False)
+        bar = progress_bar(total=config.iterations, desc="train stargan", unit="it", leave=False)
     t0 = time.perf_counter()
     gen.train()
     disc.train()

@@ -17,6 +17,9 @@ import json
 import sys
 from pathlib import Path
 
+from emoglove.paths import add_overwrite_argument, output_file
+from glove_io.argtypes import non_negative_int, positive_int, strength
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter  # keep the usage lines above as written
@@ -28,9 +31,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     t.add_argument("--to", required=True, dest="emotion", metavar="EMOTION",
                    help="angry, happy, neutral or sad")
     t.add_argument("--out", required=True, metavar="OUT", help="output .bvh, .npz or .csv")
-    t.add_argument("--strength", type=float, default=1.0, metavar="F",
+    t.add_argument("--strength", type=strength, default=1.0, metavar="F",
                    help="emotion strength 0..1 (default 1)")
     t.add_argument("--model", default=None, metavar="M.onnx", help="body model (default: the shipped one)")
+    add_overwrite_argument(t)
     t.set_defaults(_body=_transfer)
 
     tr = sub.add_parser("train", help="train the body StarGAN and export it to ONNX",
@@ -38,7 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                     "and export to ONNX (with its attribution note beside it).")
     _data_arguments(tr)
     tr.add_argument("--out", default=None, metavar="M.onnx",
-                    help="output model (default: the shipped realtime/models/body_stargan.onnx)")
+                    help="output model (default: the shipped realtime/models/body_stargan.onnx; "
+                         "an existing file needs --overwrite)")
+    add_overwrite_argument(tr)
     tr.add_argument("--adversarial", default=None, metavar="A.onnx",
                     help="run only the speed stage, from this exported adversarial-stage model of the "
                          "same data and configuration")
@@ -53,6 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ev.add_argument("--out", default=None, metavar="R.json", help="also write the report here")
     ev.add_argument("--cache", default=None, metavar="DIR",
                     help="keep each fold's model here and reuse it on the next run")
+    add_overwrite_argument(ev)
     ev.set_defaults(_body=_evaluate)
 
 
@@ -60,8 +67,9 @@ def _data_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dataset", default=None, metavar="DIR",
                    help="the Bandai-Namco subset (default: $EMOGLOVE_BODY_DATASET, else "
                         "../shared/datasets/bandai-namco-1-emotion beside the checkout)")
-    p.add_argument("--iterations", type=int, default=None, metavar="N", help="critic steps (default 2000)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--iterations", type=positive_int, default=None, metavar="N",
+                   help="critic steps (default 2000)")
+    p.add_argument("--seed", type=non_negative_int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--paper", action="store_true",
                    help="the paper's losses: no phase-pair L1, no speed stage, Adam 1e-4, 1500 steps "
                         "(default: ours)")
@@ -72,13 +80,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _config(args: argparse.Namespace):
-    from glove_io.errors import BadInput
     from training.body import BodyTrainConfig
 
     cfg = BodyTrainConfig.paper(seed=args.seed) if args.paper else BodyTrainConfig(seed=args.seed)
     if args.iterations is not None:
-        if args.iterations < 1:
-            raise BadInput(f"--iterations must be positive, got {args.iterations}")
         cfg.iterations = args.iterations
     return cfg
 
@@ -96,18 +101,16 @@ def _dataset(args: argparse.Namespace) -> Path:
 def _transfer(args: argparse.Namespace) -> int:
     from glove_io.bvh import read_bvh
     from glove_io.errors import BadInput
-    from glove_io.labels import check_emotion, check_strength
+    from glove_io.labels import check_emotion
     from realtime.body.clips import BODY_EMOTIONS
     from realtime.body.metrics import mean_joint_speed
     from realtime.body.output import OUTPUT_SUFFIXES, write_result
     from realtime.body.transfer import BodyTransfer
 
     check_emotion(args.emotion, BODY_EMOTIONS)
-    check_strength(args.strength)
-    out = Path(args.out)
-    if out.suffix.lower() not in OUTPUT_SUFFIXES:
-        raise BadInput(f"{out}: unknown output type; expected {', '.join(OUTPUT_SUFFIXES)}")
     source = Path(args.input)
+    out = output_file(args.out, inputs=[source], overwrite=args.overwrite, suffixes=OUTPUT_SUFFIXES,
+                      default_name=source.stem + ".bvh")
     if not source.is_file():
         raise BadInput(f"{source}: no such file")
     motion = read_bvh(source)
@@ -127,10 +130,13 @@ def _transfer(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
+    from realtime.body.transfer import DEFAULT_BODY_MODEL
     from training.body import train_and_export
 
     cfg = _config(args)
-    kwargs = {"out": args.out} if args.out else {}
+    out = output_file(args.out or DEFAULT_BODY_MODEL, overwrite=args.overwrite, suffixes=(".onnx",),
+                      inputs=[args.adversarial] if args.adversarial else ())
+    kwargs = {"out": out}
     if args.adversarial and not Path(args.adversarial).is_file():
         from glove_io.errors import BadInput
 
@@ -148,6 +154,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     from training.body import evaluate_body, labelled_clips
 
     cfg = _config(args)
+    if args.out:
+        output_file(args.out, overwrite=args.overwrite, suffixes=(".json",))
+    if args.cache:
+        from emoglove.paths import output_folder
+
+        output_folder(args.cache, create=False)
     clips = load_dataset(_dataset(args))
     known = sorted({c.content for c in labelled_clips(clips)})
     contents = args.contents.split(",") if args.contents else known

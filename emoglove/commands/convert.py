@@ -1,5 +1,6 @@
 """Convert a hand recording between MCAP, CSV and BVH, by file extension.
 
+OUT is never IN, an existing OUT is replaced only with --overwrite, and missing folders are made.
 A truncated MCAP (a killed recording) is converted up to its last complete chunk, with a warning
 saying how much was recovered; --strict refuses damaged input instead (exit 2).
 Examples: emoglove convert take1.mcap take1.csv     emoglove convert take1.csv take1.bvh
@@ -10,19 +11,23 @@ from __future__ import annotations
 import argparse
 import sys
 
+from emoglove.paths import add_overwrite_argument, output_file
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("input", metavar="IN", help="a .mcap, .csv or .bvh hand recording")
     parser.add_argument("output", metavar="OUT", help="the file to write: .mcap, .csv or .bvh")
     parser.add_argument("--strict", action="store_true",
                         help="refuse a truncated or damaged recording instead of recovering it")
+    add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
-    from glove_io.recording.io import convert_motion
+    from glove_io.recording.io import MOTION_EXTENSIONS, convert_motion
 
-    motion = convert_motion(args.input, args.output, strict=args.strict)
+    out = output_file(args.output, inputs=[args.input], overwrite=args.overwrite, suffixes=MOTION_EXTENSIONS)
+    motion = convert_motion(args.input, out, strict=args.strict)
     if motion.meta.get("truncated"):
         print(f"emoglove convert: warning: {motion.meta['recovery']}", file=sys.stderr)
-    print(f"wrote {args.output}: {len(motion)} frames, {motion.duration:.3f} s")
+    print(f"wrote {out}: {len(motion)} frames, {motion.duration:.3f} s")
     return 0

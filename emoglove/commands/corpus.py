@@ -9,50 +9,64 @@ from __future__ import annotations
 
 import argparse
 
+from emoglove.paths import add_overwrite_argument, output_folder
+from glove_io.argtypes import frame_rate, non_negative_int, positive_int
+
+#: what `build` writes into its folder
+CORPUS_FILES = ("clips.npz", "labels.csv", "manifest.json")
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="corpus_command", metavar="{build,plot}", required=True)
     build = sub.add_parser("build", help="generate the corpus into a folder")
-    build.add_argument("--out", required=True, help="output folder")
-    build.add_argument("--seed", type=int, default=0, help="corpus seed (default 0)")
-    build.add_argument("--performers", type=int, default=None, help="number of performers (default 8)")
-    build.add_argument("--takes", type=int, default=3,
+    build.add_argument("--out", required=True, help="output folder (files already there need --overwrite)")
+    build.add_argument("--seed", type=non_negative_int, default=0, help="corpus seed (default 0)")
+    build.add_argument("--performers", type=positive_int, default=None,
+                       help="number of performers (default 8)")
+    build.add_argument("--takes", type=positive_int, default=3,
                        help="performances per performer and action (default 3)")
-    build.add_argument("--rate", type=float, default=120.0, help="frames per second (default 120)")
+    build.add_argument("--rate", type=frame_rate, default=120.0, help="frames per second (default 120)")
+    add_overwrite_argument(build)
     plot = sub.add_parser("plot", help="figures of one action's finger curves per emotion")
     plot.add_argument("--out", required=True, help="output folder for the PNG files")
     plot.add_argument("--action", default="crawling", help="which action (default crawling)")
-    plot.add_argument("--performer", type=int, default=0)
-    plot.add_argument("--seed", type=int, default=0)
+    plot.add_argument("--performer", type=non_negative_int, default=0)
+    plot.add_argument("--seed", type=non_negative_int, default=0)
+    add_overwrite_argument(plot)
 
 
 def run(args: argparse.Namespace) -> int:
     if args.corpus_command == "plot":
+        from glove_io.labels import EMOTIONS, check_action
         from glove_io.synth.plot import plot_emotion_curves
 
-        for path in plot_emotion_curves(args.out, args.action, args.performer, args.seed):
+        action = check_action(args.action)
+        output_folder(args.out, files=[f"{action}_{e}.png" for e in (*EMOTIONS, "emotions")],
+                      overwrite=args.overwrite)
+        for path in plot_emotion_curves(args.out, action, args.performer, args.seed):
             print(path)
         return 0
 
     import json
     import time
 
-    from tqdm import tqdm
-
+    from glove_io.progress import progress_bar
     from glove_io.synth.corpus import build_corpus, manifest_hash
     from glove_io.synth.performers import DEFAULT_PERFORMERS
 
+    output_folder(args.out, files=CORPUS_FILES, overwrite=args.overwrite)
     start = time.perf_counter()
-    bars: list[tqdm] = []  # made on the first progress call, so that bad input prints one clean line
+    bars: list = []  # made on the first progress call, so that bad input prints one clean line
 
     def progress(done: int, total: int) -> None:
         if not bars:
-            bars.append(tqdm(total=total, unit="performance", desc="corpus", leave=False))
+            bars.append(progress_bar(total=total, unit="performance", desc="corpus", leave=False))
         bars[0].update(done - bars[0].n)
 
     try:
         manifest = build_corpus(args.out, seed=args.seed, takes=args.takes, rate=args.rate,
-                                performers=args.performers or DEFAULT_PERFORMERS, on_progress=progress)
+                                performers=DEFAULT_PERFORMERS if args.performers is None else args.performers,
+                                on_progress=progress)
     finally:
         for bar in bars:
             bar.close()

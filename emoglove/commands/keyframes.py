@@ -27,9 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     from glove_io.errors import BadInput
+    from glove_io.progress import progress_bar
     from realtime.kselect import error_table
     from realtime.reconstruct import SPLINE_KINDS
 
@@ -41,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
         raise BadInput("--performers and --takes must be at least 1")
     motions = _corpus_motions(args)
     items = ((m.meta["action"], m.times, m.angles) for m in motions)
-    table = error_table(tqdm(items, total=len(motions), desc="gestures", unit="gesture"),
+    table = error_table(progress_bar(items, total=len(motions), desc="gestures", unit="gesture"),
                         range(args.kmin, args.kmax + 1), args.tolerance, args.method, args.spline)
     print(table.to_markdown())
     overall = table.chosen.get("all", next(iter(table.chosen.values())))

@@ -12,24 +12,25 @@ import signal
 import sys
 import threading
 
+from emoglove.paths import add_overwrite_argument, device_inputs, output_file
+from glove_io.argtypes import positive_float
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", required=True, metavar="URL",
                         help="device URL, e.g. sim://, replay://take.mcap?speed=1, serial:///dev/ttyUSB0")
     parser.add_argument("--out", required=True, metavar="FILE.mcap", help="the recording to write")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
+    parser.add_argument("--duration", type=positive_float, default=None, metavar="S",
                         help="stop after S seconds (default: until Ctrl-C)")
+    add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from glove_io.device import open_device
-    from glove_io.errors import BadInput
     from glove_io.recording.recorder import RecordProgress, record_device
 
-    if not args.out.lower().endswith(".mcap"):
-        raise BadInput(f"{args.out}: recordings are MCAP files; expected a name ending in .mcap")
-    if args.duration is not None and args.duration <= 0:
-        raise BadInput(f"--duration must be positive, got {args.duration:g}")
+    args.out = str(output_file(args.out, inputs=device_inputs(args.device), overwrite=args.overwrite,
+                               suffixes=(".mcap",)))
     device = open_device(args.device)  # DeviceOpenError -> exit 2 naming the device
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}

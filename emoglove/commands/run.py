@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 
+from emoglove.paths import add_overwrite_argument, device_inputs, output_file
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", required=True, metavar="URL",
@@ -20,6 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
     parser.add_argument("--model", metavar="M.onnx", default=None,
                         help="model file (default: the shipped one)")
+    add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,8 +34,9 @@ def run(args: argparse.Namespace) -> int:
     check_strength(args.strength)
     if args.duration is not None and args.duration <= 0:
         raise BadInput(f"--duration must be positive, got {args.duration}")
-    if args.out is not None and not str(args.out).lower().endswith(".mcap"):
-        raise BadInput(f"{args.out}: --out must be an .mcap file")
+    if args.out is not None:
+        args.out = str(output_file(args.out, inputs=device_inputs(args.device), overwrite=args.overwrite,
+                                   suffixes=(".mcap",)))
     run_live(args.device, args.emotion, args.strength, args.out, args.duration, args.model,
              report=lambda line: print(line, flush=True))
     return 0

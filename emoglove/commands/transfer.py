@@ -1,7 +1,9 @@
 """Re-perform every gesture in a recording (or every recording in a folder) with an emotion.
 
-IN is a .mcap, .csv or .bvh file (OUT a file of any of these types, by extension) or a folder (OUT a
-folder; every recording in IN is transferred to the same name in OUT, with a progress bar). Gestures are
+IN is a .mcap, .csv or .bvh file (OUT a file of any of these types, by extension, or a folder: `--out
+dir/` writes dir/<IN's name>) or a folder (OUT a folder; every recording directly in IN is transferred
+to the same name in OUT, with a progress bar; subfolders are not searched, and the command says so).
+OUT is never IN, nor IN's folder, and an existing file is replaced only with --overwrite. Gestures are
 found by the live segmenter, re-performed by the model with the new timing, the rests passed through and
 the boundaries blended; OUT's time axis follows the new durations. The same input and model always give
 byte-identical output.
@@ -13,22 +15,27 @@ import argparse
 import sys
 from pathlib import Path
 
+from emoglove.paths import add_overwrite_argument, output_file, output_folder
+from glove_io.argtypes import strength
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("input", metavar="IN", help="a .mcap/.csv/.bvh recording or a folder of them")
     parser.add_argument("--to", required=True, metavar="EMOTION", dest="emotion",
                         help="angry, happy, neutral, sad or fearful")
-    parser.add_argument("--strength", type=float, default=1.0, metavar="F",
+    parser.add_argument("--strength", type=strength, default=1.0, metavar="F",
                         help="emotion strength 0..1 (default 1)")
     parser.add_argument("--out", required=True, metavar="OUT", help="output file (or folder when IN is one)")
     parser.add_argument("--model", metavar="M.onnx", default=None,
                         help="model file (default: the shipped one)")
+    add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from glove_io.errors import BadInput
     from glove_io.labels import check_emotion, check_strength
-    from realtime.offline import transfer_file, transfer_folder
+    from glove_io.recording import MOTION_EXTENSIONS
+    from realtime.offline import motion_files, transfer_file, transfer_folder
     from realtime.transfer import EmotionTransfer
 
     check_emotion(args.emotion)
@@ -36,10 +43,19 @@ def run(args: argparse.Namespace) -> int:
     source, target = Path(args.input), Path(args.out)
     if not source.exists():
         raise BadInput(f"{source}: no such file or folder")
+    if source.is_dir():
+        names = [p.name for p in motion_files(source)]
+        output_folder(target, inputs=[source], files=names, overwrite=args.overwrite, create=False)
+    else:
+        target = output_file(args.out, inputs=[source], overwrite=args.overwrite, suffixes=MOTION_EXTENSIONS,
+                             default_name=source.name)
     model = EmotionTransfer(args.model)
     if source.is_dir():
-        if target.exists() and not target.is_dir():
-            raise BadInput(f"{target}: IN is a folder, so OUT must be a folder too")
+        skipped = sorted(p.name for p in source.iterdir() if p.is_dir())
+        if skipped:
+            print(f"emoglove transfer: note: {len(skipped)} subfolder(s) of {source} not searched "
+                  f"({', '.join(skipped[:5])}{' ...' if len(skipped) > 5 else ''}); transfer each on its own",
+                  file=sys.stderr)
         written, failures = transfer_folder(source, target, args.emotion, args.strength, model)
         for line in failures:
             print(f"emoglove transfer: skipped: {line}", file=sys.stderr)

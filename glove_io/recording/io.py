@@ -84,11 +84,12 @@ def _save_mcap(path: Path, motion: HandMotion) -> None:
 
 
 def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False) -> HandMotion:
-    """Convert between .mcap, .csv and .bvh by extension; returns the motion that was written."""
+    """Convert between .mcap, .csv and .bvh by extension; returns the motion that was written.
+
+    Whether ``dst`` may be written (not the input, not an existing file) is the caller's policy
+    (the CLI's is ``emoglove.paths``)."""
     src, dst = Path(src), Path(dst)
     _extension(dst)  # fail before reading a large input
-    if src.resolve() == dst.resolve():
-        raise BadRecording(f"{dst}: the output would overwrite the input")
     motion = load_motion(src, strict=strict)
     save_motion(dst, motion)
     return motion
