@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 from typing import NoReturn
 
@@ -69,9 +70,30 @@ def _version() -> str:
         return "emoglove (source)"
 
 
+class _CommandFormatter(logging.Formatter):
+    """Library warnings as the CLI's own lines: ``emoglove CMD: warning: ...``."""
+
+    def __init__(self, command: str) -> None:
+        super().__init__()
+        self._command = command
+
+    def format(self, record: logging.LogRecord) -> str:
+        return f"emoglove {self._command}: {record.levelname.lower()}: {record.getMessage()}"
+
+
+def _log_to_stderr(command: str) -> None:
+    root = logging.getLogger()
+    if not root.handlers:  # a host program (or pytest) that set up logging keeps its own
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(_CommandFormatter(command))
+        root.addHandler(handler)
+        root.setLevel(logging.WARNING)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    _log_to_stderr(args.command)
     try:
         return int(args._run(args) or 0)
     except BadInput as exc:

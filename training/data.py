@@ -18,6 +18,7 @@ Sources of labelled gestures (each a :class:`HandMotion` whose ``meta`` holds ``
 from __future__ import annotations
 
 import csv
+import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +28,8 @@ import numpy as np
 from glove_io.errors import BadInput
 from glove_io.labels import ACTIONS, EMOTIONS, check_action, check_emotion
 from glove_io.motion import HandMotion
+
+logger = logging.getLogger(__name__)
 
 
 def synthetic_motions(actions: Iterable[str] = ACTIONS, emotions: Iterable[str] = EMOTIONS,
@@ -76,12 +79,26 @@ def labelled_recordings(label_file: str | Path) -> list[HandMotion]:
     label_file = Path(label_file)
     if not label_file.is_file():
         raise BadInput(f"{label_file}: label file not found")
-    with label_file.open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows or not {"file", "emotion"} <= set(rows[0]):
-        raise BadInput(f"{label_file}: line 1: expected a header with at least the columns file,emotion")
+    try:
+        with label_file.open(newline="", encoding="utf-8-sig") as fh:  # a BOM (Excel) is not a column name
+            reader = csv.DictReader(fh)
+            header = [name.strip() for name in (reader.fieldnames or [])]
+            reader.fieldnames = header
+            rows = list(reader)
+    except UnicodeDecodeError as exc:
+        raise BadInput(f"{label_file}: not a UTF-8 text CSV (byte {exc.start})") from None
+    if not header:
+        raise BadInput(f"{label_file}: empty file; expected a header row "
+                       "file,emotion[,action,start_s,end_s,pair]")
+    missing = [c for c in ("file", "emotion") if c not in header]
+    if missing:
+        raise BadInput(f"{label_file}: line 1: the header lacks {','.join(missing)} (it has "
+                       f"{','.join(header)}); expected at least the columns file,emotion")
+    if not rows:
+        raise BadInput(f"{label_file}: a header but no rows; add one row per labelled gesture")
     cache: dict[Path, HandMotion] = {}
     out = []
+    whole: list[str] = []  # rows without start_s/end_s: the whole recording is one gesture
     for line, row in enumerate(rows, start=2):
         where = f"{label_file}: line {line}"
         try:
@@ -109,6 +126,7 @@ def labelled_recordings(label_file: str | Path) -> list[HandMotion]:
             motion.times = motion.times - motion.times[0]
         else:
             motion = motion.slice(0, len(motion))
+            whole.append(f"line {line} ({motion.duration:.1f} s)")
         if len(motion) < 4:
             raise BadInput(f"{where}: the gesture has fewer than 4 frames")
         motion.meta.update(emotion=emotion, source=str(path))
@@ -117,6 +135,14 @@ def labelled_recordings(label_file: str | Path) -> list[HandMotion]:
         if (row.get("pair") or "").strip():
             motion.meta["pair"] = row["pair"].strip()
         out.append(motion)
+    if whole:
+        logger.warning("%s: %d row(s) without start_s/end_s (%s%s): each whole recording is trained as one "
+                       "gesture", label_file, len(whole), ", ".join(whole[:3]),
+                       " ..." if len(whole) > 3 else "")
+    emotions = sorted({m.meta["emotion"] for m in out})
+    if len(emotions) < 2:
+        logger.warning("%s: every row is labelled %s: the model learns a transfer only between emotions it "
+                       "has seen", label_file, emotions[0])
     return out
 
 

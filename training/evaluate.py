@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +41,8 @@ from training.classifiers import accuracy, action_classifier, confusion_matrix, 
 from training.data import build_dataset, make_codec, phase_aligned_targets, synthetic_motions
 from training.stargan import Generator, StarGANConfig, train_stargan, translate
 from training.timing import ImageTiming
+
+logger = logging.getLogger(__name__)
 
 SOURCE = "neutral"
 
@@ -128,18 +132,45 @@ def _fold_generator(spec: EvalSpec, action: str, data, cache_dir: Path | None, p
     cfg = spec.config
     path = cache_dir / f"{spec.name}-{action}-{spec.fold_key(action)}.pt" if cache_dir else None
     if path is not None and path.is_file():
-        gen = Generator(cfg)
-        gen.load_state_dict(torch.load(path, weights_only=True))
-        return gen.eval()
+        gen = _load_cached(path, cfg)
+        if gen is not None:
+            return gen
     pairs = data.pairs() if spec.use_pairs else None
     targets = phase_aligned_targets(data) if spec.use_pairs and spec.aligned_pairs else None
     result = train_stargan(data.images, data.labels, cfg, progress=progress, pairs=pairs,
                            pair_targets=targets, timing=ImageTiming.from_codec(data.codec))
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save(result.generator.state_dict(), path)
-        (path.with_suffix(".log.json")).write_text(json.dumps(result.log))
+        _save_cached(path, result.generator.state_dict(), result.log)
     return result.generator.eval()
+
+
+def _load_cached(path: Path, cfg) -> Generator | None:
+    """A cached fold model, or None (with a warning) when the entry cannot be read: it is retrained."""
+    try:
+        gen = Generator(cfg)
+        gen.load_state_dict(torch.load(path, weights_only=True))
+        return gen.eval()
+    except Exception as exc:  # a truncated or foreign file: a cache miss, never a crash
+        logger.warning("%s: unreadable fold cache entry (%s: %s); training it again", path,
+                       type(exc).__name__, str(exc).splitlines()[0] if str(exc) else "")
+        return None
+
+
+def _save_cached(path: Path, state: dict, log: list) -> None:
+    """Write a fold model atomically (a temporary file, then os.replace), so a killed run leaves no
+    truncated entry behind."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    for target, write in ((path.with_suffix(".log.json"), lambda f: f.write(json.dumps(log).encode())),
+                          (path, lambda f: torch.save(state, f))):
+        tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+        try:
+            with open(tmp, "wb") as fh:
+                write(fh)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, target)
+        finally:
+            tmp.unlink(missing_ok=True)
 
 
 def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool = True,

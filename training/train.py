@@ -2,7 +2,7 @@
 
 The shipped model is reproduced by (see realtime/models/hand_stargan.md)::
 
-    emoglove train --out realtime/models/hand_stargan.onnx --seed 0 --threads 1
+    emoglove train --out realtime/models/hand_stargan.onnx --seed 0 --threads 1 --overwrite
 
 ``--setup paper`` trains the paper's setup instead (64-channel, 6-block generator, label at the input only,
 angle-only layout, 8-bit input). ``--nproc N`` runs the same training under ``torchrun`` with N processes
@@ -114,7 +114,7 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
     for label_file in args.labels:
         motions += labelled_recordings(label_file)
     if not motions:
-        raise BadInput("no training data: drop --no-synthetic or give --corpus / --labels")
+        raise BadInput("no training data: --no-synthetic was given and neither --corpus nor --labels")
     codec = make_codec(motions, args.k, layout, setup.norm_mode, setup.margin)
     data = build_dataset(motions, codec, EMOTIONS, progress=progress)
     config = setup_config(args.setup, image_shape=tuple(data.images.shape[1:]), **overrides).config
@@ -136,12 +136,17 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
         return None
     world = dist.get_world_size() if dist.is_available() and dist.is_initialized() else 1
     out = Path(args.out)
+    synthetic = ({"synthetic": True, "performers": args.performers, "seeds": args.seeds, "actions": actions}
+                 if not args.no_synthetic else {"synthetic": False})
+    # Only what the same command gives again goes into the model file: the wall time (and anything else
+    # of one run) stays in the .train.json beside it, so two identical runs write identical bytes.
     training_info = {"setup": args.setup, "seed": args.seed, "layout": layout, "pairs": bool(pairs),
                      "aligned_pairs": aligned,
                      "norm_mode": setup.norm_mode,
-                     "clips": len(data), "synthetic": not args.no_synthetic, "performers": args.performers,
-                     "seeds": args.seeds, "actions": actions, "labels": [str(p) for p in args.labels],
-                     "processes": world, "seconds": round(result.seconds, 1),
+                     "clips": len(data), **synthetic,
+                     "corpus": str(args.corpus) if args.corpus else None,
+                     "labels": [str(p) for p in args.labels],
+                     "processes": world,
                      "generator_parameters": count_parameters(result.generator),
                      "torch": torch.__version__, "machine": platform.machine()}
     export_onnx(result.generator, out, {
@@ -151,8 +156,8 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
     log_path = out.with_suffix(".log.csv")
     write_log(result.log, log_path)
     summary = out.with_suffix(".train.json")
-    summary.write_text(json.dumps({"model": out.name, "config": config.to_dict(), **training_info},
-                                  indent=2) + "\n")
+    summary.write_text(json.dumps({"model": out.name, "config": config.to_dict(), **training_info,
+                                   "seconds": round(result.seconds, 1)}, indent=2) + "\n")
     return TrainOutcome(out, log_path, summary, result.seconds)
 
 

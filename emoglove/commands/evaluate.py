@@ -4,7 +4,9 @@ Seven folds: a StarGAN is trained on six actions and transfers the seventh's neu
 other emotion; classifiers trained on captured motions only judge emotion and action; the error against
 the ground-truth emotional performance is measured in degrees (time-normalised). Fold models are short
 trainings (--iterations) cached on disk (--cache), so a second run only evaluates.
-`--json` prints one JSON object; `--report DIR` writes it and the plots to DIR.
+`--json` prints one JSON object; `--report DIR` writes it and the plots to DIR (files already there
+need --overwrite). The fold cache is written atomically; an entry that cannot be read (a run killed by
+an older version, a foreign file) is a miss: it is trained again, with a warning.
 """
 
 from __future__ import annotations
@@ -13,6 +15,9 @@ import argparse
 import json
 from pathlib import Path
 
+from emoglove.paths import add_overwrite_argument, output_folder
+from glove_io.argtypes import non_negative_int, positive_int
+
 DEFAULT_CACHE = Path.home() / ".cache" / "emoglove" / "eval"
 
 
@@ -20,23 +25,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from training.options import SETUPS
 
     parser.add_argument("--setup", choices=SETUPS, default="shipped", help="the StarGAN setup to evaluate")
-    parser.add_argument("--iterations", type=int,
+    parser.add_argument("--iterations", type=positive_int,
                         help="critic steps per fold model (default: the setup's; shipped 500)")
     parser.add_argument("--pairs", action=argparse.BooleanOptionalAction, default=None,
                         help="train fold models with the ground-truth pair loss (default: the setup's)")
-    parser.add_argument("--performers", type=int, default=3, help="synthetic performers")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--threads", type=int, default=2, help="torch threads")
-    parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="fold model cache directory")
+    parser.add_argument("--performers", type=positive_int, default=3, help="synthetic performers (default 3)")
+    parser.add_argument("--seed", type=non_negative_int, default=0)
+    parser.add_argument("--threads", type=positive_int, default=2, help="torch threads")
+    parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE,
+                        help=f"fold model cache directory (default {DEFAULT_CACHE})")
     parser.add_argument("--no-cache", action="store_true", help="train every fold model afresh")
     parser.add_argument("--model", type=Path, help="evaluate this ONNX model on held-out performances of "
                         "all actions instead of leave-one-action-out fold models (in-distribution check)")
     parser.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     parser.add_argument("--report", type=Path, help="write evaluation.json and plots to this directory")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    from glove_io.errors import BadInput
+
+    if args.model is not None and not args.model.is_file():
+        raise BadInput(f"{args.model}: model file not found")
+    if not args.no_cache:
+        output_folder(args.cache, create=False)
+    if args.report is not None:
+        output_folder(args.report, overwrite=args.overwrite, create=False,
+                      files=["evaluation.json", f"confusion_{args.setup}.png",
+                             f"duration_ratio_{args.setup}.png"])
     from training.evaluate import evaluate, spec_for_setup
     from training.report import write_report
 

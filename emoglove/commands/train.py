@@ -1,6 +1,6 @@
 """Train the hand StarGAN on the synthetic corpus (and your labelled recordings) and export it to ONNX.
 
-The shipped model: `emoglove train --out realtime/models/hand_stargan.onnx --seed 0 --threads 1`.
+The shipped model: `emoglove train --out realtime/models/hand_stargan.onnx --seed 0 --threads 1 --overwrite`.
 The paper's setup: add `--setup paper`. Your recordings: `--labels labels.csv` (columns
 file,emotion[,action,start_s,end_s,pair]; paths relative to the CSV), with or without the synthetic corpus.
 `--nproc N` trains with N processes under torchrun (DistributedDataParallel, gloo).
@@ -18,6 +18,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from emoglove.paths import output_file
+
+    inputs = [*args.labels, *([args.corpus] if args.corpus else [])]
+    for path in (args.out.with_suffix(".log.csv"), args.out.with_suffix(".train.json"), args.out):
+        output_file(path, inputs=inputs, overwrite=args.overwrite,
+                    suffixes=(".onnx",) if path == args.out else None)
     if args.nproc > 1:
         from training.ddp import launch
 
