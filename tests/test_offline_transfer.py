@@ -134,9 +134,11 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path, model_file):
     done = _cli("transfer", tmp_path / "nothing.csv", "--to", "sad", "--out", tmp_path / "o.csv",
                 "--model", model_file)
     assert done.returncode == 2 and "nothing.csv" in done.stderr and "Traceback" not in done.stderr
-    done = _cli("transfer", tmp_path, "--to", "bored", "--out", tmp_path / "o", "--model", model_file)
+    src = tmp_path / "in"
+    src.mkdir()
+    done = _cli("transfer", src, "--to", "bored", "--out", tmp_path / "o", "--model", model_file)
     assert done.returncode == 2 and "bored" in done.stderr
-    done = _cli("transfer", tmp_path, "--to", "sad", "--out", tmp_path / "o", "--model", tmp_path / "m.onnx")
+    done = _cli("transfer", src, "--to", "sad", "--out", tmp_path / "o", "--model", tmp_path / "m.onnx")
     assert done.returncode == 2 and "m.onnx" in done.stderr
 
 

@@ -1,12 +1,19 @@
 """The glove CSV layout (BRIEF §5): ``time_s`` then the 81 ``{joint}_{x|y|z}`` angles in degrees.
 
-Import takes any file with those columns (in any order, extra columns ignored, ``#`` comment lines
-and blank lines skipped) and names the row and column of the first fault. Times are written with
-six decimals (1 us), angles with four (1e-4 degree).
+Import takes any file with those columns (in any order, extra columns ignored, quoted fields as in
+any CSV, ``#`` comment lines and blank lines skipped) and names the row and column of the first fault:
+a row with more or fewer fields than the header, a value that is not a number, an angle outside
++-720 degrees (radians or raw counts, not degrees), time not increasing. A file separated by ``;``
+(a comma-decimal locale's export) is named as such. Times are written with six decimals (1 us), angles
+with four (1e-4 degree).
+
+A left hand's side travels in a comment line before the header, ``# hand: left`` (``# hand: right`` is
+read too); a file without one (a right hand, or another tool's file) is read as a right hand.
 """
 
 from __future__ import annotations
 
+import csv
 import os
 from pathlib import Path
 
@@ -18,12 +25,17 @@ from glove_io.skeleton import CHANNEL_NAMES, N_JOINTS
 
 TIME_COLUMN = "time_s"
 HEADER: tuple[str, ...] = (TIME_COLUMN, *CHANNEL_NAMES)
+#: |angle| above this is not degrees of a hand (radians would be tiny, raw sensor counts huge)
+ANGLE_LIMIT_DEG = 720.0
+_SIDE_PREFIX = "# hand:"
 
 
 def write_csv(path: str | os.PathLike, motion: HandMotion) -> None:
     table = np.column_stack([motion.times, motion.flat])
     fmt = ["%.6f"] + ["%.4f"] * len(CHANNEL_NAMES)
     with open(path, "w", newline="") as f:
+        if motion.left_hand:  # a right hand (the default) keeps the header-first file other tools expect
+            f.write(f"{_SIDE_PREFIX} left\n")
         f.write(",".join(HEADER) + "\n")
         np.savetxt(f, table, fmt=fmt, delimiter=",")
 
@@ -37,29 +49,54 @@ def read_csv(path: str | os.PathLike) -> HandMotion:
         raise BadRecording(f"{path}: cannot open: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:
         raise BadRecording(f"{path}: not a text CSV file (byte {exc.start} is not UTF-8)") from None
-    lines = [(n, line) for n, line in enumerate(text.splitlines(), start=1)
+    all_lines = text.splitlines()
+    left_hand = _side(path, all_lines)
+    lines = [(n, line) for n, line in enumerate(all_lines, start=1)
              if line.strip() and not line.lstrip().startswith("#")]
     if not lines:
         raise BadRecording(f"{path}: empty file; expected a header row {TIME_COLUMN},{CHANNEL_NAMES[0]},...")
     header_line, header_text = lines[0]
-    columns = _column_map(path, header_line, [c.strip() for c in header_text.split(",")])
+    names = [c.strip() for c in next(csv.reader([header_text]))]
+    if len(names) == 1 and ";" in header_text:
+        raise BadRecording(f"{path}: line {header_line}: the fields are separated by ';' (a comma-decimal "
+                           "export?); expected ',' between fields and '.' as the decimal point")
+    columns = _column_map(path, header_line, names)
     rows = lines[1:]
     if not rows:
         raise BadRecording(f"{path}: header but no data rows")
-    names = [c.strip() for c in header_text.split(",")]
     table = _parse_rows(path, rows, names, [columns[name] for name in HEADER])
     bad = ~np.isfinite(table)
     if bad.any():
         r, c = np.argwhere(bad)[0]
         raise BadRecording(f"{path}: row {r + 1} (line {rows[r][0]}), column {HEADER[c]}: "
                            f"{table[r, c]} is not a finite number")
+    angles = table[:, 1:]
+    wild = np.abs(angles) > ANGLE_LIMIT_DEG
+    if wild.any():
+        r, c = np.argwhere(wild)[0]
+        raise BadRecording(f"{path}: row {r + 1} (line {rows[r][0]}), column {HEADER[c + 1]}: "
+                           f"{angles[r, c]:g} is outside +-{ANGLE_LIMIT_DEG:g} (angles must be in degrees)")
     times = table[:, 0]
     steps = np.diff(times)
     if (steps <= 0).any():
         r = int(np.argmax(steps <= 0)) + 1
         raise BadRecording(f"{path}: row {r + 1} (line {rows[r][0]}): {TIME_COLUMN} {times[r]:.6f} is not "
                            f"after the previous row's {times[r - 1]:.6f} (time must increase)")
-    return HandMotion(times, table[:, 1:].reshape(-1, N_JOINTS, 3), meta={"source": str(path)})
+    return HandMotion(times, angles.reshape(-1, N_JOINTS, 3), left_hand, meta={"source": str(path)})
+
+
+def _side(path: Path, lines: list[str]) -> bool:
+    """Whether the file's ``# hand:`` comment says left (no comment: right)."""
+    for n, line in enumerate(lines, start=1):
+        stripped = line.strip()
+        if stripped and not stripped.startswith("#"):
+            return False  # the header: the side comes before it
+        if stripped.lower().startswith(_SIDE_PREFIX):
+            side = stripped[len(_SIDE_PREFIX):].strip().lower()
+            if side not in ("left", "right"):
+                raise BadRecording(f"{path}: line {n}: hand {side!r} must be left or right")
+            return side == "left"
+    return False
 
 
 def _column_map(path: Path, line: int, names: list[str]) -> dict[str, int]:
@@ -77,22 +114,24 @@ def _column_map(path: Path, line: int, names: list[str]) -> dict[str, int]:
 
 
 def _parse_rows(path: Path, rows: list[tuple[int, str]], names: list[str], wanted: list[int]) -> np.ndarray:
-    """The wanted columns as floats. Fast path: numpy parses the lot; on failure the first bad row
-    is found for the message."""
-    try:
-        return np.loadtxt([line for _, line in rows], delimiter=",", ndmin=2, dtype=np.float64,
-                          usecols=wanted)
-    except (ValueError, IndexError):
-        pass
-    for r, (line_no, line) in enumerate(rows, start=1):
-        fields = line.split(",")
+    """The wanted columns as floats. Fast path: numpy parses the lot (no quotes, every row as wide as
+    the header); otherwise the csv module splits each row and the first bad row is named."""
+    commas = len(names) - 1
+    texts = [line for _, line in rows]
+    if not any('"' in line for line in texts) and all(line.count(",") == commas for line in texts):
+        try:
+            return np.loadtxt(texts, delimiter=",", ndmin=2, dtype=np.float64, usecols=wanted)
+        except (ValueError, IndexError):
+            pass
+    table = np.empty((len(rows), len(wanted)), dtype=np.float64)
+    for r, ((line_no, _), fields) in enumerate(zip(rows, csv.reader(texts), strict=True), start=1):
         if len(fields) != len(names):
             raise BadRecording(f"{path}: row {r} (line {line_no}) has {len(fields)} fields; "
                                f"the header has {len(names)}")
-        for column in wanted:
+        for j, column in enumerate(wanted):
             try:
-                float(fields[column])
+                table[r - 1, j] = float(fields[column])
             except ValueError:
                 raise BadRecording(f"{path}: row {r} (line {line_no}), column {names[column]}: "
                                    f"{fields[column].strip()!r} is not a number") from None
-    raise BadRecording(f"{path}: cannot parse the rows as numbers")
+    return table
