@@ -117,7 +117,7 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
         raise BadInput("no training data: --no-synthetic was given and neither --corpus nor --labels")
     present = sorted({str(m.meta.get("emotion")) for m in motions})
     if len(present) < 2:
-        raise BadInput(f"the training data holds one emotion only ({present[0]}); a transfer needs at least two")
+        raise BadInput(f"the training data holds one emotion only ({present[0]}); a transfer needs two")
     codec = make_codec(motions, args.k, layout, setup.norm_mode, setup.margin)
     data = build_dataset(motions, codec, EMOTIONS, progress=progress)
     config = setup_config(args.setup, image_shape=tuple(data.images.shape[1:]), **overrides).config
