@@ -11,7 +11,8 @@ adjacent keys. The error is the sum of squared Euclidean distances over all fram
 Why linear and not the spline the motion is finally rebuilt with: the linear error is a sum of independent
 per-segment costs (each segment only sees its two end keys), which is what makes an *exact* dynamic
 programme possible; a spline's value between two keys depends on further keys, so no DP is exact for it.
-The spline error is used where it belongs, to choose k (:mod:`realtime.kselect`). Greedy and optimal are
+:mod:`realtime.kselect` chooses k with this same error by default (a spline's error, which no selection
+minimises, can rise with k; it is there on request). Greedy and optimal are
 scored with this same E, so "optimal <= greedy" is a statement about one number
 (:func:`interpolation_error` computes it directly, without the prefix-sum algebra).
 

@@ -1,8 +1,12 @@
 """Choosing the keyframe count k per motion type by spline reconstruction error (paper §3.2).
 
-For one motion and one k: select k keyframes (:mod:`realtime.keyframes`), rebuild the motion with the
-codec's spline (:mod:`realtime.reconstruct`, PCHIP by default) at the motion's own frame times, and take
-the RMS error over all frames and channels (degrees for the hand; the motion's units otherwise). Averaged
+For one motion and one k: select k keyframes (:mod:`realtime.keyframes`), rebuild the motion through
+them at the motion's own frame times, and take the RMS error over all frames and channels (degrees for
+the hand; the motion's units otherwise). By default the motion is rebuilt with the interpolant the
+selection itself minimises (linear between keys, ``keyframes.interpolation_error``): the figure is then
+the selection's own objective, so with the optimal method it never rises with k (a set of k keys is
+also a set of k + 1 keys with one key added). Another spline (``spline="pchip"``, the codec's) measures
+what the codec rebuilds, but no selection is optimal for it, and its error can rise with k. Averaged
 per motion type this gives the error curve against k; the chosen k is the smallest whose mean error is
 at most ``tolerance`` (default 1 degree RMS, a few times the glove's sensor noise, below which added
 keyframes mostly fit noise). The paper's figure for the hand is 9; 13, 20, 13 for knocking, throwing and
@@ -18,9 +22,11 @@ import numpy as np
 
 from realtime.angles import unwrap_degrees
 from realtime.keyframes import select_keyframes
-from realtime.reconstruct import DEFAULT_SPLINE, spline_through
+from realtime.reconstruct import spline_through
 
 DEFAULT_TOLERANCE = 1.0
+#: the reconstruction the error is measured with: the selection's own objective (see the docstring)
+SELECTION_MEASURE = "linear"
 OVERALL = "all"
 
 
@@ -29,7 +35,7 @@ def reconstruction_error(
     values: np.ndarray,
     k: int,
     method: str = "optimal",
-    spline: str = DEFAULT_SPLINE,
+    spline: str = SELECTION_MEASURE,
     angular: bool = True,
 ) -> float:
     """RMS over frames and channels between ``values`` (N, ...) and the spline through its k keyframes."""
@@ -68,7 +74,7 @@ class KTable:
         rule = "|---:|" + "---:|" * len(self.groups)
         rows = [f"| {k} | " + " | ".join(f"{e:.2f}" for e in self.errors[:, j]) + " |"
                 for j, k in enumerate(self.ks)]
-        chosen = "| **k chosen** | " + " | ".join(f"**{self._chosen_text(g)}**" for g in self.groups) + " |"
+        chosen = "| **k chosen** | " + " | ".join(f"**{self.chosen_text(g)}**" for g in self.groups) + " |"
         count = "| gestures | " + " | ".join(str(self.counts[g]) for g in self.groups) + " |"
         note = (f"RMS reconstruction error ({unit}) over all frames and channels; k chosen = smallest k with "
                 f"mean error <= {self.tolerance:g} {unit}; a trailing * marks a type that does not reach it "
@@ -80,7 +86,8 @@ class KTable:
         i = self.groups.index(group)
         return bool(self.errors[i, self.ks.index(self.chosen[group])] <= self.tolerance)
 
-    def _chosen_text(self, group: str) -> str:
+    def chosen_text(self, group: str) -> str:
+        """The k chosen for ``group``, with a trailing * when it does not meet the tolerance."""
         return f"{self.chosen[group]}" + ("" if self.reached(group) else "*")
 
 
@@ -89,7 +96,7 @@ def error_table(
     ks: Iterable[int],
     tolerance: float = DEFAULT_TOLERANCE,
     method: str = "optimal",
-    spline: str = DEFAULT_SPLINE,
+    spline: str = SELECTION_MEASURE,
     angular: bool = True,
 ) -> KTable:
     """Error against k for motions given as (motion type, times (N,), values (N, ...)); adds an "all" row."""
