@@ -47,16 +47,19 @@ class BinaryNoise:
     """Garbage bytes before some frames and a damaged copy of chosen frames (binary stream).
 
     Noise never contains the sync word unless ``false_syncs`` is set, in which case every
-    ``false_syncs``-th burst carries one, so that tests can count CRC failures exactly.
+    ``false_syncs``-th burst carries one, so that tests can count CRC failures exactly. Garbage
+    without a sync word is skipped silently by a decoder (it only counts the bytes), so a visible
+    demonstration needs false syncs or damaged frames (``corrupt_every``).
     """
 
     def __init__(self, seed: int = 0, noise_every: int = 3, max_noise: int = 40,
-                 corrupt_indices: Iterable[int] = (), false_syncs: int = 0) -> None:
+                 corrupt_indices: Iterable[int] = (), false_syncs: int = 0, corrupt_every: int = 0) -> None:
         self._rng = np.random.default_rng(seed)
         self.noise_every = noise_every
         self.max_noise = max_noise
         self.corrupt_indices = set(corrupt_indices)
         self.false_syncs = false_syncs
+        self.corrupt_every = corrupt_every  # also damage every n-th frame (0: only corrupt_indices)
         self.corrupted: list[int] = []  # frame indices whose bytes were damaged
         self.false_sync_count = 0
         self._bursts = 0
@@ -72,7 +75,8 @@ class BinaryNoise:
         return bytes(noise)
 
     def __call__(self, data: bytes, index: int) -> bytes:
-        if index in self.corrupt_indices:
+        if index in self.corrupt_indices or (self.corrupt_every and index % self.corrupt_every
+                                             == self.corrupt_every - 1):
             damaged = bytearray(data)
             damaged[20 + index % 100] ^= 0x40  # one flipped bit inside the angles: the CRC must catch it
             data = bytes(damaged)

@@ -13,16 +13,19 @@ import argparse
 import sys
 import time
 
+from glove_io.argtypes import non_negative_int, port, positive_float
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", required=True, metavar="URL",
                         help="frame source, e.g. sim://?action=crawling&emotion=neutral&rate=120")
     parser.add_argument("--pty", action="store_true", help="serve the binary protocol on a new pty")
-    parser.add_argument("--tcp", type=int, metavar="PORT", help="serve Senso JSON on 127.0.0.1:PORT")
-    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    parser.add_argument("--tcp", type=port, metavar="PORT", help="serve Senso JSON on 127.0.0.1:PORT")
+    parser.add_argument("--duration", type=positive_float, metavar="S", help="stop after S seconds")
     parser.add_argument("--noise", action="store_true",
-                        help="inject garbage bytes / junk lines and split packets (to demo resync)")
-    parser.add_argument("--seed", type=int, default=0, help="seed for --noise")
+                        help="inject garbage bytes, false sync words and damaged frames (pty; the reader "
+                             "counts CRC errors) / junk lines and split packets (tcp), to demo resync")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="seed for --noise")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -32,13 +35,14 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.pty and args.tcp is None:
         raise BadInput("nothing to serve on: give --pty and/or --tcp PORT")
-    if args.tcp is not None and not 0 <= args.tcp < 65536:
-        raise BadInput(f"--tcp {args.tcp}: port out of range 0..65535")
     device = open_device(args.device)
     sinks = []
     try:
         if args.pty:
-            pty = PtySink(BinaryNoise(args.seed) if args.noise else None)
+            # garbage alone is skipped without a count; false sync words and a damaged frame every 50
+            # make the reader's CRC error count move, as a noisy line would
+            noise = BinaryNoise(args.seed, false_syncs=4, corrupt_every=50) if args.noise else None
+            pty = PtySink(noise)
             sinks.append(pty)
             print(f"pty: {pty.path}  (serial://{pty.path}?protocol=binary)", flush=True)
         if args.tcp is not None:

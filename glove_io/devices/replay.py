@@ -19,6 +19,10 @@ from glove_io.frame import Frame
 from glove_io.motion import HandMotion
 
 
+#: the options a replay:// URL takes (any other is refused, as sim:// does)
+OPTIONS = ("speed", "batch")
+
+
 class ReplayDevice(Device):
     def __init__(self, path: str, speed: float = 1.0, batch: int = 256, url: str = "") -> None:
         if speed < 0:
@@ -116,4 +120,7 @@ def open_replay_device(url: DeviceURL) -> ReplayDevice:
     """Factory for ``DEVICE_SCHEMES['replay']``; the file is read at ``open()``."""
     if not url.target:
         raise BadURL(f"{url.text}: no file; expected replay://path/to/file.mcap?speed=1")
+    unknown = sorted(set(url.params) - set(OPTIONS))
+    if unknown:
+        raise BadURL(f"{url.text}: unknown option {unknown[0]!r}; expected: {', '.join(OPTIONS)}")
     return ReplayDevice(url.target, url.get_float("speed", 1.0), url.get_int("batch", 256), url.text)
