@@ -21,6 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="save a screenshot of the window after --after seconds, then quit")
     parser.add_argument("--after", metavar="S", type=float, default=6.0,
                         help="seconds before the screenshot (default 6)")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing screenshot file")
 
 
 def check_arguments(args: argparse.Namespace) -> None:
@@ -32,11 +33,9 @@ def check_arguments(args: argparse.Namespace) -> None:
     if args.model is not None and not Path(args.model).is_file():
         raise BadInput(f"{args.model}: model file not found")
     if args.screenshot is not None:
-        target = Path(args.screenshot)
-        if target.suffix.lower() != ".png":
-            raise BadInput(f"{args.screenshot}: the screenshot must be a .png file")
-        if not target.parent.is_dir():
-            raise BadInput(f"{args.screenshot}: folder {target.parent} does not exist")
+        from emoglove.paths import output_file
+
+        args.screenshot = str(output_file(args.screenshot, overwrite=args.overwrite, suffixes=(".png",)))
         if args.after <= 0:
             raise BadInput(f"--after {args.after}: must be a positive number of seconds")
     on_x_or_wayland = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")

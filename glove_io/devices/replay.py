@@ -18,7 +18,6 @@ from glove_io.errors import BadInput, BadURL, DeviceOpenError
 from glove_io.frame import Frame
 from glove_io.motion import HandMotion
 
-
 #: the options a replay:// URL takes (any other is refused, as sim:// does)
 OPTIONS = ("speed", "batch")
 

@@ -6,6 +6,7 @@ import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from gui_images import VIEW_BACKGROUND, image_rgb, pixels_near, rgb255
@@ -14,11 +15,14 @@ from emoglove.cli import main
 from gui.app import LIVE_COLOUR, PASS_THROUGH_COLOUR
 from gui.emotion_panel import EMOTION_COLOURS
 
+SHIPPED_SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "img" / "gui.png"
+
 
 @pytest.mark.parametrize("argv, fault", [
     (["gui", "--device", "bogus://x"], "unknown device scheme"),
-    (["gui", "--screenshot", "shot.jpg"], "must be a .png"),
-    (["gui", "--screenshot", "no/such/folder/shot.png"], "does not exist"),
+    (["gui", "--screenshot", "shot.jpg"], "expected one of: .png"),
+    (["gui", "--screenshot", "README.md"], "expected one of: .png"),
+    (["gui", "--screenshot", str(SHIPPED_SCREENSHOT)], "already exists; give --overwrite"),
     (["gui", "--screenshot", "shot.png", "--after", "0"], "positive"),
     (["gui", "--model", "missing.onnx"], "model file not found"),
 ])
