@@ -131,17 +131,19 @@ def _transfer(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     from realtime.body.transfer import DEFAULT_BODY_MODEL
-    from training.body import train_and_export
 
-    cfg = _config(args)
+    # every check before torch is imported (by training.body), so a refusal is immediate
     out = output_file(args.out or DEFAULT_BODY_MODEL, overwrite=args.overwrite, suffixes=(".onnx",),
                       inputs=[args.adversarial] if args.adversarial else ())
-    kwargs = {"out": out}
     if args.adversarial and not Path(args.adversarial).is_file():
         from glove_io.errors import BadInput
 
         raise BadInput(f"{args.adversarial}: no such model file")
-    path, model = train_and_export(_dataset(args), config=cfg, adversarial=args.adversarial, **kwargs)
+    dataset = _dataset(args)
+    from training.body import train_and_export
+
+    cfg = _config(args)
+    path, model = train_and_export(dataset, config=cfg, adversarial=args.adversarial, out=out)
     ks = ", ".join(f"{c} {v['k']}" for c, v in model.k_table.items())
     print(f"wrote {path} ({model.n_samples} windows, k per content: {ks}; image {model.codec.image_shape}; "
           f"{model.seconds:.0f} s)")
@@ -151,15 +153,16 @@ def _train(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     from glove_io.errors import BadInput
     from realtime.body.clips import load_dataset
-    from training.body import evaluate_body, labelled_clips
 
-    cfg = _config(args)
     if args.out:
         output_file(args.out, overwrite=args.overwrite, suffixes=(".json",))
     if args.cache:
         from emoglove.paths import output_folder
 
         output_folder(args.cache, create=False)
+    from training.body import evaluate_body, labelled_clips
+
+    cfg = _config(args)
     clips = load_dataset(_dataset(args))
     known = sorted({c.content for c in labelled_clips(clips)})
     contents = args.contents.split(",") if args.contents else known
