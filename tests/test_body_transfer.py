@@ -185,4 +185,4 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path: Path) -> None:
     res = _cli("transfer", str(broken), "--to", "angry", "--out", str(tmp_path / "x.bvh"))
     assert res.returncode == 2 and "broken.bvh" in res.stderr and len(res.stderr.splitlines()) == 1
     res = _cli("transfer", str(WALK), "--to", "angry", "--out", str(tmp_path / "x.txt"))
-    assert res.returncode == 2 and "unknown output type" in res.stderr
+    assert res.returncode == 2 and "unknown file type" in res.stderr
