@@ -72,10 +72,8 @@ def corpus_motions(directory: str | Path) -> list[HandMotion]:
     return out
 
 
-def labelled_recordings(label_file: str | Path) -> list[HandMotion]:
-    """Gestures named in a label CSV (``file,emotion[,action,start_s,end_s,pair]``); BadInput on a bad row."""
-    from glove_io.recording import load_motion
-
+def read_label_rows(label_file: str | Path) -> list[dict[str, str]]:
+    """The rows of a label CSV, its header checked (cheap: no recording is opened); BadInput if unusable."""
     label_file = Path(label_file)
     if not label_file.is_file():
         raise BadInput(f"{label_file}: label file not found")
@@ -96,6 +94,15 @@ def labelled_recordings(label_file: str | Path) -> list[HandMotion]:
                        f"{','.join(header)}); expected at least the columns file,emotion")
     if not rows:
         raise BadInput(f"{label_file}: a header but no rows; add one row per labelled gesture")
+    return rows
+
+
+def labelled_recordings(label_file: str | Path) -> list[HandMotion]:
+    """Gestures named in a label CSV (``file,emotion[,action,start_s,end_s,pair]``); BadInput on a bad row."""
+    from glove_io.recording import load_motion
+
+    label_file = Path(label_file)
+    rows = read_label_rows(label_file)
     cache: dict[Path, HandMotion] = {}
     out = []
     whole: list[str] = []  # rows without start_s/end_s: the whole recording is one gesture

@@ -24,6 +24,7 @@ def run(args: argparse.Namespace) -> int:
     for path in (args.out.with_suffix(".log.csv"), args.out.with_suffix(".train.json"), args.out):
         output_file(path, inputs=inputs, overwrite=args.overwrite,
                     suffixes=(".onnx",) if path == args.out else None)
+    _check_data(args)
     if args.nproc > 1:
         from training.ddp import launch
 
@@ -34,6 +35,21 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {outcome.model} in {outcome.seconds:.0f} s; losses in {outcome.log}, "
           f"summary in {outcome.summary}")
     return 0
+
+
+def _check_data(args: argparse.Namespace) -> None:
+    """What can be told about the training data before torch is imported: label files' headers, and
+    data of one emotion only when nothing else is given."""
+    from glove_io.errors import BadInput
+    from training.data import read_label_rows
+
+    emotions = {(row.get("emotion") or "").strip() for f in args.labels for row in read_label_rows(f)}
+    if args.no_synthetic and not args.corpus:
+        if not args.labels:
+            raise BadInput("no training data: --no-synthetic was given and neither --corpus nor --labels")
+        if len(emotions) < 2:
+            raise BadInput(f"the training data holds one emotion only ({', '.join(sorted(emotions))}); "
+                           "a transfer needs two")
 
 
 def _rebuild_argv(args: argparse.Namespace) -> list[str]:
