@@ -12,6 +12,7 @@ import argparse
 import importlib
 import logging
 import sys
+from typing import NoReturn
 
 from emoglove.logs import LONG_RUNNING, setup_logging
 from glove_io.errors import BadInput
@@ -37,8 +38,19 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line on stderr (``emoglove CMD: error: ...; see --help``), exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+#: what to install for a missing optional module (the pyproject extras)
+EXTRAS = {"torch": "train", "onnx": "train", "onnxscript": "train", "bvhio": "dev"}
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="emoglove",
         description="Read a data glove, record sessions, and re-perform gestures with an emotion.",
     )
@@ -65,9 +77,30 @@ def _version() -> str:
         return "emoglove (source)"
 
 
+class _CommandFormatter(logging.Formatter):
+    """Library warnings as the CLI's own lines: ``emoglove CMD: warning: ...``."""
+
+    def __init__(self, command: str) -> None:
+        super().__init__()
+        self._command = command
+
+    def format(self, record: logging.LogRecord) -> str:
+        return f"emoglove {self._command}: {record.levelname.lower()}: {record.getMessage()}"
+
+
+def _log_to_stderr(command: str) -> None:
+    root = logging.getLogger()
+    if not root.handlers:  # a host program (or pytest) that set up logging keeps its own
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(_CommandFormatter(command))
+        root.addHandler(handler)
+        root.setLevel(logging.WARNING)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    _log_to_stderr(args.command)
     try:
         if args.command != "gui":  # the GUI sets up its own (a file in the user's log folder by default)
             setup_logging(getattr(args, "log_file", None))
@@ -75,6 +108,13 @@ def main(argv: list[str] | None = None) -> int:
     except BadInput as exc:
         log.info("%s: bad input: %s", args.command, exc)
         print(f"emoglove {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:
+        extra = EXTRAS.get((exc.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(f"emoglove {args.command}: error: this command needs {exc.name}, which is not installed: "
+              f"pip install 'emoglove[{extra}]'", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"emoglove {args.command}: interrupted", file=sys.stderr)

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 
+from emoglove.paths import add_overwrite_argument, device_inputs, output_file
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", required=True, metavar="URL",
@@ -28,6 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stream", action="append", default=[], metavar="URL",
                         help="stream live (repeatable): vmc://HOST:PORT[?hand=transferred|live] "
                              "(VMC over UDP, default port 39539) or lsl://[PREFIX] (Lab Streaming Layer)")
+    add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -39,8 +42,9 @@ def run(args: argparse.Namespace) -> int:
     args.strength = check_strength(args.strength)
     if args.duration is not None and args.duration <= 0:
         raise BadInput(f"--duration must be positive, got {args.duration}")
-    if args.out is not None and not str(args.out).lower().endswith(".mcap"):
-        raise BadInput(f"{args.out}: --out must be an .mcap file")
+    if args.out is not None:
+        args.out = str(output_file(args.out, inputs=device_inputs(args.device), overwrite=args.overwrite,
+                                   suffixes=(".mcap",)))
     import sys
 
     from realtime.outputs import open_hub

@@ -190,7 +190,7 @@ class MotionSink:
         elif self.ext == ".csv":
             from glove_io.recording.csv_io import CsvWriter
 
-            self._writer = CsvWriter(self.path)
+            self._writer = CsvWriter(self.path, self.left_hand)
 
     def close(self, meta: dict | None = None) -> MotionSummary:
         """Finish the file (``meta``: the complete metadata, e.g. known only at the end)."""
@@ -239,7 +239,10 @@ def save_motion(path: str | os.PathLike, motion: HandMotion, block: int = 4096) 
 def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False) -> MotionSummary:
     """Convert between .mcap, .csv and .bvh by extension, chunk by chunk (an MCAP input streams:
     memory does not grow with its length); returns what was written (``meta`` as
-    :func:`load_motion` gives it, so ``meta["truncated"]`` marks a recovered input)."""
+    :func:`load_motion` gives it, so ``meta["truncated"]`` marks a recovered input).
+
+    Whether ``dst`` may be written (not an existing file) is the caller's policy (the CLI's is
+    ``emoglove.paths``); the one thing refused here is writing over the input itself."""
     src, dst = Path(src), Path(dst)
     _extension(dst)  # fail before reading a large input
     if src.resolve() == dst.resolve():
