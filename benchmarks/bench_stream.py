@@ -14,6 +14,8 @@ and to LSL outlets (no consumer).
 - ``stream_hook_entry_ms_p99``: per frame, host arrival -> the pipeline handing it to the hook (waking
   the pipeline thread, segmenting, rendering; for frames that arrive while a gesture is transferred, that
   wait too): the part of ``stream_latency_ms_p99`` that is the pipeline's, not the streaming's.
+- ``stream_added_ms_p99`` (p50): per frame, the hook's entry -> its bundle handed to the socket: what
+  streaming adds (converting, encoding, sending it and the frames before it in its block, plus LSL).
 - ``stream_cpu_ms_per_frame``: CPU time of the pipeline thread inside the streaming hook (VMC and LSL),
   per frame: the streaming's own work, whatever else the machine runs.
 - ``stream_end_to_ready_ms_p99`` vs ``nostream_end_to_ready_ms_p99``: the pipeline's gesture end (closing
@@ -105,15 +107,19 @@ def _run(transfer, angles: np.ndarray, stream: bool) -> dict:
     out = {"end_to_ready_ms_p99": stats.end_to_ready_ms_p99, "gestures": stats.gestures,
            "frames": stats.frames_processed,
            "hook_cpu_ms_per_frame": cpu[0] / 1e6 / max(1, stats.frames_processed),
-           "entry_ms_p99": float(np.percentile(np.concatenate(entry), 99)) if entry else 0.0}
+           "entry_ms": np.concatenate(entry) if entry else np.zeros(1)}
+    out["entry_ms_p99"] = float(np.percentile(out["entry_ms"], 99))
     if stream:
         vmc, lsl = hub.outputs
         receiver.close()
-        lat = np.array(vmc._latencies)
+        lat = np.array(vmc._latencies)  # the newest frames' (a bounded window), in order
+        added = lat - out["entry_ms"][-len(lat):]  # per frame: the hook's entry -> its bundle sent
         from pythonosc.osc_bundle import OscBundle
 
         out.update(latency_ms_p99=float(np.percentile(lat, 99)), latency_ms_p50=float(np.percentile(lat, 50)),
-                   latency_ms_max=float(lat.max()), bundles=vmc.stats().packets, received=receiver.count,
+                   latency_ms_max=float(lat.max()), added_ms_p99=float(np.percentile(added, 99)),
+                   added_ms_p50=float(np.percentile(added, 50)), bundles=vmc.stats().packets,
+                   received=receiver.count,
                    bundles_per_s=vmc.stats().packets / wall,
                    bones=sum(m.address == "/VMC/Ext/Bone/Pos" for m in OscBundle(receiver.last)),
                    lsl_latency_ms_p99=lsl.stats().latency_ms_p99,
@@ -146,6 +152,7 @@ def bench(seconds: float = SECONDS) -> dict:
         - (off["end_to_ready_ms_p99"] + off_again["end_to_ready_ms_p99"]) / 2,
         "stream_cpu_ms_per_frame": on["hook_cpu_ms_per_frame"],
         "stream_hook_entry_ms_p99": on["entry_ms_p99"],
+        "stream_added_ms_p99": on["added_ms_p99"], "stream_added_ms_p50": on["added_ms_p50"],
         "stream_gestures": on["gestures"],
     }
 
