@@ -137,7 +137,7 @@ def test_bad_inputs(codec: BodyCodec) -> None:
     bt = BodyTransfer(codec, lambda im, c: im)
     with pytest.raises(BadInput, match="unknown emotion"):
         bt.transfer(read_bvh(WALK), "fearful")
-    with pytest.raises(BadInput, match="lacks joint"):
+    with pytest.raises(BadInput, match="cannot map the skeleton"):
         bt.transfer(read_bvh(FIXTURES / "xyz_arm.bvh"), "angry", where="xyz_arm.bvh")
 
 

@@ -1,6 +1,6 @@
 """Full-body emotion transfer on BVH (paper §3.1.2, §4.2.3): transfer, train, evaluate.
 
-  emoglove body transfer IN.bvh --to EMOTION --out OUT.bvh|.npz|.csv [--strength F] [--model M.onnx]
+  emoglove body transfer IN.bvh|DIR --to EMOTION --out OUT.bvh|.npz|.csv|DIR [--strength F] [--model M.onnx]
   emoglove body train [--dataset DIR] [--out M.onnx] [--iterations N] [--seed S] [--paper]
                       [--adversarial A.onnx]
   emoglove body evaluate [--dataset DIR] [--contents walk,bow] [--iterations N] [--json] [--out R.json]
@@ -21,13 +21,17 @@ from pathlib import Path
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter  # keep the usage lines above as written
     sub = parser.add_subparsers(dest="body_command", metavar="SUBCOMMAND", required=True)
-    t = sub.add_parser("transfer", help="re-perform a BVH clip with an emotion",
-                       description="Re-perform IN.bvh with EMOTION on its own skeleton; OUT by extension: "
-                                   ".bvh (rotations by IK), .npz or .csv (joint positions).")
-    t.add_argument("input", metavar="IN.bvh")
+    t = sub.add_parser("transfer", help="re-perform a BVH clip (or a folder of them) with an emotion",
+                       description="Re-perform IN.bvh with EMOTION on its own skeleton (the training "
+                                   "skeleton, Mixamo, CMU, SMPL/SMPL-X, Rokoko, Xsens: recognised by joint "
+                                   "names); OUT by extension: .bvh (the input's skeleton), .npz or .csv "
+                                   "(joint positions). IN a folder: every .bvh in it to the same name in "
+                                   "the folder OUT.")
+    t.add_argument("input", metavar="IN.bvh|DIR")
     t.add_argument("--to", required=True, dest="emotion", metavar="EMOTION",
                    help="angry, happy, neutral or sad")
-    t.add_argument("--out", required=True, metavar="OUT", help="output .bvh, .npz or .csv")
+    t.add_argument("--out", required=True, metavar="OUT",
+                   help="output .bvh, .npz or .csv (a folder when IN is one)")
     t.add_argument("--strength", type=float, default=1.0, metavar="F",
                    help="emotion strength 0..1 (default 1)")
     t.add_argument("--model", default=None, metavar="M.onnx", help="body model (default: the shipped one)")
@@ -94,35 +98,45 @@ def _dataset(args: argparse.Namespace) -> Path:
 
 
 def _transfer(args: argparse.Namespace) -> int:
-    from glove_io.bvh import read_bvh
+    from glove_io.bvh import forward_kinematics
     from glove_io.errors import BadInput
     from glove_io.labels import check_emotion, check_strength
     from realtime.body.clips import BODY_EMOTIONS
     from realtime.body.metrics import mean_joint_speed
-    from realtime.body.output import OUTPUT_SUFFIXES, write_result
+    from realtime.body.output import OUTPUT_SUFFIXES, transfer_body_file, transfer_body_folder
     from realtime.body.transfer import BodyTransfer
 
     check_emotion(args.emotion, BODY_EMOTIONS)
     check_strength(args.strength)
-    out = Path(args.out)
+    source, out = Path(args.input), Path(args.out)
+    if not source.exists():
+        raise BadInput(f"{source}: no such file or folder")
+    if source.is_dir():
+        if out.exists() and not out.is_dir():
+            raise BadInput(f"{out}: IN is a folder, so OUT must be a folder too")
+        model = BodyTransfer.from_onnx(args.model)
+        written, failures = transfer_body_folder(source, out, args.emotion, args.strength, model)
+        for line in failures:
+            print(f"emoglove body transfer: skipped: {line}", file=sys.stderr)
+        print(f"transferred {len(written)} file(s) to {args.emotion} in {out}")
+        if failures:
+            total = len(written) + len(failures)
+            raise BadInput(f"{len(failures)} of {total} files in {source} could not be transferred "
+                           f"(first: {failures[0]})")
+        return 0
     if out.suffix.lower() not in OUTPUT_SUFFIXES:
         raise BadInput(f"{out}: unknown output type; expected {', '.join(OUTPUT_SUFFIXES)}")
-    source = Path(args.input)
-    if not source.is_file():
-        raise BadInput(f"{source}: no such file")
-    motion = read_bvh(source)
     model = BodyTransfer.from_onnx(args.model)
-    result = model.transfer(motion, args.emotion, args.strength, where=str(source))
-    write_result(out, result)
-    from glove_io.bvh import forward_kinematics
-
+    result = transfer_body_file(source, out, args.emotion, args.strength, model)
+    motion = result.skeleton.motion
     j = result.body_joints
     v_in = mean_joint_speed(forward_kinematics(motion)[0][:, j], motion.frame_time)
     v_out = mean_joint_speed(result.positions[:, j], motion.frame_time)
+    mapped = "" if result.skeleton.naming == "model" else ", skeleton mapped onto the model's joints"
     print(f"{source.name} -> {out} ({args.emotion}, strength {args.strength:g}): "
           f"{motion.n_frames} -> {len(result.positions)} frames, {motion.duration:.2f} s -> "
           f"{result.motion.duration:.2f} s, mean joint speed {v_in:.1f} -> {v_out:.1f} units/s, "
-          f"skeleton fit {result.skeleton_fit_error:.2f} units")
+          f"skeleton fit {result.skeleton_fit_error:.2f} cm{mapped}")
     return 0
 
 

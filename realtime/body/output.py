@@ -1,10 +1,10 @@
 """Writing a transferred body clip: BVH on the input skeleton, or joint positions as .npz / .csv.
 
-- ``.bvh``: the IK result (:mod:`realtime.body.ik`), loadable by any BVH reader, the input's joint names,
-  offsets and channel orders.
-- ``.npz``: ``positions`` (F, J, 3) (FK of the BVH, file units), ``raw_positions`` (F, J, 3) (the
-  network's, before the skeleton fit), ``joint_names``, ``parents``, ``frame_time``, ``source_frames``,
-  ``emotion``, ``attribution``.
+- ``.bvh``: the written-back motion (:mod:`realtime.body.skeletons`), loadable by any BVH reader, the
+  input's joint names, offsets and channel orders.
+- ``.npz``: ``positions`` (F, J, 3) (FK of the BVH, file units), ``model_positions`` (F, M, 3) (the
+  network's, on the model's joints and in its units, cm) with ``model_joint_names``, ``joint_names``,
+  ``parents``, ``frame_time``, ``source_frames``, ``emotion``, ``attribution``.
 - ``.csv``: header ``time_s,<joint>_x,<joint>_y,<joint>_z,...`` (joints in file order), one row per frame,
   positions of the BVH.
 """
@@ -18,7 +18,7 @@ import numpy as np
 from glove_io.bvh import write_bvh
 from glove_io.errors import BadInput
 from realtime.body.clips import DATASET_ATTRIBUTION
-from realtime.body.transfer import BodyTransferResult
+from realtime.body.transfer import BodyTransfer, BodyTransferResult
 
 OUTPUT_SUFFIXES = (".bvh", ".npz", ".csv")
 
@@ -37,7 +37,8 @@ def write_result(path: str | Path, result: BodyTransferResult) -> Path:
         return write_bvh(p, m)
     if suffix == ".npz":
         np.savez_compressed(
-            p, positions=result.positions, raw_positions=result.raw_positions,
+            p, positions=result.positions, model_positions=result.model_positions,
+            model_joint_names=np.array(result.skeleton.model_joints),
             joint_names=np.array(m.names), parents=np.array(m.parents), frame_time=m.frame_time,
             source_frames=result.source_frames, emotion=result.emotion, attribution=DATASET_ATTRIBUTION,
         )
@@ -46,3 +47,55 @@ def write_result(path: str | Path, result: BodyTransferResult) -> Path:
     table = np.column_stack([result.times, result.positions.reshape(len(result.positions), -1)])
     np.savetxt(p, table, delimiter=",", header=",".join(header), comments="", fmt="%.6g")
     return p
+
+
+#: A take with more windows than this (about 20 s at 30 fps) shows a progress bar while it transfers.
+LONG_TAKE_WINDOWS = 20
+
+
+def transfer_body_file(source: str | Path, target: str | Path, emotion: str, strength: float,
+                       model: BodyTransfer, progress: bool = True) -> BodyTransferResult:
+    """Read ``source`` (BVH), transfer it, write ``target`` (by extension); a bar on long takes."""
+    from tqdm import tqdm
+
+    from glove_io.bvh import read_bvh
+    from realtime.body.transfer import split_windows
+
+    source, target = Path(source), Path(target)
+    if target.suffix.lower() not in OUTPUT_SUFFIXES:
+        raise BadInput(f"{target}: unknown output type; expected {', '.join(OUTPUT_SUFFIXES)}")
+    if not source.is_file():
+        raise BadInput(f"{source}: no such file")
+    motion = read_bvh(source)
+    windows = len(split_windows(motion.n_frames))
+    with tqdm(total=3 * windows, desc=f"{source.name} to {emotion}", unit="window", leave=False,
+              disable=not progress or windows <= LONG_TAKE_WINDOWS) as bar:
+        def step(done: int, total: int) -> None:
+            bar.update(done - bar.n)
+
+        result = model.transfer(motion, emotion, strength, where=str(source), progress=step)
+    write_result(target, result)
+    return result
+
+
+def transfer_body_folder(in_dir: str | Path, out_dir: str | Path, emotion: str, strength: float,
+                         model: BodyTransfer, progress: bool = True) -> tuple[list[Path], list[str]]:
+    """Every ``.bvh`` directly in ``in_dir`` to the same name in ``out_dir``; returns (written, failures).
+
+    A file that cannot be transferred does not stop the others: its one-line error is in ``failures``.
+    """
+    from tqdm import tqdm
+
+    files = sorted(p for p in Path(in_dir).iterdir() if p.is_file() and p.suffix.lower() == ".bvh")
+    if not files:
+        raise BadInput(f"{in_dir}: no .bvh files to transfer")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written, failures = [], []
+    for path in tqdm(files, desc=f"body transfer to {emotion}", unit="file", disable=not progress):
+        try:
+            transfer_body_file(path, out_dir / path.name, emotion, strength, model, progress)
+            written.append(out_dir / path.name)
+        except BadInput as exc:
+            failures.append(str(exc))
+    return written, failures

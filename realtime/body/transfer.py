@@ -2,7 +2,8 @@
 
 Steps (:meth:`BodyTransfer.transfer`):
 
-1. FK positions of the input; the model's joints (its codec's ``joint_names``) must all be in the file.
+1. FK positions of the input, mapped onto the model's joints (:mod:`realtime.body.skeletons`: Mixamo,
+   CMU, SMPL/SMPL-X, Rokoko, Xsens and the training skeleton are recognised by their joint names).
 2. The clip is cut into consecutive windows of about ``window_frames`` frames (1 s at 30 fps; adjacent
    windows share their boundary frame; a clip up to 1.5 windows long is one window), each keyframed
    (``k`` from the model) and encoded as an image in its own window frame (:mod:`representation`).
@@ -19,8 +20,10 @@ Steps (:meth:`BodyTransfer.transfer`):
    and the pose jump at the boundary is faded out over the next window's keys. One spline
    (``realtime.reconstruct``) through all keys gives positions at the input's frame rate.
 5. Output frame -> input frame by the key correspondence (key i of output window n is key i of input
-   window n), which lets :func:`realtime.body.ik.fit_skeleton` take twist and placement nodes from the
-   matching input frame and write the output BVH on the input's skeleton.
+   window n). The input's own keys, splined the same way at the matching input time, are the
+   reference: :meth:`realtime.body.skeletons.SkeletonMap.write_back` turns the input skeleton, sampled
+   at that time, by the rotations that take the reference's bones to the network's, so the output BVH
+   is the input's skeleton, rest pose and channel order, its other joints passed through.
 """
 
 from __future__ import annotations
@@ -35,7 +38,6 @@ from glove_io.bvh import BvhMotion, forward_kinematics
 from glove_io.errors import BadInput, BadModel
 from glove_io.labels import check_emotion
 from realtime.body.clips import BODY_EMOTIONS
-from realtime.body.ik import fit_skeleton
 from realtime.body.representation import (
     GROUND_AXES,
     BodyCodec,
@@ -43,13 +45,18 @@ from realtime.body.representation import (
     keyframe_window,
     spline_positions,
 )
+from realtime.body.skeletons import SkeletonMap, map_skeleton
 
 DEFAULT_BODY_MODEL = Path(__file__).resolve().parent.parent / "models" / "body_stargan.onnx"
 WINDOW_FRAMES = 30
 OUTPUT_MODES = ("delta", "posture", "raw")
 
+GENERATOR_BATCH = 64  # windows per generator call (progress on long takes, bounded memory)
+
 #: images (B, 3, k, W), conditions (B, E) -> images (B, 3, k, W)
 Generator = Callable[[np.ndarray, np.ndarray], np.ndarray]
+#: progress(done, total): called as a clip's windows go through the model
+Progress = Callable[[int, int], None]
 
 
 @dataclass
@@ -57,11 +64,13 @@ class BodyTransferResult:
     """The transferred clip: BVH on the input skeleton, its FK positions, and the network's positions."""
 
     motion: BvhMotion
-    positions: np.ndarray  # (F, J, 3) FK of ``motion``: what the BVH shows
-    raw_positions: np.ndarray  # (F, J, 3) spline through the generated keys (before the skeleton fit)
+    positions: np.ndarray  # (F, J, 3) FK of ``motion``: what the BVH shows (input joints, input units)
+    model_positions: np.ndarray  # (F, M, 3) the network's, on the model's joints (model units, cm)
     source_frames: np.ndarray  # (F,) input frame (float) each output frame corresponds to
     emotion: str
-    body_joints: list[int]  # indices of the joints the model moves
+    body_joints: list[int]  # indices of the input joints that play the model's joints
+    skeleton: SkeletonMap
+    fitted_model_positions: np.ndarray  # (F, M, 3) the output BVH mapped onto the model's joints
 
     @property
     def times(self) -> np.ndarray:
@@ -69,9 +78,12 @@ class BodyTransferResult:
 
     @property
     def skeleton_fit_error(self) -> float:
-        """Mean distance (file units) between the network's positions and the skeleton-fit ones."""
-        j = self.body_joints
-        return float(np.linalg.norm(self.positions[:, j] - self.raw_positions[:, j], axis=-1).mean())
+        """Mean distance (model units, cm) between the network's positions and the written BVH's.
+
+        The BVH keeps the input's bone lengths and the detail its keyframes smoothed away, so this is
+        that detail plus what the skeleton cannot follow.
+        """
+        return float(np.linalg.norm(self.fitted_model_positions - self.model_positions, axis=-1).mean())
 
 
 def split_windows(n_frames: int, window_frames: int = WINDOW_FRAMES) -> list[tuple[int, int]]:
@@ -143,49 +155,83 @@ class BodyTransfer:
             delta[:, :, :, :j] = delta[:, :, :, :j].mean(axis=2, keepdims=True)
         return images + delta
 
-    def joint_indices(self, motion: BvhMotion, where: str = "input") -> list[int]:
-        names = motion.names
-        missing = [n for n in self.codec.joint_names if n not in names]
-        if missing:
-            raise BadInput(f"{where}: skeleton lacks joint(s) {', '.join(missing[:5])} that the body model "
-                           f"was trained on ({len(self.codec.joint_names)} joints)")
-        return [names.index(n) for n in self.codec.joint_names]
+    def skeleton(self, motion: BvhMotion, where: str = "input") -> SkeletonMap:
+        """How ``motion``'s joints map onto the model's (:mod:`realtime.body.skeletons`)."""
+        return map_skeleton(motion, self.codec.joint_names, where)
 
-    def encode_clip(self, motion: BvhMotion, positions: np.ndarray | None = None,
-                    window_frames: int = WINDOW_FRAMES) -> tuple[np.ndarray, list[KeyedWindow], list]:
-        """(images (n, 3, k, 2J), keyed windows, key frame indices per window) for the clip's windows."""
-        if positions is None:
-            positions = forward_kinematics(motion)[0]
-        idx = self.joint_indices(motion)
+    def joint_indices(self, motion: BvhMotion, where: str = "input") -> list[int]:
+        """The input joints that play the model's joints (hips first)."""
+        return self.skeleton(motion, where).mapped_joints
+
+    def encode_positions(self, positions: np.ndarray, frame_time: float,
+                         window_frames: int = WINDOW_FRAMES) -> tuple[np.ndarray, list[KeyedWindow], list]:
+        """(images (n, 3, k, 2J), keyed windows, key frame indices per window) of model-joint positions."""
         images, keyed, key_frames = [], [], []
-        for a, b in split_windows(motion.n_frames, window_frames):
-            w = keyframe_window(positions[a:b, idx], motion.frame_time, self.codec.k)
+        for a, b in split_windows(len(positions), window_frames):
+            w = keyframe_window(positions[a:b], frame_time, self.codec.k)
             keyed.append(w)
-            key_frames.append(a + w.times / motion.frame_time)
+            key_frames.append(a + w.times / frame_time)
             images.append(self.codec.encode(w))
         return np.stack(images), keyed, key_frames
 
+    def encode_clip(self, motion: BvhMotion, positions: np.ndarray | None = None,
+                    window_frames: int = WINDOW_FRAMES) -> tuple[np.ndarray, list[KeyedWindow], list]:
+        """:meth:`encode_positions` of a BVH clip mapped onto the model's joints."""
+        fk = forward_kinematics(motion)
+        if positions is not None:
+            fk = (positions, fk[1])
+        return self.encode_positions(self.skeleton(motion).to_model(*fk), motion.frame_time, window_frames)
+
     def transfer(self, motion: BvhMotion, emotion: str, strength: float = 1.0,
-                 window_frames: int = WINDOW_FRAMES, where: str = "input") -> BodyTransferResult:
-        """``motion`` re-performed with ``emotion`` on its own skeleton (module docstring)."""
+                 window_frames: int = WINDOW_FRAMES, where: str = "input",
+                 progress: Progress | None = None) -> BodyTransferResult:
+        """``motion`` re-performed with ``emotion`` on its own skeleton (module docstring).
+
+        ``progress(done, total)`` is called as windows are encoded, generated and decoded.
+        """
         if motion.n_frames < 2:
             raise BadInput(f"{where}: a body clip needs at least 2 frames, got {motion.n_frames}")
-        self.joint_indices(motion, where)
-        positions = forward_kinematics(motion)[0]
-        images, inputs, key_frames = self.encode_clip(motion, positions, window_frames)
-        outputs = self.generate(images, self.condition(emotion, strength))
-        windows = [self.codec.decode(img, w.origin, w.duration / (self.codec.k - 1))
-                   for img, w in zip(outputs, inputs, strict=True)]
+        skeleton = self.skeleton(motion, where)
+        condition = self.condition(emotion, strength)
+        ft = motion.frame_time
+        model_in = skeleton.to_model(*forward_kinematics(motion))
+        bounds = split_windows(motion.n_frames, window_frames)
+        total, done = 3 * len(bounds), 0
+        images, inputs, key_frames = [], [], []
+        for a, b in bounds:
+            w = keyframe_window(model_in[a:b], ft, self.codec.k)
+            inputs.append(w)
+            key_frames.append(a + w.times / ft)
+            images.append(self.codec.encode(w))
+            done += 1
+            if progress:
+                progress(done, total)
+        images = np.stack(images)
+        outputs = []
+        for c in range(0, len(images), GENERATOR_BATCH):
+            outputs.append(self.generate(images[c:c + GENERATOR_BATCH], condition))
+            done += len(outputs[-1])
+            if progress:
+                progress(done, total)
+        outputs = np.concatenate(outputs)
+        windows = []
+        for img, w in zip(outputs, inputs, strict=True):
+            windows.append(self.codec.decode(img, w.origin, w.duration / (self.codec.k - 1)))
+            done += 1
+            if progress:
+                progress(done, total)
         key_pos, key_t, key_src = _chain(windows, key_frames)
-        t_out = np.arange(int(np.floor(key_t[-1] / motion.frame_time + 1e-6)) + 1) * motion.frame_time
+        # Within a thousandth of a frame counts as reaching it (float32 images round the key times).
+        t_out = np.arange(int(np.floor(key_t[-1] / ft + 1e-3)) + 1) * ft
+        t_out = np.minimum(t_out, key_t[-1])
         raw = spline_positions(key_pos, key_t, t_out)
         src = np.interp(t_out, key_t, key_src)
-        idx = self.joint_indices(motion)
-        targets = positions[np.clip(np.round(src).astype(int), 0, motion.n_frames - 1)].copy()
-        targets[:, idx] = raw
-        out = fit_skeleton(motion, targets, src, motion.frame_time)
-        fitted = forward_kinematics(out)[0]
-        return BodyTransferResult(out, fitted, targets, src, emotion, idx)
+        # The reference: the same pipeline through the input's own keys, at the matching input time.
+        ref_pos, _, ref_src = _chain(inputs, key_frames)
+        reference = spline_positions(ref_pos, ref_src * ft, src * ft)
+        out, fitted = skeleton.write_back(reference, raw, src, ft)
+        return BodyTransferResult(out, fitted, raw, src, emotion, skeleton.mapped_joints, skeleton,
+                                  skeleton.to_model(*forward_kinematics(out)))
 
 
 def _chain(windows: list[KeyedWindow], key_frames: list[np.ndarray]) -> tuple[np.ndarray, ...]:
