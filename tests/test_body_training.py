@@ -145,3 +145,31 @@ def test_evaluation_report_on_the_shared_clips() -> None:
     assert report["direction_agreement"]["of"] == 6 and set(report["modes"]) == {"delta", "posture", "raw"}
     assert 0.0 <= report["classifier"]["real_accuracy"] <= 1.0
     np.testing.assert_allclose(np.array(report["classifier"]["real_confusion"]).sum(axis=1), 1.0)
+
+
+def _neutral_only_dataset(folder: Path) -> Path:
+    """The fixture data set with its neutral takes only (as a folder of neutral-only contents is)."""
+    import shutil
+
+    (folder / "data").mkdir(parents=True)
+    for name in ("content_label.txt", "style_label.txt"):
+        shutil.copy(BANDAI / name, folder / name)
+    for bvh in (BANDAI / "data").glob("*_normal_*.bvh"):
+        shutil.copy(bvh, folder / "data" / bvh.name)
+        shutil.copy(bvh.with_suffix(".json"), folder / "data" / bvh.with_suffix(".json").name)
+    return folder
+
+
+@pytest.mark.parametrize("command", ["train", "evaluate"])
+def test_a_data_set_without_the_four_emotions_is_refused_in_one_line(command: str, tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    dataset = _neutral_only_dataset(tmp_path / "neutral")
+    out = ["--out", str(tmp_path / "m.onnx")] if command == "train" else []
+    res = subprocess.run([sys.executable, "-m", "emoglove", "body", command, "--dataset", str(dataset),
+                          "--iterations", "1", *out], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert str(dataset) in res.stderr and "all four emotions" in res.stderr and "walk: neutral" in res.stderr
+    assert not (tmp_path / "m.onnx").exists()

@@ -186,3 +186,44 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path: Path) -> None:
     assert res.returncode == 2 and "broken.bvh" in res.stderr and len(res.stderr.splitlines()) == 1
     res = _cli("transfer", str(WALK), "--to", "angry", "--out", str(tmp_path / "x.txt"))
     assert res.returncode == 2 and "unknown output type" in res.stderr
+
+
+def _long_take(path: Path, repeats: int) -> Path:
+    """The fixture walk repeated end to end (the hips' travel continued): a long take, written quickly."""
+    m = read_bvh(WALK)
+    pos_cols = m.position_columns(0) + m.position_columns(1)
+    step = m.data[-1] - m.data[0]
+    blocks = []
+    for k in range(repeats):
+        block = m.data.copy()
+        block[:, pos_cols] += k * step[pos_cols]
+        blocks.append(block)
+    from glove_io.bvh import write_bvh
+
+    return write_bvh(path, m.with_data(np.concatenate(blocks)))
+
+
+def test_long_takes_report_progress_to_the_end(codec: BodyCodec, tmp_path: Path) -> None:
+    long = read_bvh(_long_take(tmp_path / "long.bvh", 20))  # 800 frames: 27 windows
+    seen: list[tuple[int, int]] = []
+    BodyTransfer(codec, lambda im, c: im).transfer(long, "sad", progress=lambda d, t: seen.append((d, t)))
+    done = [d for d, _ in seen]
+    assert done == sorted(done) and seen[-1][0] == seen[-1][1] == 3 * len(split_windows(long.n_frames))
+    res = _cli("transfer", str(tmp_path / "long.bvh"), "--to", "sad", "--out", str(tmp_path / "out.bvh"))
+    assert res.returncode == 0, res.stderr
+    assert "long.bvh to sad" in res.stderr and "window" in res.stderr  # the bar (cleared when done)
+
+
+def test_cli_folder_to_folder_skips_a_bad_file_and_says_so(tmp_path: Path) -> None:
+    src = tmp_path / "in"
+    src.mkdir()
+    (src / "walk.bvh").write_text(WALK.read_text())
+    (src / "broken.bvh").write_text(WALK.read_text()[:3000])
+    (src / "notes.txt").write_text("not motion")
+    res = _cli("transfer", str(src), "--to", "happy", "--out", str(tmp_path / "out"))
+    assert res.returncode == 2
+    assert "broken.bvh" in res.stderr and "1 of 2 files" in res.stderr
+    assert read_bvh(tmp_path / "out" / "walk.bvh").names == read_bvh(WALK).names
+    assert not (tmp_path / "out" / "broken.bvh").exists()
+    res = _cli("transfer", str(src), "--to", "happy", "--out", str(tmp_path / "out" / "walk.bvh"))
+    assert res.returncode == 2 and "must be a folder" in res.stderr

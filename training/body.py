@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from glove_io.errors import BadInput
 from realtime.body.clips import (
     BODY_EMOTIONS,
     DATASET_ATTRIBUTION,
@@ -132,12 +133,21 @@ class BodyModel:
                             mode=mode)
 
 
-def labelled_clips(clips: Sequence[BodyClip]) -> list[BodyClip]:
-    """Clips of the contents that have all four emotions (the training contents)."""
+def labelled_clips(clips: Sequence[BodyClip], where: str | None = None) -> list[BodyClip]:
+    """Clips of the contents that have all four emotions (the training contents).
+
+    With ``where`` (the data set's name for the message), no such content is a :class:`BadInput`.
+    """
     by_content: dict[str, set] = {}
     for c in clips:
         by_content.setdefault(c.content, set()).add(c.emotion)
-    return [c for c in clips if by_content[c.content] >= set(BODY_EMOTIONS)]
+    out = [c for c in clips if by_content[c.content] >= set(BODY_EMOTIONS)]
+    if not out and where is not None:
+        have = "; ".join(f"{k}: {', '.join(sorted(v, key=str))}" for k, v in sorted(by_content.items(),
+                                                                                    key=lambda kv: str(kv[0])))
+        raise BadInput(f"{where}: no content has takes of all four emotions ({', '.join(BODY_EMOTIONS)}) "
+                       f"to train on; found {have or 'no takes'}")
+    return out
 
 
 def choose_k_per_content(clips: Sequence[BodyClip], config: BodyTrainConfig) -> dict[str, dict]:
@@ -218,9 +228,7 @@ def train_body(clips: Sequence[BodyClip], config: BodyTrainConfig, progress: boo
     """
     from training.stargan import train_stargan
 
-    train = labelled_clips(clips)
-    if not train:
-        raise ValueError("no content has all four emotions")
+    train = labelled_clips(clips, where="training clips")
     k_table = choose_k_per_content(train, config)
     k = max(v["k"] for v in k_table.values())
     data = build_samples(train, k, config)
@@ -343,7 +351,7 @@ def evaluate_body(
     default_train = train_fn is None
     train_fn = train_fn or (lambda cs, adversarial=None: train_body(cs, config, progress=progress,
                                                                     adversarial=adversarial))
-    labelled = labelled_clips(clips)
+    labelled = labelled_clips(clips, where="evaluation clips")
     contents = list(contents or sorted({c.content for c in labelled}))
     joints = body_joints(labelled[0].motion)
     ft = labelled[0].frame_time
@@ -497,6 +505,7 @@ def train_and_export(dataset: str | Path = DEFAULT_DATASET, out: str | Path = DE
     """
     config = config or BodyTrainConfig()
     clips = load_dataset(dataset)
+    labelled_clips(clips, where=str(dataset))
     model = train_body(clips, config, progress=progress, adversarial=adversarial)
     contents = sorted({c.content for c in labelled_clips(clips)})
     path = export_body_model(model, out, config, contents)

@@ -162,8 +162,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     from training.body import evaluate_body, labelled_clips
 
     cfg = _config(args)
-    clips = load_dataset(_dataset(args))
-    known = sorted({c.content for c in labelled_clips(clips)})
+    dataset = _dataset(args)
+    clips = load_dataset(dataset)
+    known = sorted({c.content for c in labelled_clips(clips, where=str(dataset))})
     contents = args.contents.split(",") if args.contents else known
     unknown = [c for c in contents if c not in known]
     if unknown:
