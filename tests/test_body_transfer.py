@@ -227,3 +227,32 @@ def test_cli_folder_to_folder_skips_a_bad_file_and_says_so(tmp_path: Path) -> No
     assert not (tmp_path / "out" / "broken.bvh").exists()
     res = _cli("transfer", str(src), "--to", "happy", "--out", str(tmp_path / "out" / "walk.bvh"))
     assert res.returncode == 2 and "must be a folder" in res.stderr
+
+
+def test_relative_mode_scales_the_clips_own_motion_and_timing(codec: BodyCodec) -> None:
+    """"relative": pose = own mean + shift + gain x own deviation; timing = own durations / one factor."""
+    m = read_bvh(WALK)
+    pos, _ = forward_kinematics(m)
+    j = body_joints(m)
+    same = BodyTransfer(codec, lambda im, c: im, mode="relative").transfer(m, "angry", window_frames=15)
+    assert same.motion.n_frames == m.n_frames
+    np.testing.assert_allclose(same.positions, pos, atol=1e-3)
+    def angry_is_faster(ims: np.ndarray, conds: np.ndarray) -> np.ndarray:
+        return np.where(conds[:, :1, None, None] > 0.5, _velocity_scaler(codec, 2.0)(ims, conds), ims)
+
+    r = BodyTransfer(codec, angry_is_faster, mode="relative").transfer(m, "angry", window_frames=15)
+    assert len(r.positions) == pytest.approx(m.n_frames / 2, abs=3)
+    ratio = mean_joint_speed(r.positions[:, j], m.frame_time) / mean_joint_speed(pos[:, j], m.frame_time)
+    assert 1.7 < ratio < 2.3
+    # A nearly still take: generator noise cannot make it move (delta mode turns the noise into motion).
+    still = m.with_data(np.repeat(m.data[:1], m.n_frames, axis=0) + np.random.default_rng(1).normal(
+        0, 0.01, m.data.shape))
+
+    def noisy(ims: np.ndarray, conds: np.ndarray) -> np.ndarray:
+        noise = np.random.default_rng(0).normal(0, 0.02, ims.shape).astype(np.float32)
+        return ims + noise * (conds[:, :1, None, None] > 0.5)
+
+    v_in = mean_joint_speed(forward_kinematics(still)[0][:, j], m.frame_time)
+    speeds = {mode: mean_joint_speed(BodyTransfer(codec, noisy, mode=mode).transfer(
+        still, "angry", window_frames=15).positions[:, j], m.frame_time) for mode in ("delta", "relative")}
+    assert speeds["relative"] < 5 * v_in < speeds["delta"]

@@ -50,6 +50,7 @@ from realtime.timing import durations_from_velocities, keyframe_velocities, time
 UP_AXIS = 1  # BVH: y is up
 GROUND_AXES = (0, 2)
 DT_CLAMP = (0.2, 5.0)
+RELATIVE_GAIN = (0.5, 2.0)  # how far the "relative" output may shrink or widen a joint's own motion
 CODEC_KIND = "body-positions-velocities-v1"
 
 
@@ -250,6 +251,39 @@ class BodyCodec:
         pos, vel = self.decode_keys(image)
         dt = durations_eq6(pos, vel, nominal_dt)
         return KeyedWindow(pos, vel, times_from_durations(dt), np.asarray(origin, float))
+
+    def decode_relative(self, image: np.ndarray, source: KeyedWindow) -> KeyedWindow:
+        """The generated image as a change of its source window, relative to the window's own motion.
+
+        Pose: each column (the hips, the joints relative to the hips) is the source's mean over the keys
+        plus the generated mean's shift, plus the source's own deviation from its mean times a gain per
+        joint, the least-squares fit of the generated deviation on the source's, within
+        :data:`RELATIVE_GAIN`. Timing: the source's key durations over one factor per window, the
+        least-squares fit of the generated velocities on the source's, within :data:`DT_CLAMP`. Both are
+        exact at an unchanged image; a nearly still window cannot gain motion it does not have (its
+        deviations and speed are only scaled), where :meth:`decode` turns small generated velocity and
+        pose errors into short durations and jitter.
+        """
+        pos_y, vel_y = self.decode_keys(image)
+        pos_x, vel_x = source.positions, source.velocities
+
+        def columns(p: np.ndarray) -> np.ndarray:
+            c = p.copy()
+            c[:, 1:] -= p[:, :1]
+            return c
+
+        cx, cy = columns(pos_x), columns(pos_y)
+        mx, my = cx.mean(axis=0), cy.mean(axis=0)
+        dx, dy = cx - mx, cy - my
+        xx = np.einsum("kjc,kjc->j", dx, dx)
+        gain = np.where(xx > 1e-12, np.einsum("kjc,kjc->j", dx, dy) / np.maximum(xx, 1e-12), 1.0)
+        out = my + np.clip(gain, *RELATIVE_GAIN)[None, :, None] * dx
+        out[:, 1:] += out[:, :1]
+        vv = float(np.einsum("kjc,kjc->", vel_x[1:], vel_x[1:]))
+        factor = float(np.einsum("kjc,kjc->", vel_x[1:], vel_y[1:])) / vv if vv > 1e-12 else 1.0
+        factor = float(np.clip(factor, 1.0 / DT_CLAMP[1], 1.0 / DT_CLAMP[0]))
+        times = times_from_durations(np.diff(source.times) / factor)
+        return KeyedWindow(out, velocities_eq3(out, times), times, source.origin)
 
     def to_dict(self) -> dict:
         return {"kind": CODEC_KIND, "joint_names": list(self.joint_names), "k": self.k,

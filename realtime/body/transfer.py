@@ -49,7 +49,7 @@ from realtime.body.skeletons import SkeletonMap, map_skeleton
 
 DEFAULT_BODY_MODEL = Path(__file__).resolve().parent.parent / "models" / "body_stargan.onnx"
 WINDOW_FRAMES = 30
-OUTPUT_MODES = ("delta", "posture", "raw")
+OUTPUT_MODES = ("delta", "relative", "posture", "raw")
 
 GENERATOR_BATCH = 64  # windows per generator call (progress on long takes, bounded memory)
 
@@ -216,7 +216,10 @@ class BodyTransfer:
         outputs = np.concatenate(outputs)
         windows = []
         for img, w in zip(outputs, inputs, strict=True):
-            windows.append(self.codec.decode(img, w.origin, w.duration / (self.codec.k - 1)))
+            if self.mode == "relative":
+                windows.append(self.codec.decode_relative(img, w))
+            else:
+                windows.append(self.codec.decode(img, w.origin, w.duration / (self.codec.k - 1)))
             done += 1
             if progress:
                 progress(done, total)
