@@ -143,8 +143,8 @@ def labelled_clips(clips: Sequence[BodyClip], where: str | None = None) -> list[
         by_content.setdefault(c.content, set()).add(c.emotion)
     out = [c for c in clips if by_content[c.content] >= set(BODY_EMOTIONS)]
     if not out and where is not None:
-        have = "; ".join(f"{k}: {', '.join(sorted(v, key=str))}" for k, v in sorted(by_content.items(),
-                                                                                    key=lambda kv: str(kv[0])))
+        have = "; ".join(f"{k}: {', '.join(sorted(v, key=str))}"
+                         for k, v in sorted(by_content.items(), key=lambda kv: str(kv[0])))
         raise BadInput(f"{where}: no content has takes of all four emotions ({', '.join(BODY_EMOTIONS)}) "
                        f"to train on; found {have or 'no takes'}")
     return out
