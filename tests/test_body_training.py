@@ -173,3 +173,36 @@ def test_a_data_set_without_the_four_emotions_is_refused_in_one_line(command: st
     assert len(res.stderr.strip().splitlines()) == 1
     assert str(dataset) in res.stderr and "all four emotions" in res.stderr and "walk: neutral" in res.stderr
     assert not (tmp_path / "m.onnx").exists()
+
+
+def test_extra_styles_are_extra_domains_and_only_emotions_are_judged(tmp_path: Path) -> None:
+    """styles="all": a take of another style (here a copy of the walk labelled "tired") is a fifth-plus
+    domain with phase pairs to the emotions; the exported model lists all domains, neutral among them."""
+    import json
+    import shutil
+
+    folder = tmp_path / "styles"
+    shutil.copytree(BANDAI, folder)
+    styles = (folder / "style_label.txt").read_text().split()
+    tired = folder / "data" / "dataset-1_walk_tired_001.bvh"
+    shutil.copy(folder / "data" / "dataset-1_walk_normal_001.bvh", tired)
+    label = {"content": 0, "style": styles.index("dataset-1_tired")}
+    tired.with_suffix(".json").write_text(json.dumps(label))
+    assert "tired" not in {c.emotion for c in load_dataset(folder)}
+    clips = load_dataset(folder, styles="all")
+    assert {c.emotion for c in clips} == set(BODY_EMOTIONS) | {"tired"}
+    cfg = dataclasses.replace(TINY, styles="all")
+    assert cfg.labels[:4] == BODY_EMOTIONS and len(cfg.labels) == 15
+    train = labelled_clips(clips)
+    data = build_samples(train, 6, cfg)
+    assert data.pairs.shape[1] == 15
+    assert set(np.unique(data.labels)) == {0, 1, 2, 3, cfg.labels.index("tired")}
+    tired_rows = np.flatnonzero(data.labels == cfg.labels.index("tired"))
+    assert (data.pairs[tired_rows, BODY_EMOTIONS.index("neutral")] >= 0).all()  # paired with the walk
+    model = train_body(clips, cfg, progress=False)
+    path = export_body_model(model, tmp_path / "m.onnx", cfg, ["walk"])
+    bt = BodyTransfer.from_onnx(path)
+    assert bt.emotions == cfg.labels
+    r = bt.transfer(train[0].motion, "sad")
+    assert np.isfinite(r.positions).all()
+    assert "tired" in (tmp_path / "m_ATTRIBUTION.md").read_text()

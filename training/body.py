@@ -47,6 +47,7 @@ from realtime.body.clips import (
     BODY_EMOTIONS,
     DATASET_ATTRIBUTION,
     DEFAULT_DATASET,
+    EXTRA_STYLES,
     BodyClip,
     cut_windows,
     load_dataset,
@@ -85,6 +86,14 @@ class BodyTrainConfig:
     speed_lr: float = 3e-3
     speed_eq6: bool = True  # also match the speed the keys play at (Eq. 6 durations), not only |v|
     speed_init: str = "scale"  # the per-emotion prior: "scale" (velocities x r) or "pairs" (E's fit)
+    # "all": the data set's other styles of the same contents (old, tired, proud ...) as extra StarGAN
+    # domains (more pairs of each content); only the four emotions are offered at run time.
+    styles: str = "emotions"
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The generator's domains: the four emotions first, then the extra styles if trained on."""
+        return BODY_EMOTIONS + (EXTRA_STYLES if self.styles == "all" else ())
 
     @classmethod
     def paper(cls, **overrides) -> BodyTrainConfig:
@@ -125,11 +134,12 @@ class BodyModel:
     log: list[dict] = field(default_factory=list)
     seconds: float = 0.0
     n_samples: int = 0
+    labels: tuple[str, ...] = BODY_EMOTIONS
 
     def transfer(self, mode: str = "delta") -> BodyTransfer:
         from training.stargan import translate
 
-        return BodyTransfer(self.codec, lambda im, c: translate(self.generator, im, c), BODY_EMOTIONS,
+        return BodyTransfer(self.codec, lambda im, c: translate(self.generator, im, c), self.labels,
                             mode=mode)
 
 
@@ -183,33 +193,36 @@ def build_samples(clips: Sequence[BodyClip], k: int, config: BodyTrainConfig,
     """
     joints = body_joints(clips[0].motion)
     names = [clips[0].motion.names[j] for j in joints]
+    domains = config.labels
     windows, labels, meta = [], [], []
     for c in clips:
+        if c.emotion not in domains:
+            continue
         if [c.motion.names[j] for j in joints] != names:
             raise ValueError(f"{c.name}: skeleton differs from {clips[0].name}")
         for a, b in cut_windows(c, config.window_lengths, config.stride):
             windows.append(keyframe_window(c.positions[a:b, joints], c.frame_time, k))
-            labels.append(BODY_EMOTIONS.index(c.emotion))
+            labels.append(domains.index(c.emotion))
             meta.append((c.content, b - a, (a + b) / 2 / c.n_frames))
     if codec is None:
         codec = BodyCodec.fit(names, windows, clips[0].frame_time, config.normalization)
     images = np.stack([codec.encode(w) for w in windows])
     labels_arr = np.array(labels)
-    base_pairs = np.full((len(windows), len(BODY_EMOTIONS)), -1)
+    base_pairs = np.full((len(windows), len(domains)), -1)
     groups: dict[tuple, list[int]] = {}
     for i, (content, length, _) in enumerate(meta):
         groups.setdefault((content, length, labels[i]), []).append(i)
     for i, (content, length, phase) in enumerate(meta):
-        for e in range(len(BODY_EMOTIONS)):
+        for e in range(len(domains)):
             cand = groups.get((content, length, e), [])
             if cand:
                 base_pairs[i, e] = cand[int(np.argmin([abs(meta[j][2] - phase) for j in cand]))]
         base_pairs[i, labels[i]] = i
     # Balance: repeat each emotion's windows up to the largest emotion's count (seeded).
     rng = np.random.default_rng(config.seed)
-    counts = np.bincount(labels_arr, minlength=len(BODY_EMOTIONS))
+    counts = np.bincount(labels_arr, minlength=len(domains))
     idx = []
-    for e in range(len(BODY_EMOTIONS)):
+    for e in range(len(domains)):
         own = np.flatnonzero(labels_arr == e)
         if len(own):
             idx.append(np.concatenate([own, rng.choice(own, counts.max() - len(own))]))
@@ -232,7 +245,7 @@ def train_body(clips: Sequence[BodyClip], config: BodyTrainConfig, progress: boo
     k_table = choose_k_per_content(train, config)
     k = max(v["k"] for v in k_table.values())
     data = build_samples(train, k, config)
-    gan = config.stargan(data.codec.image_shape, len(BODY_EMOTIONS))
+    gan = config.stargan(data.codec.image_shape, len(config.labels))
     if adversarial is None:
         result = train_stargan(data.images, data.labels, gan, progress=progress, pairs=data.pairs)
         generator, log, seconds = result.generator, result.log, result.seconds
@@ -248,7 +261,7 @@ def train_body(clips: Sequence[BodyClip], config: BodyTrainConfig, progress: boo
         log = log + train_speed_stage(generator, data.images, data.labels, data.pairs, data.codec,
                                       BODY_EMOTIONS.index("neutral"), config, progress)
         seconds += time.perf_counter() - t0
-    return BodyModel(generator, data.codec, k_table, log, seconds, len(data.images))
+    return BodyModel(generator, data.codec, k_table, log, seconds, len(data.images), config.labels)
 
 
 def generator_from_onnx(path: str | Path, gan: StarGANConfig):
@@ -283,22 +296,23 @@ def export_body_model(model: BodyModel, path: str | Path, config: BodyTrainConfi
     from training.export import export_onnx
 
     path = Path(path)
-    meta = {"emotions": list(BODY_EMOTIONS), "codec": model.codec.to_dict(), "version": 1,
+    meta = {"emotions": list(config.labels), "codec": model.codec.to_dict(), "version": 1,
             "kind": "body", "training": {"config": config.to_dict(), "contents": list(contents),
                                          "k_per_content": {c: v["k"] for c, v in model.k_table.items()},
                                          "samples": model.n_samples, "seconds": round(model.seconds, 1)},
             "data_attribution": DATASET_ATTRIBUTION}
     export_onnx(model.generator, path, meta)
-    write_attribution(path.with_name(path.stem + "_ATTRIBUTION.md"), contents)
+    write_attribution(path.with_name(path.stem + "_ATTRIBUTION.md"), contents, config.labels)
     return path
 
 
-def write_attribution(path: Path, contents: Sequence[str]) -> Path:
+def write_attribution(path: Path, contents: Sequence[str], labels: Sequence[str] = BODY_EMOTIONS) -> Path:
+    styles = ["normal" if s == "neutral" else s for s in labels]
     path.write_text(
         "# Attribution for the body model\n\n"
         f"`{path.name.replace('_ATTRIBUTION.md', '.onnx')}` was trained on motion from the "
         "Bandai-Namco-Research-Motiondataset (dataset 1) by Bandai Namco Research Inc.\n"
-        f"(contents: {', '.join(contents)}; styles: normal, angry, happy, sad).\n\n"
+        f"(contents: {', '.join(contents)}; styles: {', '.join(styles)}).\n\n"
         "The data is licensed under Creative Commons Attribution-NonCommercial 4.0 International\n"
         "(CC BY-NC 4.0, https://creativecommons.org/licenses/by-nc/4.0/). The model is a work derived from\n"
         "it: keep this attribution with it, and do not use it commercially.\n"
@@ -321,6 +335,8 @@ def _relative_classifier(train: Sequence[BodyClip], joints: list[int], frame_tim
             for c in train if c.emotion == "neutral"}
     x, y = [], []
     for c in train:
+        if c.emotion not in BODY_EMOTIONS:
+            continue
         f = clip_features(c.positions[:, joints], frame_time) - refs[c.content]
         x.append(f)
         y += [c.emotion] * len(f)
@@ -360,7 +376,7 @@ def evaluate_body(
     t0 = time.perf_counter()
     for content in contents:
         train = [c for c in labelled if c.content != content]
-        held = {c.emotion: c for c in labelled if c.content == content}
+        held = {c.emotion: c for c in labelled if c.content == content and c.emotion in BODY_EMOTIONS}
         model = _cached_fold(train_fn, train, content, cache_dir, config, resume=default_train)
         neutral = held["neutral"]
         real_speed = {e: _speed(held[e].positions, joints, ft) for e in BODY_EMOTIONS}
@@ -504,7 +520,7 @@ def train_and_export(dataset: str | Path = DEFAULT_DATASET, out: str | Path = DE
     speed stage's own starting point) to run only the speed stage from.
     """
     config = config or BodyTrainConfig()
-    clips = load_dataset(dataset)
+    clips = load_dataset(dataset, styles=config.styles)
     labelled_clips(clips, where=str(dataset))
     model = train_body(clips, config, progress=progress, adversarial=adversarial)
     contents = sorted({c.content for c in labelled_clips(clips)})

@@ -66,6 +66,9 @@ def _data_arguments(p: argparse.ArgumentParser) -> None:
                         "../shared/datasets/bandai-namco-1-emotion beside the checkout)")
     p.add_argument("--iterations", type=int, default=None, metavar="N", help="critic steps (default 2000)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--styles", choices=("emotions", "all"), default="emotions",
+                   help="train on the four emotions only (default) or with the data set's eleven other "
+                        "styles of the same contents as extra domains")
     p.add_argument("--paper", action="store_true",
                    help="the paper's losses: no phase-pair L1, no speed stage, Adam 1e-4, 1500 steps "
                         "(default: ours)")
@@ -79,7 +82,8 @@ def _config(args: argparse.Namespace):
     from glove_io.errors import BadInput
     from training.body import BodyTrainConfig
 
-    cfg = BodyTrainConfig.paper(seed=args.seed) if args.paper else BodyTrainConfig(seed=args.seed)
+    cfg = (BodyTrainConfig.paper(seed=args.seed, styles=args.styles) if args.paper
+           else BodyTrainConfig(seed=args.seed, styles=args.styles))
     if args.iterations is not None:
         if args.iterations < 1:
             raise BadInput(f"--iterations must be positive, got {args.iterations}")
@@ -163,7 +167,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     cfg = _config(args)
     dataset = _dataset(args)
-    clips = load_dataset(dataset)
+    clips = load_dataset(dataset, styles=cfg.styles)
     known = sorted({c.content for c in labelled_clips(clips, where=str(dataset))})
     contents = args.contents.split(",") if args.contents else known
     unknown = [c for c in contents if c not in known]

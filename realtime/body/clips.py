@@ -23,6 +23,9 @@ from glove_io.errors import BadInput
 BODY_EMOTIONS: tuple[str, ...] = ("angry", "happy", "neutral", "sad")
 #: The data set's style names for the emotions it shares with the paper ("normal" is neutral).
 STYLE_TO_EMOTION = {"angry": "angry", "happy": "happy", "normal": "neutral", "sad": "sad"}
+#: The data set's other styles of the same contents: extra training domains, never offered at run time.
+EXTRA_STYLES: tuple[str, ...] = ("active", "childish", "chimpira", "feminine", "giant", "masculinity",
+                                 "musical", "not-confident", "old", "proud", "tired")
 #: Where the Bandai-Namco subset is looked for: $EMOGLOVE_BODY_DATASET, else ``shared/`` beside the checkout.
 DEFAULT_DATASET = Path(os.environ.get(
     "EMOGLOVE_BODY_DATASET",
@@ -64,18 +67,21 @@ def load_clip(path: str | Path, content: str | None = None, emotion: str | None 
     return BodyClip(motion, positions, p.stem, content, emotion)
 
 
-def load_dataset(root: str | Path, emotion_only: bool = False) -> list[BodyClip]:
+def load_dataset(root: str | Path, emotion_only: bool = False, styles: str = "emotions") -> list[BodyClip]:
     """All clips of the Bandai-Namco subset under ``root`` (its ``data/`` folder and label files).
 
     Labels come from the ``.json`` beside each file (indices into ``content_label.txt`` and
     ``style_label.txt``); ``dataset-1_`` prefixes are dropped and "normal" becomes "neutral". Styles that
-    are not one of the four emotions are skipped; ``emotion_only`` also skips neutral-only contents.
+    are not one of the four emotions are skipped unless ``styles="all"`` (then a clip's ``emotion`` is its
+    style name for the :data:`EXTRA_STYLES`); ``emotion_only`` also skips neutral-only contents.
     """
+    if styles not in ("emotions", "all"):
+        raise ValueError(f"styles must be 'emotions' or 'all', got {styles!r}")
     root = Path(root)
     data = root / "data" if (root / "data").is_dir() else root
     try:
         contents = (root / "content_label.txt").read_text().split()
-        styles = (root / "style_label.txt").read_text().split()
+        style_names = (root / "style_label.txt").read_text().split()
     except OSError as exc:
         raise BadInput(f"{root}: not the Bandai-Namco data set folder ({exc.strerror})") from None
     strip = lambda s: s.removeprefix("dataset-1_")  # noqa: E731
@@ -84,18 +90,18 @@ def load_dataset(root: str | Path, emotion_only: bool = False) -> list[BodyClip]
         label_file = bvh.with_suffix(".json")
         try:
             label = json.loads(label_file.read_text())
-            content, style = strip(contents[label["content"]]), strip(styles[label["style"]])
+            content, style = strip(contents[label["content"]]), strip(style_names[label["style"]])
         except (OSError, ValueError, KeyError, IndexError) as exc:
             raise BadInput(f"{label_file}: bad or missing label file ({exc})") from None
-        if style not in STYLE_TO_EMOTION:
+        if style not in STYLE_TO_EMOTION and (styles == "emotions" or style not in EXTRA_STYLES):
             continue
-        clip = load_clip(bvh, content, STYLE_TO_EMOTION[style])
+        clip = load_clip(bvh, content, STYLE_TO_EMOTION.get(style, style))
         clip.take = int(bvh.stem.rsplit("_", 1)[-1]) if bvh.stem.rsplit("_", 1)[-1].isdigit() else 1
         clips.append(clip)
     if not clips:
         raise BadInput(f"{data}: no labelled BVH clips found")
     if emotion_only:
-        labelled = {c.content for c in clips if c.emotion != "neutral"}
+        labelled = {c.content for c in clips if c.emotion in BODY_EMOTIONS and c.emotion != "neutral"}
         clips = [c for c in clips if c.content in labelled]
     return clips
 
