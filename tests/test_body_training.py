@@ -142,7 +142,13 @@ def test_evaluation_report_on_the_shared_clips() -> None:
     speeds = list(walk["delta"]["transferred_speed"].values())
     assert max(speeds) - min(speeds) < 0.05 * walk["real_speed"]["neutral"]
     assert walk["real_order"] == ["angry", "happy", "neutral", "sad"]  # the paper's ordering, on real walks
-    assert report["direction_agreement"]["of"] == 6 and set(report["modes"]) == {"delta", "posture", "raw"}
+    assert report["direction_agreement"]["of"] == 6
+    assert set(report["modes"]) == {"delta", "relative", "posture", "raw"}
+    delta = report["modes"]["delta"]
+    assert set(delta["direction_agreement"]["by_emotion"]) == {"angry", "happy", "sad"}
+    assert list(delta["nearly_still"]) == ["bow"] and delta["nearly_still"]["bow"]["stays_still"]  # identity
+    assert report["targets"]["delta"]["nearly_still_stays_still"]
+    assert not report["targets"]["delta"]["classifier_accuracy"]  # the unchanged input is not the emotion
     assert 0.0 <= report["classifier"]["real_accuracy"] <= 1.0
     np.testing.assert_allclose(np.array(report["classifier"]["real_confusion"]).sum(axis=1), 1.0)
 

@@ -426,9 +426,17 @@ def evaluate_body(
         dirs = [d for v in per_content.values() for d in v[mode]["direction"].values()]
         agree = sum(d["agree"] for d in dirs)
         rows = judged_all[mode]
+        by_emotion = {e: sum(v[mode]["direction"][e]["agree"] for v in per_content.values())
+                      for e in BODY_EMOTIONS if e != "neutral"}
+        still = {c: {"input": v["real_speed"]["neutral"],
+                     "fastest_transferred": max(v[mode]["transferred_speed"].values()),
+                     "stays_still": max(v[mode]["transferred_speed"].values()) < STILL_SPEED}
+                 for c, v in per_content.items() if v["real_speed"]["neutral"] < STILL_SPEED}
         return {
             "direction_agreement": {"agree": agree, "of": len(dirs),
-                                    "fraction": round(agree / max(len(dirs), 1), 3)},
+                                    "fraction": round(agree / max(len(dirs), 1), 3),
+                                    "by_emotion": by_emotion, "of_each": len(per_content)},
+            "nearly_still": still,
             "speed_ordering": _ordering_stats([v[mode]["transferred_order"] for v in per_content.values()]),
             "classifier_accuracy": acc([(t, p) for t, _, p in rows]),
             "confusion": confusion_matrix([t for t, _, _ in rows], [p for _, _, p in rows],
@@ -456,6 +464,7 @@ def evaluate_body(
                                                BODY_EMOTIONS).tolist(),
             "transferred_confusion": by_mode[modes[0]]["confusion"],
         },
+        "targets": {m: _targets(s) for m, s in by_mode.items()},
         "modes": by_mode,
         "per_content": per_content,
         "config": config.to_dict(),
@@ -499,9 +508,30 @@ def _cached_fold(train_fn, train, content: str, cache_dir, config: BodyTrainConf
     return _OnnxFold(path, float(path.with_suffix(".seconds").read_text()))
 
 
+#: A take whose mean joint speed is under this (cm/s) is nearly still (bow and bye, 4-8 cm/s, against
+#: 60-450 for the walks and runs); its transferred versions should stay under it too.
+STILL_SPEED = 20.0
+
+
 def _order(speeds: dict[str, float]) -> list[str]:
     """Emotions from fastest to slowest."""
     return [e for e, _ in sorted(speeds.items(), key=lambda kv: -kv[1])]
+
+
+#: What the body model is asked for on held-out contents (docs/body.md).
+TARGETS = {"direction_agreement": 18, "classifier_accuracy": 0.65, "direction_per_emotion": 5}
+
+
+def _targets(summary: dict) -> dict:
+    """Each target met or not, for one output mode's summary."""
+    d = summary["direction_agreement"]
+    return {
+        "direction_agreement": d["agree"] >= TARGETS["direction_agreement"] * d["of"] / 21,
+        "classifier_accuracy": summary["classifier_accuracy"] >= TARGETS["classifier_accuracy"],
+        "direction_per_emotion": all(n >= TARGETS["direction_per_emotion"] * d["of_each"] / 7
+                                     for n in d["by_emotion"].values()),
+        "nearly_still_stays_still": all(v["stays_still"] for v in summary["nearly_still"].values()),
+    }
 
 
 def _ordering_stats(orders: list[list[str]]) -> dict:

@@ -189,8 +189,13 @@ def _evaluate(args: argparse.Namespace) -> int:
               f"angry fastest {s['angry_fastest']}/{s['of']}, sad slowest {s['sad_slowest']}/{s['of']}")
     for mode, m in report["modes"].items():
         d = m["direction_agreement"]
-        print(f"  mode {mode}: direction {d['agree']}/{d['of']}, classifier {m['classifier_accuracy']:.2f}, "
-              f"skeleton fit {m['skeleton_fit_error_mean']:.2f} units")
+        each = ", ".join(f"{e} {n}/{d['of_each']}" for e, n in d["by_emotion"].items())
+        still = ", ".join(f"{c} {v['input']:.0f} -> <= {v['fastest_transferred']:.0f}"
+                          for c, v in m["nearly_still"].items())
+        met = [k for k, ok in report["targets"][mode].items() if ok]
+        print(f"  mode {mode}: direction {d['agree']}/{d['of']} ({each}), classifier "
+              f"{m['classifier_accuracy']:.2f}, nearly still: {still or '-'}; skeleton fit "
+              f"{m['skeleton_fit_error_mean']:.2f} cm; targets met: {', '.join(met) or 'none'}")
     c = report["classifier"]
     print(f"emotion classifier accuracy: real {c['real_accuracy']:.2f}, transferred "
           f"{c['transferred_accuracy']:.2f}, unchanged input {c['identity_accuracy']:.2f}")
