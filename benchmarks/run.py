@@ -39,9 +39,11 @@ TARGETS: list[tuple[str, str, object, str]] = [
     ("bench_gui", "gui_fps", 60.0, ">="),
     ("bench_recording", "record_frames_per_s", None, ""),
     ("bench_recording", "record_over_1khz", 1.0, ">="),
+    ("bench_body", "body_transfer_s_per_min", None, ""),
 ]
 MODULES = [
     "bench_decode", "bench_keyframes", "bench_transfer", "bench_pipeline", "bench_recording", "bench_gui",
+    "bench_body",
 ]
 
 

@@ -4,7 +4,9 @@
   data set loader and the windows cut from long clips.
 - :mod:`realtime.body.representation`: the paper's keyframed positions + velocities (2J columns), the
   root's travel, the image codec (Eq. 4/5) and durations back from velocities (Eq. 6).
-- :mod:`realtime.body.ik`: positions back onto the input skeleton's rotations (so the output is a BVH).
+- :mod:`realtime.body.skeletons`: other tools' skeletons (Mixamo, CMU, SMPL/SMPL-X, Rokoko, Xsens)
+  recognised by joint names, mapped onto the model's joints, and the transfer written back on them.
+- :mod:`realtime.body.ik`: the rotation helpers (smallest rotation, Kabsch) and a positions-to-rotations fit.
 - :mod:`realtime.body.transfer`: :class:`BodyTransfer`, a whole clip through the ONNX model.
 - :mod:`realtime.body.metrics`: joint speed and the emotion classifier used by the evaluation.
 """
