@@ -150,3 +150,17 @@ def test_cli_transfers_a_folder_of_every_naming_and_bvhio_reads_the_fk(
     res = _cli("transfer", str(skeletons["smplx"]), "--to", "sad", "--out", str(one))
     assert res.returncode == 0, res.stderr
     assert read_bvh(one).names == read_bvh(skeletons["smplx"]).names
+
+
+def test_resample_takes_channels_linearly_and_rotations_along_the_shortest_arc(capture: BvhMotion) -> None:
+    half = resample(capture, np.array([0.0, 10.5, capture.n_frames - 1.0]))
+    np.testing.assert_allclose(half.local_rotations()[[0, 2]], capture.local_rotations()[[0, -1]], atol=1e-9)
+    r0, r1, rh = capture.local_rotations()[10], capture.local_rotations()[11], half.local_rotations()[1]
+
+    def angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.arccos(np.clip((np.trace(np.swapaxes(a, -1, -2) @ b, axis1=-2, axis2=-1) - 1) / 2, -1, 1))
+
+    np.testing.assert_allclose(angle(r0, rh), angle(rh, r1), atol=1e-7)
+    np.testing.assert_allclose(angle(r0, rh) * 2, angle(r0, r1), atol=1e-7)
+    pos = capture.position_columns(1)
+    np.testing.assert_allclose(half.data[1, pos], capture.data[10:12, pos].mean(axis=0))
