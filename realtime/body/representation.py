@@ -154,6 +154,12 @@ def keyframe_window(positions: np.ndarray, frame_time: float, k: int) -> KeyedWi
     return KeyedWindow(key_pos, velocities_eq3(key_pos, times), times, origin)
 
 
+def _window_time_scale(steps: np.ndarray, velocities: np.ndarray) -> float:
+    """Eq. 6 over a whole window: one key duration fitting all steps (k-1, J, 3) to their velocities."""
+    dv = float(np.einsum("kjc,kjc->", steps, velocities))
+    return float(np.einsum("kjc,kjc->", steps, steps)) / dv if dv > 1e-12 else float("nan")
+
+
 def _at_times(values: np.ndarray, t: np.ndarray, at: np.ndarray) -> np.ndarray:
     flat = values.reshape(len(values), -1)
     out = np.stack([np.interp(at, t, flat[:, c]) for c in range(flat.shape[1])], axis=1)
@@ -258,8 +264,9 @@ class BodyCodec:
         Pose: each column (the hips, the joints relative to the hips) is the source's mean over the keys
         plus the generated mean's shift, plus the source's own deviation from its mean times a gain per
         joint, the least-squares fit of the generated deviation on the source's, within
-        :data:`RELATIVE_GAIN`. Timing: the source's key durations over one factor per window, the
-        least-squares fit of the generated velocities on the source's, within :data:`DT_CLAMP`. Both are
+        :data:`RELATIVE_GAIN`. Timing: the source's key durations times one factor per window, Eq. 6 over
+        the whole window (``sum d.d / sum d.v`` over all keys and joints, the new pose's steps against
+        the generated velocities) over the same for the source, within :data:`DT_CLAMP`. Both are
         exact at an unchanged image; a nearly still window cannot gain motion it does not have (its
         deviations and speed are only scaled), where :meth:`decode` turns small generated velocity and
         pose errors into short durations and jitter.
@@ -279,10 +286,10 @@ class BodyCodec:
         gain = np.where(xx > 1e-12, np.einsum("kjc,kjc->j", dx, dy) / np.maximum(xx, 1e-12), 1.0)
         out = my + np.clip(gain, *RELATIVE_GAIN)[None, :, None] * dx
         out[:, 1:] += out[:, :1]
-        vv = float(np.einsum("kjc,kjc->", vel_x[1:], vel_x[1:]))
-        factor = float(np.einsum("kjc,kjc->", vel_x[1:], vel_y[1:])) / vv if vv > 1e-12 else 1.0
-        factor = float(np.clip(factor, 1.0 / DT_CLAMP[1], 1.0 / DT_CLAMP[0]))
-        times = times_from_durations(np.diff(source.times) / factor)
+        scale = _window_time_scale(np.diff(out, axis=0), vel_y[1:]) / _window_time_scale(
+            np.diff(pos_x, axis=0), vel_x[1:])
+        scale = float(np.clip(scale, *DT_CLAMP)) if np.isfinite(scale) else 1.0
+        times = times_from_durations(np.diff(source.times) * scale)
         return KeyedWindow(out, velocities_eq3(out, times), times, source.origin)
 
     def to_dict(self) -> dict:
