@@ -45,10 +45,11 @@ TARGETS: list[tuple[str, str, object, str]] = [
     ("bench_stream", "stream_cpu_ms_per_frame", None, ""),
     ("bench_stream", "stream_end_to_ready_ms_p99", None, ""),
     ("bench_stream", "nostream_end_to_ready_ms_p99", None, ""),
+    ("bench_body", "body_transfer_s_per_min", None, ""),
 ]
 MODULES = [
     "bench_decode", "bench_keyframes", "bench_transfer", "bench_pipeline", "bench_recording", "bench_stream",
-    "bench_gui",
+    "bench_gui", "bench_body",
 ]
 
 

@@ -1,6 +1,6 @@
 """Full-body emotion transfer on BVH (paper §3.1.2, §4.2.3): transfer, train, evaluate.
 
-  emoglove body transfer IN.bvh --to EMOTION --out OUT.bvh|.npz|.csv [--strength F] [--model M.onnx]
+  emoglove body transfer IN.bvh|DIR --to EMOTION --out OUT.bvh|.npz|.csv|DIR [--strength F] [--model M.onnx]
   emoglove body train [--dataset DIR] [--out M.onnx] [--iterations N] [--seed S] [--paper]
                       [--adversarial A.onnx]
   emoglove body evaluate [--dataset DIR] [--contents walk,bow] [--iterations N] [--json] [--out R.json]
@@ -17,20 +17,24 @@ import json
 import sys
 from pathlib import Path
 
-from emoglove.paths import add_overwrite_argument, output_file
+from emoglove.paths import add_overwrite_argument, output_file, output_folder
 from glove_io.argtypes import non_negative_int, positive_int, strength
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter  # keep the usage lines above as written
     sub = parser.add_subparsers(dest="body_command", metavar="SUBCOMMAND", required=True)
-    t = sub.add_parser("transfer", help="re-perform a BVH clip with an emotion",
-                       description="Re-perform IN.bvh with EMOTION on its own skeleton; OUT by extension: "
-                                   ".bvh (rotations by IK), .npz or .csv (joint positions).")
-    t.add_argument("input", metavar="IN.bvh")
+    t = sub.add_parser("transfer", help="re-perform a BVH clip (or a folder of them) with an emotion",
+                       description="Re-perform IN.bvh with EMOTION on its own skeleton (the training "
+                                   "skeleton, Mixamo, CMU, SMPL/SMPL-X, Rokoko, Xsens: recognised by joint "
+                                   "names); OUT by extension: .bvh (the input's skeleton), .npz or .csv "
+                                   "(joint positions). IN a folder: every .bvh in it to the same name in "
+                                   "the folder OUT.")
+    t.add_argument("input", metavar="IN.bvh|DIR")
     t.add_argument("--to", required=True, dest="emotion", metavar="EMOTION",
                    help="angry, happy, neutral or sad")
-    t.add_argument("--out", required=True, metavar="OUT", help="output .bvh, .npz or .csv")
+    t.add_argument("--out", required=True, metavar="OUT",
+                   help="output .bvh, .npz or .csv (a folder when IN is one)")
     t.add_argument("--strength", type=strength, default=1.0, metavar="F",
                    help="emotion strength 0..1 (default 1)")
     t.add_argument("--model", default=None, metavar="M.onnx", help="body model (default: the shipped one)")
@@ -70,6 +74,9 @@ def _data_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--iterations", type=positive_int, default=None, metavar="N",
                    help="critic steps (default 2000)")
     p.add_argument("--seed", type=non_negative_int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--styles", choices=("emotions", "all"), default="emotions",
+                   help="train on the four emotions only (default) or with the data set's eleven other "
+                        "styles of the same contents as extra domains")
     p.add_argument("--paper", action="store_true",
                    help="the paper's losses: no phase-pair L1, no speed stage, Adam 1e-4, 1500 steps "
                         "(default: ours)")
@@ -82,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
 def _config(args: argparse.Namespace):
     from training.body import BodyTrainConfig
 
-    cfg = BodyTrainConfig.paper(seed=args.seed) if args.paper else BodyTrainConfig(seed=args.seed)
+    cfg = (BodyTrainConfig.paper(seed=args.seed, styles=args.styles) if args.paper
+           else BodyTrainConfig(seed=args.seed, styles=args.styles))
     if args.iterations is not None:
         cfg.iterations = args.iterations
     return cfg
@@ -99,33 +107,46 @@ def _dataset(args: argparse.Namespace) -> Path:
 
 
 def _transfer(args: argparse.Namespace) -> int:
-    from glove_io.bvh import read_bvh
+    from glove_io.bvh import forward_kinematics
     from glove_io.errors import BadInput
     from glove_io.labels import check_emotion
     from realtime.body.clips import BODY_EMOTIONS
     from realtime.body.metrics import mean_joint_speed
-    from realtime.body.output import OUTPUT_SUFFIXES, write_result
+    from realtime.body.output import OUTPUT_SUFFIXES, transfer_body_file, transfer_body_folder
     from realtime.body.transfer import BodyTransfer
 
     check_emotion(args.emotion, BODY_EMOTIONS)
     source = Path(args.input)
+    if not source.exists():
+        raise BadInput(f"{source}: no such file or folder")
+    if source.is_dir():
+        if Path(args.out).exists() and not Path(args.out).is_dir():
+            raise BadInput(f"{args.out}: IN is a folder, so OUT must be a folder too")
+        names = [p.name for p in sorted(source.glob("*.bvh"))]
+        out = output_folder(args.out, inputs=[source], files=names, overwrite=args.overwrite)
+        model = BodyTransfer.from_onnx(args.model)
+        written, failures = transfer_body_folder(source, out, args.emotion, args.strength, model)
+        for line in failures:
+            print(f"emoglove body transfer: skipped: {line}", file=sys.stderr)
+        print(f"transferred {len(written)} file(s) to {args.emotion} in {out}")
+        if failures:
+            total = len(written) + len(failures)
+            raise BadInput(f"{len(failures)} of {total} files in {source} could not be transferred "
+                           f"(first: {failures[0]})")
+        return 0
     out = output_file(args.out, inputs=[source], overwrite=args.overwrite, suffixes=OUTPUT_SUFFIXES,
                       default_name=source.stem + ".bvh")
-    if not source.is_file():
-        raise BadInput(f"{source}: no such file")
-    motion = read_bvh(source)
     model = BodyTransfer.from_onnx(args.model)
-    result = model.transfer(motion, args.emotion, args.strength, where=str(source))
-    write_result(out, result)
-    from glove_io.bvh import forward_kinematics
-
+    result = transfer_body_file(source, out, args.emotion, args.strength, model)
+    motion = result.skeleton.motion
     j = result.body_joints
     v_in = mean_joint_speed(forward_kinematics(motion)[0][:, j], motion.frame_time)
     v_out = mean_joint_speed(result.positions[:, j], motion.frame_time)
+    mapped = "" if result.skeleton.naming == "model" else ", skeleton mapped onto the model's joints"
     print(f"{source.name} -> {out} ({args.emotion}, strength {args.strength:g}): "
           f"{motion.n_frames} -> {len(result.positions)} frames, {motion.duration:.2f} s -> "
           f"{result.motion.duration:.2f} s, mean joint speed {v_in:.1f} -> {v_out:.1f} units/s, "
-          f"skeleton fit {result.skeleton_fit_error:.2f} units")
+          f"skeleton fit {result.skeleton_fit_error:.2f} cm{mapped}")
     return 0
 
 
@@ -157,14 +178,13 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.out:
         output_file(args.out, overwrite=args.overwrite, suffixes=(".json",))
     if args.cache:
-        from emoglove.paths import output_folder
-
         output_folder(args.cache, create=False)
     from training.body import evaluate_body, labelled_clips
 
     cfg = _config(args)
-    clips = load_dataset(_dataset(args))
-    known = sorted({c.content for c in labelled_clips(clips)})
+    dataset = _dataset(args)
+    clips = load_dataset(dataset, styles=cfg.styles)
+    known = sorted({c.content for c in labelled_clips(clips, where=str(dataset))})
     contents = args.contents.split(",") if args.contents else known
     unknown = [c for c in contents if c not in known]
     if unknown:
@@ -185,8 +205,13 @@ def _evaluate(args: argparse.Namespace) -> int:
               f"angry fastest {s['angry_fastest']}/{s['of']}, sad slowest {s['sad_slowest']}/{s['of']}")
     for mode, m in report["modes"].items():
         d = m["direction_agreement"]
-        print(f"  mode {mode}: direction {d['agree']}/{d['of']}, classifier {m['classifier_accuracy']:.2f}, "
-              f"skeleton fit {m['skeleton_fit_error_mean']:.2f} units")
+        each = ", ".join(f"{e} {n}/{d['of_each']}" for e, n in d["by_emotion"].items())
+        still = ", ".join(f"{c} {v['input']:.0f} -> <= {v['fastest_transferred']:.0f}"
+                          for c, v in m["nearly_still"].items())
+        met = [k for k, ok in report["targets"][mode].items() if ok]
+        print(f"  mode {mode}: direction {d['agree']}/{d['of']} ({each}), classifier "
+              f"{m['classifier_accuracy']:.2f}, nearly still: {still or '-'}; skeleton fit "
+              f"{m['skeleton_fit_error_mean']:.2f} cm; targets met: {', '.join(met) or 'none'}")
     c = report["classifier"]
     print(f"emotion classifier accuracy: real {c['real_accuracy']:.2f}, transferred "
           f"{c['transferred_accuracy']:.2f}, unchanged input {c['identity_accuracy']:.2f}")

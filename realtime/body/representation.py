@@ -50,6 +50,7 @@ from realtime.timing import durations_from_velocities, keyframe_velocities, time
 UP_AXIS = 1  # BVH: y is up
 GROUND_AXES = (0, 2)
 DT_CLAMP = (0.2, 5.0)
+RELATIVE_GAIN = (0.5, 2.0)  # how far the "relative" output may shrink or widen a joint's own motion
 CODEC_KIND = "body-positions-velocities-v1"
 
 
@@ -142,6 +143,12 @@ def keyframe_window(positions: np.ndarray, frame_time: float, k: int) -> KeyedWi
         times = np.linspace(0.0, (n - 1) * frame_time, k)
         key_pos = _at_times(local, np.arange(n) * frame_time, times)
     return KeyedWindow(key_pos, velocities_eq3(key_pos, times), times, origin)
+
+
+def _window_time_scale(steps: np.ndarray, velocities: np.ndarray) -> float:
+    """Eq. 6 over a whole window: one key duration fitting all steps (k-1, J, 3) to their velocities."""
+    dv = float(np.einsum("kjc,kjc->", steps, velocities))
+    return float(np.einsum("kjc,kjc->", steps, steps)) / dv if dv > 1e-12 else float("nan")
 
 
 def _at_times(values: np.ndarray, t: np.ndarray, at: np.ndarray) -> np.ndarray:
@@ -241,6 +248,40 @@ class BodyCodec:
         pos, vel = self.decode_keys(image)
         dt = durations_eq6(pos, vel, nominal_dt)
         return KeyedWindow(pos, vel, times_from_durations(dt), np.asarray(origin, float))
+
+    def decode_relative(self, image: np.ndarray, source: KeyedWindow) -> KeyedWindow:
+        """The generated image as a change of its source window, relative to the window's own motion.
+
+        Pose: each column (the hips, the joints relative to the hips) is the source's mean over the keys
+        plus the generated mean's shift, plus the source's own deviation from its mean times a gain per
+        joint, the least-squares fit of the generated deviation on the source's, within
+        :data:`RELATIVE_GAIN`. Timing: the source's key durations times one factor per window, Eq. 6 over
+        the whole window (``sum d.d / sum d.v`` over all keys and joints, the new pose's steps against
+        the generated velocities) over the same for the source, within :data:`DT_CLAMP`. Both are
+        exact at an unchanged image; a nearly still window cannot gain motion it does not have (its
+        deviations and speed are only scaled), where :meth:`decode` turns small generated velocity and
+        pose errors into short durations and jitter.
+        """
+        pos_y, vel_y = self.decode_keys(image)
+        pos_x, vel_x = source.positions, source.velocities
+
+        def columns(p: np.ndarray) -> np.ndarray:
+            c = p.copy()
+            c[:, 1:] -= p[:, :1]
+            return c
+
+        cx, cy = columns(pos_x), columns(pos_y)
+        mx, my = cx.mean(axis=0), cy.mean(axis=0)
+        dx, dy = cx - mx, cy - my
+        xx = np.einsum("kjc,kjc->j", dx, dx)
+        gain = np.where(xx > 1e-12, np.einsum("kjc,kjc->j", dx, dy) / np.maximum(xx, 1e-12), 1.0)
+        out = my + np.clip(gain, *RELATIVE_GAIN)[None, :, None] * dx
+        out[:, 1:] += out[:, :1]
+        scale = _window_time_scale(np.diff(out, axis=0), vel_y[1:]) / _window_time_scale(
+            np.diff(pos_x, axis=0), vel_x[1:])
+        scale = float(np.clip(scale, *DT_CLAMP)) if np.isfinite(scale) else 1.0
+        times = times_from_durations(np.diff(source.times) * scale)
+        return KeyedWindow(out, velocities_eq3(out, times), times, source.origin)
 
     def to_dict(self) -> dict:
         return {"kind": CODEC_KIND, "joint_names": list(self.joint_names), "k": self.k,
