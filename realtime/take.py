@@ -1,0 +1,281 @@
+"""Working with a recorded take: a playhead, in/out points, loop, and the take in every emotion.
+
+This is the Qt-free core behind the GUI's timeline and emotions view; the CLI and the tests drive it
+directly. Time on a take runs from 0 (its first frame) to :attr:`TakePlayer.duration`.
+
+- :class:`TakePlayer` holds the playhead: play/pause, speed, seek, frame step, Home/End, in and out
+  points and loop. :meth:`TakePlayer.advance` moves it by wall-clock seconds; the pose shown is the
+  recorded frame at or before the playhead, so a seek shows exactly a frame of the file.
+- :class:`EmotionVariants` is one selection (a gesture, or the in/out range) re-performed in every
+  emotion at one strength (or one two-emotion mixture), each with the figures a user compares:
+  duration, range of motion and speed. All variants play on one clock from the selection's start.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from glove_io.labels import EMOTIONS
+from glove_io.motion import HandMotion
+from glove_io.synth.metrics import motion_energy, range_of_motion
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TakeGesture:
+    """One gesture of a take, in take time (seconds from the first frame)."""
+
+    index: int
+    start_s: float
+    end_s: float
+
+    @property
+    def duration(self) -> float:
+        return self.end_s - self.start_s
+
+
+class TakePlayer:
+    """The playhead over one recorded motion (see the module docstring)."""
+
+    def __init__(self, motion: HandMotion, gestures: list[TakeGesture] | None = None,
+                 source: str = "") -> None:
+        if len(motion) == 0:
+            raise ValueError("a take needs at least one frame")
+        self.motion = motion
+        self.source = source
+        self.times = motion.times - motion.times[0]
+        self.duration = float(self.times[-1])
+        self.gestures = list(gestures) if gestures is not None else find_take_gestures(motion)
+        self.position_s = 0.0
+        self.playing = False
+        self.speed = 1.0
+        self.loop = False
+        self.in_s: float | None = None
+        self.out_s: float | None = None
+
+    @classmethod
+    def open(cls, path: str | Path) -> TakePlayer:
+        """A take from an MCAP, CSV or BVH file (a cut-off MCAP is read up to its last chunk)."""
+        from glove_io.recording import load_motion
+
+        motion = load_motion(path)
+        return cls(motion, source=str(path))
+
+    # --- where the playhead is -------------------------------------------------------------
+    @property
+    def frame_index(self) -> int:
+        """The recorded frame at or before the playhead."""
+        i = int(np.searchsorted(self.times, self.position_s + 1e-9, side="right")) - 1
+        return min(max(i, 0), len(self.times) - 1)
+
+    def pose(self) -> np.ndarray:
+        """The pose (27, 3) degrees at the playhead: exactly a frame of the take."""
+        return self.motion.angles[self.frame_index]
+
+    @property
+    def left_hand(self) -> bool:
+        return self.motion.left_hand
+
+    def gesture_at(self, t: float | None = None) -> TakeGesture | None:
+        t = self.position_s if t is None else t
+        for g in self.gestures:
+            if g.start_s <= t <= g.end_s:
+                return g
+        return None
+
+    # --- transport -------------------------------------------------------------------------
+    def play(self) -> None:
+        if self.position_s >= self._play_end() and not self.loop:
+            self.position_s = self._play_start()  # play again from the start, as players do
+        self.playing = True
+
+    def pause(self) -> None:
+        self.playing = False
+
+    def toggle_play(self) -> None:
+        self.pause() if self.playing else self.play()
+
+    def set_speed(self, speed: float) -> None:
+        if not (np.isfinite(speed) and 0.0 < speed <= 16.0):
+            raise ValueError(f"playback speed must be in (0, 16], got {speed}")
+        self.speed = float(speed)
+
+    def seek(self, t: float) -> None:
+        self.position_s = float(min(max(t, 0.0), self.duration))
+
+    def step(self, frames: int) -> None:
+        """Move by whole frames (pauses, as frame stepping does in every player)."""
+        self.playing = False
+        i = min(max(self.frame_index + int(frames), 0), len(self.times) - 1)
+        self.position_s = float(self.times[i])
+
+    def home(self) -> None:
+        self.seek(self._play_start() if self.in_s is not None and self.position_s > self.in_s else 0.0)
+
+    def end(self) -> None:
+        self.seek(self._play_end() if self.out_s is not None and self.position_s < self.out_s
+                  else self.duration)
+
+    def advance(self, dt_s: float) -> None:
+        """Move the playhead by ``dt_s`` wall-clock seconds at the playback speed, when playing."""
+        if not self.playing or dt_s <= 0:
+            return
+        start, end = self._play_start(), self._play_end()
+        t = self.position_s + dt_s * self.speed
+        if self.loop and end > start:
+            if t > end or t < start:
+                t = start + (t - start) % (end - start)
+        elif t >= end:
+            t = end
+            self.playing = False
+        self.position_s = float(t)
+
+    # --- in and out points -----------------------------------------------------------------
+    def set_in(self, t: float | None = None) -> None:
+        t = self.position_s if t is None else float(t)
+        self.in_s = min(max(t, 0.0), self.duration)
+        if self.out_s is not None and self.out_s <= self.in_s:
+            self.out_s = None
+
+    def set_out(self, t: float | None = None) -> None:
+        t = self.position_s if t is None else float(t)
+        self.out_s = min(max(t, 0.0), self.duration)
+        if self.in_s is not None and self.in_s >= self.out_s:
+            self.in_s = None
+
+    def clear_range(self) -> None:
+        self.in_s = self.out_s = None
+
+    def toggle_loop(self) -> None:
+        self.loop = not self.loop
+
+    def _play_start(self) -> float:
+        return self.in_s if self.in_s is not None else 0.0
+
+    def _play_end(self) -> float:
+        return self.out_s if self.out_s is not None else self.duration
+
+    # --- what to compare -------------------------------------------------------------------
+    def selection(self) -> tuple[float, float] | None:
+        """The in/out range when both are set, else the gesture under the playhead, else None."""
+        if self.in_s is not None and self.out_s is not None:
+            return self.in_s, self.out_s
+        g = self.gesture_at()
+        return (g.start_s, g.end_s) if g is not None else None
+
+    def clip(self, start_s: float, end_s: float) -> HandMotion:
+        """The recorded frames from ``start_s`` to ``end_s`` (take time), times from 0."""
+        return clip_motion(self.motion, start_s, end_s)
+
+
+def clip_motion(motion: HandMotion, start_s: float, end_s: float) -> HandMotion:
+    """Frames of ``motion`` between ``start_s`` and ``end_s`` seconds from its first frame, both frames
+    nearest the ends included, times shifted to start at 0. Refuses an empty or reversed range."""
+    if not end_s > start_s:
+        raise ValueError(f"the range {start_s:.3f}..{end_s:.3f} s is empty")
+    t = motion.times - motion.times[0]
+    lo = max(int(np.searchsorted(t, start_s - 1e-9, side="left")), 0)
+    hi = min(int(np.searchsorted(t, end_s + 1e-9, side="right")), len(t))
+    if hi - lo < 2:
+        raise ValueError(f"the range {start_s:.3f}..{end_s:.3f} s holds fewer than two frames "
+                         f"(the take is {t[-1]:.3f} s long)")
+    part = motion.slice(lo, hi)
+    return HandMotion(part.times - part.times[0], part.angles, part.left_hand, meta=dict(motion.meta))
+
+
+def find_take_gestures(motion: HandMotion) -> list[TakeGesture]:
+    """Gestures of a take by the live segmenter (the same gestures `emoglove transfer` finds)."""
+    from realtime.offline import find_gestures
+
+    t0 = float(motion.times[0])
+    try:
+        segments = find_gestures(motion)
+    except Exception:  # a take with no usable motion still opens; there are just no marks
+        log.exception("gesture detection failed on the take")
+        return []
+    return [TakeGesture(i, float(s.motion.times[0] - t0), float(s.motion.times[-1] - t0))
+            for i, s in enumerate(segments)]
+
+
+@dataclass
+class VariantFigures:
+    """What a user compares between variants: length, how far and how fast the hand moves."""
+
+    duration_s: float
+    range_deg: float
+    speed_deg_s: float
+
+    def text(self) -> str:
+        return (f"{self.duration_s:.2f} s   range {self.range_deg:.0f} deg   "
+                f"speed {self.speed_deg_s:.0f} deg/s")
+
+
+def figures(motion: HandMotion) -> VariantFigures:
+    speed = float(np.mean(motion_energy(motion))) if len(motion) > 2 else 0.0
+    return VariantFigures(float(motion.duration), range_of_motion(motion), speed)
+
+
+@dataclass
+class EmotionVariants:
+    """One selection re-performed in every emotion (``variants``), beside its ``input``."""
+
+    input: HandMotion
+    variants: dict[str, HandMotion]
+    strength: float
+    mixture: dict[str, float] | None = None
+    figures: dict[str, VariantFigures] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.figures = {name: figures(m) for name, m in self.variants.items()}
+        self.figures["input"] = figures(self.input)
+
+    @property
+    def duration(self) -> float:
+        """The longest variant: the length of one synchronised pass."""
+        return max([self.input.duration, *(m.duration for m in self.variants.values())])
+
+    def pose(self, name: str, t: float) -> np.ndarray:
+        """The pose of variant ``name`` (or ``"input"``) at ``t`` seconds into the pass; a variant that
+        has ended holds its last frame."""
+        from realtime.playback import sample_motion
+
+        motion = self.input if name == "input" else self.variants[name]
+        times = motion.times - motion.times[0]
+        shifted = HandMotion(times, motion.angles, motion.left_hand)
+        return sample_motion(shifted, np.array([t])).reshape(-1, 3)
+
+
+def make_variants(transfer, motion: HandMotion, strength: float = 1.0,
+                  mixture: Mapping[str, float] | None = None) -> EmotionVariants:
+    """``motion`` re-performed in every emotion of the model at ``strength`` (one batch); with
+    ``mixture`` ({emotion: weight}, two emotions), that blend is added as the variant ``"mix"``."""
+    variants = dict(transfer.transfer_all(motion, strength))
+    ordered = {e: variants[e] for e in EMOTIONS if e in variants}
+    if mixture:
+        ordered["mix"] = transfer.transfer_gesture(motion, dict(mixture), strength)
+    return EmotionVariants(motion, ordered, float(strength), dict(mixture) if mixture else None)
+
+
+def export_variants(variants: EmotionVariants, path: str | Path, which: str = "all") -> list[Path]:
+    """Write one variant (``which`` an emotion, ``"mix"`` or ``"input"``) to ``path`` by its extension
+    (.mcap/.csv/.bvh), or every variant (``"all"``) as ``<stem>_<emotion><suffix>`` beside it."""
+    from glove_io.recording import save_motion
+
+    path = Path(path)
+    names = [*variants.variants, "input"] if which == "all" else [which]
+    written = []
+    for name in names:
+        motion = variants.input if name == "input" else variants.variants.get(name)
+        if motion is None:
+            raise ValueError(f"no variant {name!r}; have {', '.join([*variants.variants, 'input'])}")
+        target = path if which != "all" else path.with_name(f"{path.stem}_{name}{path.suffix}")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        save_motion(target, motion)
+        written.append(target)
+    return written
