@@ -1,7 +1,9 @@
-"""The 3D hand view: pyqtgraph.opengl drawing the skeleton as lines (bones) and points (joints).
+"""The 3D hand view: pyqtgraph.opengl drawing a solid, shaded hand (:mod:`gui.hand_mesh`).
 
-Items are made once; each frame only their vertex data is replaced (no new items per frame). Two
-views can share one camera with :func:`link_cameras`.
+Items are made once; each frame only their vertex data is replaced (no new items per frame). The mesh
+brings its own exact normals (pyqtgraph's estimate loops over vertices in Python, milliseconds a pose).
+A faint line skeleton (the "ghost") can be drawn over the solid hand, to compare an output with its
+input. Two views can share one camera with :func:`link_cameras`.
 
 Why a QOpenGLWindow in a window container and not ``GLViewWidget`` (a QOpenGLWidget): once a
 QOpenGLWidget is in a window, Qt composes the *whole* window through OpenGL on every repaint; under
@@ -27,8 +29,8 @@ from PySide6.QtOpenGL import QOpenGLWindow
 from PySide6.QtWidgets import QWidget
 
 from gui.hand_geometry import HAND_CENTRE_MM, HandGeometry
+from gui.hand_mesh import HandMesh
 
-_JOINT_COLOUR = (1.0, 1.0, 1.0, 1.0)
 _GRID_COLOUR = (90, 90, 90, 160)
 _IDLE_COLOUR = (0.45, 0.45, 0.45, 1.0)
 _GHOST_COLOUR = (1.0, 1.0, 1.0, 0.35)
@@ -39,6 +41,21 @@ _GHOST_COLOUR = (1.0, 1.0, 1.0, 0.35)
 # So every view and its container stay referenced here until the container is deleted (by its
 # parent, or by us at exit, before PySide destroys the QApplication).
 _LIVE: list[tuple[HandView3D, QWidget]] = []
+
+
+class PoseMeshData(gl.MeshData):
+    """Mesh data whose vertices and normals are rewritten every pose (:class:`HandMesh` keeps both)."""
+
+    def __init__(self, mesh: HandMesh) -> None:
+        super().__init__(vertexes=mesh.vertices, faces=mesh.faces)
+        self._mesh = mesh
+
+    def refresh(self) -> None:
+        self.setVertexes(self._mesh.vertices)
+
+    def vertexNormals(self, indexed=None):  # noqa: N802 (pyqtgraph's name)
+        normals = self._mesh.normals
+        return normals if indexed is None else normals[self._mesh.faces]
 
 
 def _keep_alive(view: HandView3D, container: QWidget) -> None:
@@ -76,17 +93,16 @@ class HandView3D(GLViewMixin, QOpenGLWindow):
         grid.setSize(500, 500)
         grid.setSpacing(25, 25)  # a floor at the elbow, for depth
         self.addItem(grid)
-        self.bones = gl.GLLinePlotItem(
-            pos=self.hand.segments, mode="lines", width=3.0, color=colour, antialias=True
-        )
-        self.joints = gl.GLScatterPlotItem(pos=self.hand.joints, size=7.0, color=_JOINT_COLOUR)
+        self.mesh = HandMesh()
+        self._mesh_data = PoseMeshData(self.mesh)
+        self.solid = gl.GLMeshItem(meshdata=self._mesh_data, smooth=True, shader="shaded",
+                                   color=colour, glOptions="opaque")
         # A second, faint skeleton: the recorded gesture replayed for comparison (hidden otherwise).
         self.ghost_hand = HandGeometry()
         self.ghost = gl.GLLinePlotItem(pos=self.ghost_hand.segments, mode="lines", width=2.0,
                                        color=_GHOST_COLOUR, antialias=True)
         self.ghost.setVisible(False)
-        self.addItem(self.bones)
-        self.addItem(self.joints)
+        self.addItem(self.solid)
         self.addItem(self.ghost)
         self.has_pose = False
         self._colour = colour
@@ -96,20 +112,22 @@ class HandView3D(GLViewMixin, QOpenGLWindow):
 
     def set_colour(self, colour: tuple[float, float, float, float]) -> None:
         self._colour = colour
-        self.bones.setData(color=colour)
+        if self.has_pose:
+            self.solid.setColor(colour)
 
     def set_pose(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
         """Show one pose (27, 3) degrees; None leaves the last pose on screen, greyed."""
         if angles_deg is None:
             if self.has_pose:
-                self.bones.setData(color=_IDLE_COLOUR)
+                self.solid.setColor(_IDLE_COLOUR)
                 self.has_pose = False
             return
         self.hand.update(angles_deg, left_hand)
+        self.mesh.update_from_joints(self.hand.joints)
+        self._mesh_data.refresh()
+        self.solid.meshDataChanged()
         if not self.has_pose:
-            self.bones.setData(color=self._colour)
-        self.bones.setData(pos=self.hand.segments)
-        self.joints.setData(pos=self.hand.joints)
+            self.solid.setColor(self._colour)
         self.has_pose = True
 
     def set_ghost(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:

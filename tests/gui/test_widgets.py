@@ -71,7 +71,7 @@ def test_2d_views_link_pan_and_zoom(qtbot):
 
 
 @pytest.mark.gl
-def test_3d_view_draws_bones_and_joints(qtbot):
+def test_3d_view_draws_a_solid_hand(qtbot):
     from gui.hand_view_3d import HandView3D
 
     view = HandView3D("live", (1.0, 0.2, 0.2, 1.0))
@@ -80,7 +80,8 @@ def test_3d_view_draws_bones_and_joints(qtbot):
     view.widget.show()
     qtbot.waitUntil(view.isExposed, timeout=3000)
     view.set_pose(flexed_pose(50))
-    np.testing.assert_allclose(view.bones.pos, view.hand.segments)
+    np.testing.assert_allclose(view.mesh.joints, view.hand.joints)  # the mesh follows the pose
+    np.testing.assert_allclose(view.solid.opts["meshdata"].vertexes(), view.mesh.vertices)
     before = view.frames_drawn
     view.request_redraw()
     qtbot.waitUntil(lambda: view.frames_drawn > before, timeout=3000)
