@@ -11,6 +11,8 @@ import os
 from dataclasses import dataclass
 from functools import cache
 
+_NO_WINDOW_PLATFORMS = ("offscreen", "minimal", "vnc")
+
 
 @dataclass(frozen=True)
 class GLSupport:
@@ -37,6 +39,9 @@ def probe_opengl() -> GLSupport:
     if app is None:
         return GLSupport(False, "no QGuiApplication yet")
     platform = QGuiApplication.platformName()
+    if platform in _NO_WINDOW_PLATFORMS:
+        # A context can be made there, but a GL window shows nothing: the views would stay empty.
+        return GLSupport(False, f"the {platform!r} platform shows no OpenGL windows")
     context = QOpenGLContext()
     if not context.create():
         return GLSupport(False, f"no OpenGL context on the {platform!r} platform")

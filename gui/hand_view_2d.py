@@ -9,9 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6.QtCore import Signal
+from PySide6.QtCore import QPointF, Qt, Signal
+from PySide6.QtGui import QBrush, QColor, QPen, QPolygonF
+from PySide6.QtWidgets import QGraphicsPolygonItem
 
 from gui.hand_geometry import HAND_CENTRE_MM, HandGeometry
+from gui.hand_mesh import PALM_OUTLINE
+
+_BONE_WIDTH_PX = 7  # thick, round-capped strokes: a flat-coloured solid hand, not a wire
 
 # A fixed three-quarter view (azimuth, elevation in degrees) so that finger flexion, which moves
 # the tips towards the palm (-Y), stays visible in a flat picture.
@@ -46,12 +51,17 @@ class HandView2D(pg.PlotWidget):
         self.setMenuEnabled(False)
         cx, cy = (HAND_CENTRE_MM @ self._project).tolist()
         self.setRange(xRange=(cx - 160, cx + 160), yRange=(cy - 150, cy + 150), padding=0)
-        self.bones = pg.PlotDataItem(connect="pairs", pen=pg.mkPen(self._qcolour(colour), width=3))
-        self.joints = pg.ScatterPlotItem(size=7, brush=pg.mkBrush("w"), pen=None)
+        self.bones = pg.PlotDataItem(connect="pairs", pen=self._bone_pen(colour))
+        self.joints = pg.ScatterPlotItem(size=_BONE_WIDTH_PX + 2, brush=pg.mkBrush(self._qcolour(colour)),
+                                         pen=None)
+        self.palm = QGraphicsPolygonItem()
+        self.palm.setPen(QPen(Qt.PenStyle.NoPen))
+        self.palm.setBrush(QBrush(QColor(*self._qcolour(colour))))
         self.ghost_hand = HandGeometry()
         self._ghost_2d = np.zeros_like(self._segments_2d)
         self.ghost = pg.PlotDataItem(connect="pairs", pen=pg.mkPen((255, 255, 255, 90), width=2))
         self.ghost.setVisible(False)
+        self.addItem(self.palm)
         self.addItem(self.bones)
         self.addItem(self.joints)
         self.addItem(self.ghost)
@@ -63,15 +73,26 @@ class HandView2D(pg.PlotWidget):
     def _qcolour(colour: tuple[float, float, float, float]) -> tuple[int, ...]:
         return tuple(int(round(255 * c)) for c in colour)
 
+    @classmethod
+    def _bone_pen(cls, colour: tuple[float, ...]) -> QPen:
+        pen = pg.mkPen(cls._qcolour(colour), width=_BONE_WIDTH_PX)
+        pen.setCapStyle(Qt.PenCapStyle.RoundCap)
+        return pen
+
     def set_colour(self, colour: tuple[float, float, float, float]) -> None:
         self._colour = colour
-        self.bones.setPen(pg.mkPen(self._qcolour(colour), width=3))
+        self._paint(colour)
+
+    def _paint(self, colour: tuple[float, ...]) -> None:
+        self.bones.setPen(self._bone_pen(colour))
+        self.joints.setBrush(pg.mkBrush(self._qcolour(colour)))
+        self.palm.setBrush(QBrush(QColor(*self._qcolour(colour))))
 
     def set_pose(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
         """Show one pose (27, 3) degrees; None leaves the last pose on screen, dimmed."""
         if angles_deg is None:
             if self.has_pose:
-                self.bones.setPen(pg.mkPen((115, 115, 115), width=3))
+                self._paint((0.45, 0.45, 0.45, 1.0))
                 self.has_pose = False
             return
         if not self.has_pose:
@@ -81,6 +102,8 @@ class HandView2D(pg.PlotWidget):
         np.matmul(self.hand.joints, self._project, out=self._joints_2d)
         self.bones.setData(self._segments_2d[:, 0], self._segments_2d[:, 1])
         self.joints.setData(pos=self._joints_2d)
+        outline = self._joints_2d[PALM_OUTLINE].tolist()
+        self.palm.setPolygon(QPolygonF([QPointF(x, y) for x, y in outline]))
         self.has_pose = True
 
     def set_ghost(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
