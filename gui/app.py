@@ -22,6 +22,7 @@ from PySide6.QtWidgets import (
     QLabel,
     QMainWindow,
     QSplitter,
+    QStackedWidget,
     QVBoxLayout,
     QWidget,
 )
@@ -35,6 +36,7 @@ from gui.gl_support import opengl_support
 from gui.plots import DEFAULT_CHANNELS, AnglePlots
 from gui.recording_panel import RecordingPanel
 from gui.settings import APPLICATION, ORGANISATION, GuiSettings
+from gui.take_view import TakeWorkspace
 from gui.timeline import GestureTimeline
 
 FRAME_INTERVAL_MS = 16  # ~60 frames/s
@@ -79,6 +81,11 @@ class MainWindow(QMainWindow):
         self.live_view = HandView("live hand", LIVE_COLOUR)
         self.output_view = HandView("transferred hand", PASS_THROUGH_COLOUR)
         link_cameras(self.live_view, self.output_view)
+        self._take_model = None
+        self.take_workspace = TakeWorkspace(HandView, link_cameras, self._model_for_takes)
+        self.take_workspace.back_requested.connect(self.show_live)
+        self.take_workspace.message.connect(self._say)
+        self._last_tick = time.monotonic()
 
         self.device_picker = DevicePicker()
         self.emotion_panel = EmotionPanel(self.settings.emotion, self.settings.strength)
@@ -144,8 +151,12 @@ class MainWindow(QMainWindow):
         side_widget.setLayout(side)
         side_widget.setMaximumWidth(460)
 
+        # The live session's hands and plots, or an opened take (timeline and emotions view).
+        self.centre_pages = QStackedWidget()
+        self.centre_pages.addWidget(centre)
+        self.centre_pages.addWidget(self.take_workspace)
         main = QSplitter(Qt.Orientation.Horizontal)
-        main.addWidget(centre)
+        main.addWidget(self.centre_pages)
         main.addWidget(side_widget)
         main.setStretchFactor(0, 3)
         main.setStretchFactor(1, 1)
@@ -207,9 +218,43 @@ class MainWindow(QMainWindow):
         self._in_background(self.session.disconnect, done)
 
     def open_recording(self, path: str) -> None:
-        url = f"replay://{path}?speed=1"
-        self.device_picker.set_url(url)
-        self.connect_device(url)
+        """Open a recording (MCAP, CSV or BVH) as a take: the timeline and the emotions view."""
+        from realtime.take import TakePlayer
+
+        self._say(f"opening {path} ...", sticky=True)
+
+        def done(take, error):
+            if error is not None:
+                self._say(f"cannot open {path}: {_one_line(error)}", sticky=True)
+                return
+            self.show_take(take)
+            self._say(f"{Path(path).name}: {take.duration:.2f} s, {len(take.gestures)} gestures")
+
+        self._in_background(lambda: TakePlayer.open(path), done)
+
+    def show_take(self, take) -> None:
+        self.take_workspace.set_take(take)
+        self.take_workspace.set_strength(self.emotion_panel.strength)
+        self.centre_pages.setCurrentWidget(self.take_workspace)
+        self.take_workspace.setFocus()
+
+    def show_live(self) -> None:
+        self.centre_pages.setCurrentIndex(0)
+
+    @property
+    def showing_take(self) -> bool:
+        return self.centre_pages.currentWidget() is self.take_workspace
+
+    def _model_for_takes(self):
+        """The session's model when it has one, else the shipped one (loaded once, off the GUI thread)."""
+        model = getattr(getattr(self.session, "pipeline", None), "transfer", None)
+        if model is None:
+            if self._take_model is None:
+                from realtime.transfer import EmotionTransfer
+
+                self._take_model = EmotionTransfer(getattr(self.session, "model_path", None))
+            model = self._take_model
+        return model
 
     def start_recording(self, path: str) -> None:
         try:
@@ -286,6 +331,7 @@ class MainWindow(QMainWindow):
         self.settings.emotion = name
 
     def _on_strength(self, value: float) -> None:
+        self.take_workspace.set_strength(value)
         self.session.set_strength(value)
         self.settings.strength = value
 
@@ -295,6 +341,15 @@ class MainWindow(QMainWindow):
     # --- the 60 Hz tick ----------------------------------------------------------------------
     def tick(self) -> None:
         self._finish_background_calls()
+        now = time.monotonic()
+        dt, self._last_tick = now - self._last_tick, now
+        if self.showing_take:
+            self.take_workspace.tick(dt)
+            self._ticks += 1
+            if self._panels_due or self._ticks % PANEL_EVERY_N_TICKS == 0:
+                self._panels_due = False
+                self.status_label.setText(self._status_text_take())
+            return
         try:
             snap = self.session.snapshot()
         except Exception as exc:  # keep drawing; say what broke once, not 60 times a second
@@ -356,6 +411,12 @@ class MainWindow(QMainWindow):
                 parts.append("gesture in progress")
         return "  |  ".join(parts)
 
+    def _status_text_take(self) -> str:
+        if self._message and time.monotonic() > self._message_until:
+            self._message = ""
+        take = self.take_workspace.take
+        return self._message or (f"take {take.source}" if take is not None else "")
+
     def _finish_background_calls(self) -> None:
         still = []
         for future, done in self._pending:
@@ -373,6 +434,7 @@ class MainWindow(QMainWindow):
             self.stop_recording()
         # Let a connect in flight finish (a queued one is cancelled), so stop() really stops it.
         self._worker.shutdown(wait=True, cancel_futures=True)
+        self.take_workspace.shutdown()
         self._finish_background_calls()  # e.g. remember the device a finished connect opened
         self.settings.sync()
         self.session.stop()
@@ -423,9 +485,11 @@ def make_application() -> QApplication:
 
 
 def run_gui(device_url: str | None = None, screenshot: str | None = None, after_s: float = 6.0,
-            model_path: str | None = None) -> int:
+            model_path: str | None = None, open_path: str | None = None, seek_s: float | None = None,
+            view: str = "take") -> int:
     """Open the window on ``device_url`` (default: the last one used, else the simulated glove) and run
     until it is closed. With ``screenshot``, save the whole window as PNG after ``after_s`` s and quit.
+    ``open_path`` opens a recording as a take at ``seek_s``, in the ``view`` ("take" or "emotions").
     """
     from realtime.session import LiveSession
 
@@ -436,6 +500,8 @@ def run_gui(device_url: str | None = None, screenshot: str | None = None, after_
                           strength=settings.strength)
     window = MainWindow(session, settings, device_url=url)
     window.show()
+    if open_path is not None:
+        open_take_now(window, open_path, seek_s, view)
     failure: list[str] = []
     if screenshot:
         def grab_and_quit() -> None:
@@ -450,6 +516,21 @@ def run_gui(device_url: str | None = None, screenshot: str | None = None, after_
     if failure:
         raise BadInput(failure[0])
     return status
+
+
+def open_take_now(window: MainWindow, path: str, seek_s: float | None, view: str) -> None:
+    """Open ``path`` as a take before the event loop runs (scripted screenshots): seek, pick the view
+    and, for the emotions view, wait for the variants."""
+    from realtime.take import TakePlayer
+
+    take = TakePlayer.open(path)
+    if seek_s is not None:
+        take.seek(seek_s)
+    window.show_take(take)
+    if view == "emotions":
+        window.take_workspace.emotions_button.setChecked(True)
+        window.take_workspace.wait_for_variants(30.0)
+    window.take_workspace.tick(0.0)
 
 
 def grab_window(window: MainWindow) -> QImage:

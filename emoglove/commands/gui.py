@@ -21,6 +21,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="save a screenshot of the window after --after seconds, then quit")
     parser.add_argument("--after", metavar="S", type=float, default=6.0,
                         help="seconds before the screenshot (default 6)")
+    parser.add_argument("--open", metavar="TAKE", default=None,
+                        help="open a recording (.mcap, .csv, .bvh) as a take: timeline and emotions view")
+    parser.add_argument("--seek", metavar="S", type=float, default=None,
+                        help="with --open: put the playhead at S seconds into the take")
+    parser.add_argument("--view", choices=("take", "emotions"), default="take",
+                        help="with --open: the take itself, or the gesture at the playhead in all five "
+                             "emotions side by side")
 
 
 def check_arguments(args: argparse.Namespace) -> None:
@@ -31,6 +38,12 @@ def check_arguments(args: argparse.Namespace) -> None:
         parse_device_url(args.device)
     if args.model is not None and not Path(args.model).is_file():
         raise BadInput(f"{args.model}: model file not found")
+    if args.open is not None and not Path(args.open).is_file():
+        raise BadInput(f"{args.open}: recording not found")
+    if (args.seek is not None or args.view != "take") and args.open is None:
+        raise BadInput("--seek and --view go with --open TAKE")
+    if args.seek is not None and args.seek < 0:
+        raise BadInput(f"--seek {args.seek}: must be 0 or more seconds")
     if args.screenshot is not None:
         target = Path(args.screenshot)
         if target.suffix.lower() != ".png":
@@ -49,4 +62,5 @@ def run(args: argparse.Namespace) -> int:
     check_arguments(args)
     from gui.app import run_gui
 
-    return run_gui(args.device, screenshot=args.screenshot, after_s=args.after, model_path=args.model)
+    return run_gui(args.device, screenshot=args.screenshot, after_s=args.after, model_path=args.model,
+                   open_path=args.open, seek_s=args.seek, view=args.view)

@@ -1,0 +1,438 @@
+"""An opened take: a timeline to scrub, step, mark in/out and loop, and the emotions view.
+
+A thin shell over :class:`realtime.take.TakePlayer` and :func:`realtime.take.make_variants`; the window's
+timer calls :meth:`TakeWorkspace.tick`. Two pages share the timeline bar: *take* (the recorded hand at the
+playhead) and *emotions* (the selection re-performed in all five emotions side by side, cameras linked,
+the input drawn faintly over each, with each variant's duration, range and speed under it).
+Computing variants runs on a worker thread; the window never waits for the model.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import logging
+from collections.abc import Callable
+from pathlib import Path
+
+from PySide6.QtCore import QRectF, Qt, Signal
+from PySide6.QtGui import QColor, QKeySequence, QPainter, QPen, QShortcut
+from PySide6.QtWidgets import (
+    QCheckBox,
+    QComboBox,
+    QDoubleSpinBox,
+    QFileDialog,
+    QGridLayout,
+    QHBoxLayout,
+    QLabel,
+    QPushButton,
+    QSlider,
+    QStackedWidget,
+    QVBoxLayout,
+    QWidget,
+)
+
+from glove_io.labels import EMOTIONS
+from gui.emotion_panel import EMOTION_COLOURS
+from realtime.take import EmotionVariants, TakePlayer, export_variants, make_variants
+
+log = logging.getLogger(__name__)
+
+TAKE_COLOUR = (0.35, 0.80, 0.95, 1.0)
+MIX_COLOUR = (0.45, 0.85, 0.55, 1.0)
+KEYS_HELP = (
+    ("Space", "play / pause"),
+    ("Left / Right", "one frame back / forward"),
+    ("Home / End", "to the start / end (of the in/out range when inside it)"),
+    ("I / O", "set the in / out point at the playhead"),
+    ("L", "loop on / off"),
+    ("E", "emotions view on / off"),
+    ("Esc", "back to the live session"),
+    ("F1", "this help"),
+)
+
+
+class TimelineBar(QWidget):
+    """The take's span with its gestures marked, the in/out range shaded and the playhead; click or drag
+    to scrub (``seek_requested(seconds)``)."""
+
+    seek_requested = Signal(float)
+
+    def __init__(self, parent=None) -> None:
+        super().__init__(parent)
+        self.setMinimumHeight(34)
+        self.setFocusPolicy(Qt.FocusPolicy.NoFocus)
+        self.duration = 0.0
+        self.gestures: list[tuple[float, float]] = []
+        self.position = 0.0
+        self.in_s: float | None = None
+        self.out_s: float | None = None
+        self.loop = False
+        self.setToolTip("Click or drag to scrub; gestures found in the take are marked")
+
+    def set_take(self, duration: float, gestures: list[tuple[float, float]]) -> None:
+        self.duration, self.gestures = float(duration), list(gestures)
+        self.update()
+
+    def set_state(self, position: float, in_s: float | None, out_s: float | None, loop: bool) -> None:
+        state = (position, in_s, out_s, loop)
+        if state != (self.position, self.in_s, self.out_s, self.loop):
+            self.position, self.in_s, self.out_s, self.loop = state
+            self.update()
+
+    def x_of(self, t: float) -> float:
+        margin = 6.0
+        return margin + (self.width() - 2 * margin) * (t / self.duration if self.duration > 0 else 0.0)
+
+    def t_of(self, x: float) -> float:
+        margin = 6.0
+        span = max(self.width() - 2 * margin, 1.0)
+        return min(max((x - margin) / span, 0.0), 1.0) * self.duration
+
+    def paintEvent(self, _event) -> None:
+        p = QPainter(self)
+        h = self.height()
+        p.fillRect(self.rect(), QColor(28, 30, 36))
+        p.fillRect(QRectF(self.x_of(0), h * 0.35, self.x_of(self.duration) - self.x_of(0), h * 0.3),
+                   QColor(60, 63, 72))
+        for start, end in self.gestures:
+            p.fillRect(QRectF(self.x_of(start), h * 0.25, max(self.x_of(end) - self.x_of(start), 2.0),
+                              h * 0.5), QColor(90, 170, 220))
+        if self.in_s is not None or self.out_s is not None:
+            a = self.x_of(self.in_s if self.in_s is not None else 0.0)
+            b = self.x_of(self.out_s if self.out_s is not None else self.duration)
+            p.fillRect(QRectF(a, 0, b - a, h), QColor(255, 220, 120, 70 if self.loop else 40))
+        x = self.x_of(self.position)
+        p.setPen(QPen(QColor(255, 255, 255), 2))
+        p.drawLine(int(x), 0, int(x), h)
+        p.end()
+
+    def mousePressEvent(self, event) -> None:
+        self.seek_requested.emit(self.t_of(event.position().x()))
+
+    def mouseMoveEvent(self, event) -> None:
+        if event.buttons() & Qt.MouseButton.LeftButton:
+            self.seek_requested.emit(self.t_of(event.position().x()))
+
+
+class TakeWorkspace(QWidget):
+    """See the module docstring. ``make_view(title, colour)`` makes a hand view (3D or the 2D fallback),
+    ``link_cameras(a, b)`` links two; ``transfer`` is the model (``transfer_all``/``transfer_gesture``)."""
+
+    back_requested = Signal()
+    message = Signal(str)
+
+    def __init__(self, make_view: Callable, link_cameras: Callable, transfer_provider: Callable[[], object],
+                 parent=None) -> None:
+        super().__init__(parent)
+        self._transfer_provider = transfer_provider
+        self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="gui-take")
+        self._pending: concurrent.futures.Future | None = None
+        self._pending_key: tuple | None = None
+        self.take: TakePlayer | None = None
+        self.variants: EmotionVariants | None = None
+        self.variants_key: tuple | None = None
+        self.variant_time = 0.0
+        self.strength = 1.0
+
+        self.take_view = make_view("take", TAKE_COLOUR)
+        self.emotion_views = {e: make_view(e, EMOTION_COLOURS[e]) for e in EMOTIONS}
+        self.mix_view = make_view("mix", MIX_COLOUR)
+        views = [*self.emotion_views.values(), self.mix_view]
+        for other in views:
+            link_cameras(self.take_view, other)
+        for a, b in zip(views[:-1], views[1:], strict=True):
+            link_cameras(a, b)
+        for view in (self.take_view, *views):
+            frame_hand(view)
+        self.figure_labels: dict[str, QLabel] = {}
+
+        self.pages = QStackedWidget()
+        self.pages.addWidget(self.take_view.widget)
+        grid_widget = QWidget()
+        grid = QGridLayout(grid_widget)
+        grid.setContentsMargins(0, 0, 0, 0)
+        for col, (name, view) in enumerate([*self.emotion_views.items(), ("mix", self.mix_view)]):
+            title = QLabel(name)
+            title.setAlignment(Qt.AlignmentFlag.AlignCenter)
+            figure = QLabel("-")
+            figure.setAlignment(Qt.AlignmentFlag.AlignCenter)
+            figure.setWordWrap(True)
+            self.figure_labels[name] = figure
+            grid.addWidget(title, 0, col)
+            grid.addWidget(view.widget, 1, col)
+            grid.addWidget(figure, 2, col)
+            grid.setColumnStretch(col, 1)
+        grid.setRowStretch(1, 1)
+        self._mix_column = [grid.itemAtPosition(r, 5).widget() for r in range(3)]
+        self.pages.addWidget(grid_widget)
+
+        self.bar = TimelineBar()
+        self.bar.seek_requested.connect(self.seek)
+        self.time_label = QLabel("0.000 s")
+        self.play_button = QPushButton("Play")
+        self.play_button.clicked.connect(self.toggle_play)
+        self.loop_box = QCheckBox("Loop")
+        self.loop_box.toggled.connect(self._on_loop)
+        self.speed_box = QDoubleSpinBox()
+        self.speed_box.setRange(0.05, 16.0)
+        self.speed_box.setSingleStep(0.25)
+        self.speed_box.setValue(1.0)
+        self.speed_box.setSuffix(" x")
+        self.speed_box.valueChanged.connect(self._on_speed)
+        self.emotions_button = QPushButton("Emotions view")
+        self.emotions_button.setCheckable(True)
+        self.emotions_button.toggled.connect(self._on_emotions_toggled)
+        self.mix_box = QCheckBox("Mix")
+        self.mix_a, self.mix_b = QComboBox(), QComboBox()
+        self.mix_a.addItems(EMOTIONS)
+        self.mix_b.addItems(EMOTIONS)
+        self.mix_a.setCurrentText("angry")
+        self.mix_b.setCurrentText("sad")
+        self.mix_weight = QSlider(Qt.Orientation.Horizontal)
+        self.mix_weight.setRange(0, 100)
+        self.mix_weight.setValue(50)
+        self.mix_weight.setToolTip("weight of the first emotion in the mixture")
+        self.mix_weight.setMinimumWidth(90)
+        for widget in (self.mix_box, self.mix_a, self.mix_b):
+            (widget.toggled if widget is self.mix_box else widget.currentTextChanged).connect(
+                lambda *_: self._variants_due())
+        self.mix_weight.sliderReleased.connect(self._variants_due)
+        self.export_choice = QComboBox()
+        self.export_choice.addItems(["all", *EMOTIONS, "mix", "input"])
+        self.export_button = QPushButton("Export...")
+        self.export_button.clicked.connect(self._choose_export)
+        self.back_button = QPushButton("Back to live")
+        self.back_button.clicked.connect(self.back_requested.emit)
+        self.help_label = QLabel("\n".join(f"{k:<14} {v}" for k, v in KEYS_HELP))
+        self.help_label.setStyleSheet("background: rgba(20,22,28,230); color: white; padding: 12px;"
+                                      " font-family: monospace;")
+        self.help_label.setVisible(False)
+
+        transport = QHBoxLayout()
+        for w in (self.play_button, self.time_label, self.loop_box, QLabel("Speed"), self.speed_box,
+                  self.emotions_button, self.mix_box, self.mix_a, self.mix_weight, self.mix_b,
+                  QLabel("Export"), self.export_choice, self.export_button, self.back_button):
+            transport.addWidget(w)
+        transport.addStretch(1)
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.addWidget(self.pages, 1)
+        layout.addWidget(self.help_label)
+        layout.addWidget(self.bar)
+        layout.addLayout(transport)
+        self._build_shortcuts()
+        self._show_mix(False)
+
+    # --- keys --------------------------------------------------------------------------------
+    def _build_shortcuts(self) -> None:
+        def key(seq: str, slot: Callable[[], None]) -> None:
+            s = QShortcut(QKeySequence(seq), self, activated=slot)
+            s.setContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
+
+        key("Space", self.toggle_play)
+        key("Left", lambda: self._step(-1))
+        key("Right", lambda: self._step(1))
+        key("Home", lambda: self._do(lambda t: t.home()))
+        key("End", lambda: self._do(lambda t: t.end()))
+        key("I", lambda: self._do(lambda t: t.set_in()))
+        key("O", lambda: self._do(lambda t: t.set_out()))
+        key("L", lambda: self.loop_box.toggle())
+        key("E", lambda: self.emotions_button.toggle())
+        key("Escape", self.back_requested.emit)
+        key("F1", lambda: self.help_label.setVisible(not self.help_label.isVisible()))
+
+    def _do(self, action: Callable[[TakePlayer], None]) -> None:
+        if self.take is not None:
+            action(self.take)
+            self._after_move()
+
+    def _step(self, frames: int) -> None:
+        self._do(lambda t: t.step(frames))
+
+    # --- the take ----------------------------------------------------------------------------
+    def set_take(self, take: TakePlayer) -> None:
+        self.take = take
+        self.variants = None
+        self.variants_key = None
+        self.bar.set_take(take.duration, [(g.start_s, g.end_s) for g in take.gestures])
+        take.speed = self.speed_box.value()
+        take.loop = self.loop_box.isChecked()
+        self._after_move()
+
+    def seek(self, t: float) -> None:
+        self._do(lambda take: take.seek(t))
+
+    def toggle_play(self) -> None:
+        if self.take is None:
+            return
+        self.take.toggle_play()
+        self.play_button.setText("Pause" if self.take.playing else "Play")
+
+    def set_strength(self, value: float) -> None:
+        self.strength = float(value)
+        self._variants_due()
+
+    def _on_loop(self, on: bool) -> None:
+        if self.take is not None:
+            self.take.loop = on
+            self._after_move()
+
+    def _on_speed(self, value: float) -> None:
+        if self.take is not None:
+            self.take.set_speed(value)
+
+    def _on_emotions_toggled(self, on: bool) -> None:
+        self.pages.setCurrentIndex(1 if on else 0)
+        if on:
+            self._variants_due()
+
+    @property
+    def emotions_shown(self) -> bool:
+        return self.pages.currentIndex() == 1
+
+    def mixture(self) -> dict[str, float] | None:
+        if not self.mix_box.isChecked():
+            return None
+        w = self.mix_weight.value() / 100.0
+        a, b = self.mix_a.currentText(), self.mix_b.currentText()
+        return {a: 1.0} if a == b else {a: w, b: 1.0 - w}
+
+    def _show_mix(self, on: bool) -> None:
+        for widget in self._mix_column:
+            widget.setVisible(on)
+
+    # --- variants ----------------------------------------------------------------------------
+    def _variants_due(self) -> None:
+        """(Re)compute the variants of the current selection on the worker, if they are not current."""
+        if self.take is None or not self.emotions_shown:
+            return
+        selection = self.take.selection()
+        if selection is None:
+            self.message.emit("no gesture at the playhead: move onto a gesture or set in and out points")
+            return
+        mixture = self.mixture()
+        key = (selection, self.strength, tuple(sorted(mixture.items())) if mixture else None)
+        if key == self.variants_key or key == self._pending_key:
+            return
+        clip = self.take.clip(*selection)
+        strength = self.strength
+        self._pending_key = key
+        self._pending = self._worker.submit(
+            lambda: make_variants(self._transfer_provider(), clip, strength, mixture))
+
+    def _collect_variants(self) -> None:
+        if self._pending is None or not self._pending.done():
+            return
+        future, key = self._pending, self._pending_key
+        self._pending = self._pending_key = None
+        error = future.exception()
+        if error is not None:
+            log.error("variants failed", exc_info=error)
+            self.message.emit(f"cannot transfer the selection: {error}")
+            return
+        self.variants, self.variants_key = future.result(), key
+        self.variant_time = 0.0
+        for name, label in self.figure_labels.items():
+            fig = self.variants.figures.get(name)
+            label.setText(fig.text().replace("   ", "\n") if fig else "-")
+        self._show_mix("mix" in self.variants.variants)
+        self._draw_variants()
+
+    def wait_for_variants(self, timeout_s: float = 10.0) -> bool:
+        """Block until pending variants are in (for scripts, screenshots and tests)."""
+        if self._pending is not None:
+            concurrent.futures.wait([self._pending], timeout=timeout_s)
+        self._collect_variants()
+        return self.variants is not None and self._pending is None
+
+    # --- drawing -----------------------------------------------------------------------------
+    def tick(self, dt_s: float) -> None:
+        """Advance playback by ``dt_s`` wall seconds and draw (the window's timer calls this)."""
+        self._collect_variants()
+        take = self.take
+        if take is None:
+            return
+        was = take.position_s
+        if self.emotions_shown and self.variants is not None and take.playing:
+            self._advance_variants(dt_s * take.speed)
+        else:
+            take.advance(dt_s)
+        if take.position_s != was or dt_s == 0:
+            self._after_move(redraw_only=True)
+        if not take.playing:
+            self.play_button.setText("Play")
+
+    def _advance_variants(self, dt: float) -> None:
+        take, variants = self.take, self.variants
+        start, end = variants_span(take)
+        self.variant_time += dt
+        if self.variant_time > variants.duration:
+            if take.loop:
+                self.variant_time %= max(variants.duration, 1e-6)
+            else:
+                self.variant_time = variants.duration
+                take.pause()
+        take.position_s = min(start + self.variant_time, end)
+
+    def _after_move(self, redraw_only: bool = False) -> None:
+        take = self.take
+        self.bar.set_state(take.position_s, take.in_s, take.out_s, take.loop)
+        self.time_label.setText(f"{take.position_s:7.3f} s  frame {take.frame_index + 1}/{len(take.times)}")
+        self.take_view.set_pose(take.pose(), take.left_hand)
+        self.take_view.request_redraw()
+        if self.emotions_shown:
+            if not redraw_only:
+                start, _ = variants_span(take)
+                self.variant_time = max(take.position_s - start, 0.0)
+                self._variants_due()
+            self._draw_variants()
+
+    def _draw_variants(self) -> None:
+        v = self.variants
+        if v is None:
+            return
+        ghost = v.pose("input", self.variant_time)
+        for name, view in [*self.emotion_views.items(), ("mix", self.mix_view)]:
+            if name in v.variants:
+                view.set_pose(v.pose(name, self.variant_time), v.input.left_hand)
+                view.set_ghost(ghost, v.input.left_hand)
+                view.request_redraw()
+
+    # --- export ------------------------------------------------------------------------------
+    def _choose_export(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self, "Export variants", "take_variant.mcap",
+                                              "Recordings (*.mcap *.csv *.bvh)")
+        if path:
+            self.export(path, self.export_choice.currentText())
+
+    def export(self, path: str | Path, which: str = "all") -> concurrent.futures.Future:
+        """Write a variant (or all) on the worker; the result is announced by ``message``."""
+        if self.variants is None:
+            self.message.emit("nothing to export: open the emotions view on a gesture first")
+            future: concurrent.futures.Future = concurrent.futures.Future()
+            future.set_result([])
+            return future
+        variants = self.variants
+
+        def run() -> list[Path]:
+            written = export_variants(variants, path, which)
+            self.message.emit(f"exported {', '.join(p.name for p in written)}")
+            return written
+
+        return self._worker.submit(run)
+
+    def shutdown(self) -> None:
+        self._worker.shutdown(wait=True, cancel_futures=True)
+
+
+def frame_hand(view) -> None:
+    """Frame the hand itself (not the forearm) in a 3D view: side-by-side views are narrow."""
+    if hasattr(view, "setCameraPosition"):
+        from PySide6.QtGui import QVector3D
+
+        view.setCameraPosition(pos=QVector3D(0.0, 0.0, 340.0), distance=300.0)
+
+
+def variants_span(take: TakePlayer) -> tuple[float, float]:
+    selection = take.selection()
+    return selection if selection is not None else (0.0, take.duration)
