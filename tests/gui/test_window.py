@@ -116,10 +116,14 @@ def test_record_then_stop_writes_a_readable_mcap(open_window, qtbot, tmp_path):
     assert len(recording.motion) > 60 and not recording.truncated
     assert recording.device_url == QUICK_SIM
 
-    window.open_recording(str(target))  # and play it back through the pipeline
-    qtbot.waitUntil(lambda: window.session.snapshot().device_url.startswith("replay://"), timeout=5000)
-    qtbot.waitUntil(lambda: frames_seen(window) > 30, timeout=5000)
-    assert window.device_picker.kind.currentData() == "replay"
+    window.open_recording(str(target))  # and open it as a take, while the live session goes on
+    qtbot.waitUntil(lambda: window.showing_take, timeout=5000)
+    take = window.take_workspace.take
+    assert len(take.times) == len(recording.motion)
+    np.testing.assert_allclose(window.take_workspace.take_view.hand.joints,
+                               forward_kinematics(recording.motion.angles[0]), atol=1e-3)
+    window.show_live()
+    assert not window.showing_take and frames_seen(window) > 0
 
 
 def test_a_provider_that_dies_shows_its_error_without_freezing(open_window, qtbot):

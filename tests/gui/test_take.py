@@ -1,0 +1,107 @@
+"""Working with a take in the real window: open, scrub, step, in/out, loop, emotions view, export.
+
+Keys and mouse clicks go through pytest-qt to the real widgets; what is drawn is checked against the
+recording (the hand's pose at a seek time is the recorded frame there).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QPoint, Qt
+
+from glove_io.recording import load_motion, save_motion
+from glove_io.skeleton import forward_kinematics
+from glove_io.synth import generate_session
+
+QUIET_SIM = "sim://?action=gripping&seed=1&emotion=neutral&rate=30"
+
+
+@pytest.fixture(scope="module")
+def take_file(tmp_path_factory):
+    motion, _ = generate_session(["gripping", "pointing", "patting"], "neutral", performer=2, seed=4,
+                                 rate=120.0)
+    path = tmp_path_factory.mktemp("take") / "take.mcap"
+    save_motion(path, motion)
+    return path
+
+
+def opened(window, qtbot, path):
+    window.open_recording(str(path))
+    qtbot.waitUntil(lambda: window.showing_take, timeout=10000)
+    return window.take_workspace
+
+
+def drawn_joints(view) -> np.ndarray:
+    return view.hand.joints.copy()
+
+
+@pytest.mark.gl
+def test_open_a_take_seek_and_the_hand_shows_that_frame(open_window, qtbot, take_file):
+    window = open_window(QUIET_SIM)
+    ws = opened(window, qtbot, take_file)
+    motion = load_motion(take_file)
+    t = motion.times - motion.times[0]
+    bar = ws.bar
+    x = int(bar.x_of(0.6 * ws.take.duration))
+    qtbot.mouseClick(bar, Qt.MouseButton.LeftButton, pos=QPoint(x, bar.height() // 2))
+    i = ws.take.frame_index
+    assert abs(ws.take.position_s - 0.6 * ws.take.duration) < ws.take.duration / bar.width() * 2
+    assert t[i] <= ws.take.position_s < t[min(i + 1, len(t) - 1)] + 1e-9
+    np.testing.assert_allclose(drawn_joints(ws.take_view), forward_kinematics(motion.angles[i]), atol=1e-3)
+
+
+@pytest.mark.gl
+def test_keys_step_mark_in_out_loop_and_go_back_to_live(open_window, qtbot, take_file):
+    window = open_window(QUIET_SIM)
+    ws = opened(window, qtbot, take_file)
+    ws.seek(2.0)
+    start = ws.take.frame_index
+    qtbot.keyClick(ws, Qt.Key.Key_Right)
+    qtbot.keyClick(ws, Qt.Key.Key_Right)
+    assert ws.take.frame_index == start + 2
+    qtbot.keyClick(ws, Qt.Key.Key_Left)
+    assert ws.take.frame_index == start + 1
+    qtbot.keyClick(ws, Qt.Key.Key_I)
+    ws.seek(3.0)
+    qtbot.keyClick(ws, Qt.Key.Key_O)
+    qtbot.keyClick(ws, Qt.Key.Key_L)
+    assert ws.take.in_s == pytest.approx(float(ws.take.times[start + 1])) and ws.take.out_s == 3.0
+    assert ws.take.loop and ws.loop_box.isChecked()
+    qtbot.keyClick(ws, Qt.Key.Key_Home)
+    assert ws.take.position_s == ws.take.in_s
+    qtbot.keyClick(ws, Qt.Key.Key_Space)
+    assert ws.take.playing
+    qtbot.wait(1500)  # 1.5 s of a 1 s loop: still playing, still inside the range
+    assert ws.take.playing and ws.take.in_s <= ws.take.position_s <= ws.take.out_s
+    qtbot.keyClick(ws, Qt.Key.Key_F1)
+    assert ws.help_label.isVisible() and "Space" in ws.help_label.text()
+    qtbot.keyClick(ws, Qt.Key.Key_Escape)
+    assert not window.showing_take
+
+
+@pytest.mark.gl
+def test_emotions_view_shows_five_variants_with_figures_and_exports(open_window, qtbot, take_file, tmp_path):
+    window = open_window(QUIET_SIM)
+    ws = opened(window, qtbot, take_file)
+    g = ws.take.gestures[1]
+    ws.seek((g.start_s + g.end_s) / 2)
+    qtbot.keyClick(ws, Qt.Key.Key_E)
+    assert ws.emotions_shown
+    qtbot.waitUntil(lambda: ws.wait_for_variants(0.1), timeout=20000)
+    figures = ws.variants.figures
+    assert figures["sad"].duration_s > figures["input"].duration_s > figures["angry"].duration_s
+    for name in ("angry", "happy", "neutral", "sad", "fearful"):
+        assert "s" in ws.figure_labels[name].text() and "range" in ws.figure_labels[name].text()
+    # each hand shows its own variant at the shared clock, with the input drawn faintly over it
+    ws.variant_time = 0.5
+    ws._draw_variants()
+    for name, view in ws.emotion_views.items():
+        expected = forward_kinematics(ws.variants.pose(name, 0.5))
+        np.testing.assert_allclose(drawn_joints(view), expected, atol=1e-3)
+        assert view.ghost.visible()
+    done = ws.export(tmp_path / "variants" / "g.csv", "all")
+    written = done.result(timeout=10)
+    assert {p.name for p in written} >= {"g_angry.csv", "g_sad.csv", "g_input.csv"}
+    assert load_motion(tmp_path / "variants" / "g_sad.csv").duration == pytest.approx(
+        figures["sad"].duration_s, abs=0.02)
