@@ -15,6 +15,8 @@ from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QVBoxLayout, QWidg
 
 from glove_io.skeleton import CHANNEL_NAMES
 
+#: What the joint pickers offer: every channel but the fingertips', which have no joint to bend.
+PLOTTABLE_CHANNELS: tuple[str, ...] = tuple(c for c in CHANNEL_NAMES if "_tip_" not in c)
 DEFAULT_CHANNELS: tuple[str, ...] = ("index_proximal_x", "middle_intermediate_x", "wrist_x")
 _CURVE_COLOURS = ((90, 200, 250), (250, 170, 60), (140, 220, 120))
 N_CURVES = len(_CURVE_COLOURS)
@@ -40,7 +42,6 @@ class AnglePlots(QWidget):
         self.plot.setLabel("left", "angle", units="deg")
         self.plot.setLabel("bottom", "time before now", units="s")
         self.plot.showGrid(x=True, y=True, alpha=0.25)
-        self.plot.addLegend(offset=(8, 4), labelTextSize="8pt")
         self.plot.setMouseEnabled(x=False, y=False)
         self.plot.setClipToView(True)
         self.plot.disableAutoRange()
@@ -53,11 +54,14 @@ class AnglePlots(QWidget):
         self.output_curves: list[pg.PlotDataItem] = []
         chooser_row = QHBoxLayout()
         chooser_row.addWidget(QLabel("Plot"))
+        # No legend over the curves: each picker is drawn in its curve's colour instead.
         channels = list(channels)[:N_CURVES] + list(DEFAULT_CHANNELS[len(channels):])
         for i, colour in enumerate(_CURVE_COLOURS):
             chooser = QComboBox()
-            chooser.addItems(CHANNEL_NAMES)
-            chooser.setCurrentText(channels[i] if channels[i] in CHANNEL_NAMES else DEFAULT_CHANNELS[i])
+            chooser.addItems(PLOTTABLE_CHANNELS)
+            chooser.setCurrentText(channels[i] if channels[i] in PLOTTABLE_CHANNELS else DEFAULT_CHANNELS[i])
+            chooser.setStyleSheet(f"QComboBox {{ color: rgb{colour}; font-weight: bold; }}")
+            chooser.setToolTip("joint angle to plot: bright curve = input, dark curve = transferred output")
             chooser.currentTextChanged.connect(self._on_chosen)
             self.choosers.append(chooser)
             chooser_row.addWidget(chooser)
@@ -68,8 +72,8 @@ class AnglePlots(QWidget):
         # dark output curve shows exactly where the transferred gesture differs.
         for curve in self.input_curves:
             curve.setZValue(1)
+        chooser_row.addWidget(QLabel("bright: input   dark: transferred"))
         chooser_row.addStretch(1)
-        self._legend_names()
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addLayout(chooser_row)
@@ -82,16 +86,7 @@ class AnglePlots(QWidget):
 
     def _on_chosen(self, _: str) -> None:
         self._indices = [CHANNEL_NAMES.index(c.currentText()) for c in self.choosers]
-        self._legend_names()
         self.channels_changed.emit(self.channels)
-
-    def _legend_names(self) -> None:
-        legend = self.plot.plotItem.legend
-        for curves, suffix in ((self.input_curves, "in"), (self.output_curves, "out")):
-            for chooser, curve in zip(self.choosers, curves, strict=True):
-                label = legend.getLabel(curve)
-                if label is not None:
-                    label.setText(f"{chooser.currentText()} {suffix}")
 
     def update_traces(self, input_trace: tuple[np.ndarray, np.ndarray] | None,
                       output_trace: tuple[np.ndarray, np.ndarray] | None) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import base64
+import binascii
 from pathlib import Path
 
 from PySide6.QtCore import QSettings
@@ -79,12 +81,20 @@ class GuiSettings:
 
     @property
     def window_geometry(self) -> bytes | None:
-        value = self.store.value("window/geometry")
-        return bytes(value) if value is not None else None
+        """Qt's saveGeometry() bytes, kept as base64 text in the settings file (a plain string any
+        QSettings back end stores as it is, not a pickled or @ByteArray-wrapped object)."""
+        value = self.store.value("window/geometry_b64")
+        if not isinstance(value, str) or not value:
+            return None
+        try:
+            return base64.b64decode(value, validate=True)
+        except (binascii.Error, ValueError):
+            return None
 
     @window_geometry.setter
     def window_geometry(self, data: bytes) -> None:
-        self.store.setValue("window/geometry", data)
+        self.store.setValue("window/geometry_b64", base64.b64encode(bytes(data)).decode("ascii"))
+        self.store.remove("window/geometry")  # the old, binary form
 
     def sync(self) -> None:
         self.store.sync()

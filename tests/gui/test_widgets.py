@@ -183,9 +183,9 @@ def test_plots_follow_the_chosen_channels(qtbot):
     assert y_in[0] == CHANNEL_NAMES.index("thumb_distal_x")
     assert y_out[0] == CHANNEL_NAMES.index("thumb_distal_x") + 1000
     with qtbot.waitSignal(plots.channels_changed):
-        plots.choosers[1].setCurrentText("little_tip_z")
+        plots.choosers[1].setCurrentText("little_distal_z")
     plots.update_traces((times, values), None)
-    assert plots.input_curves[1].getData()[1][0] == CHANNEL_NAMES.index("little_tip_z")
+    assert plots.input_curves[1].getData()[1][0] == CHANNEL_NAMES.index("little_distal_z")
     assert plots.output_curves[1].getData()[0] is None or len(plots.output_curves[1].getData()[0]) == 0
 
 
@@ -211,3 +211,35 @@ def test_gl_probe_can_be_forced_off(qapp, monkeypatch):
     monkeypatch.setenv("EMOGLOVE_NO_GL", "1")
     support = probe_opengl()
     assert not support.available and "EMOGLOVE_NO_GL" in support.reason
+
+
+def test_plot_pickers_offer_no_fingertip_channels_and_no_legend_covers_the_curves(qtbot):
+    from gui.plots import AnglePlots
+
+    plots = AnglePlots()
+    qtbot.addWidget(plots)
+    offered = [plots.choosers[0].itemText(i) for i in range(plots.choosers[0].count())]
+    assert offered and not any("_tip_" in name for name in offered)
+    assert "little_distal_x" in offered and "elbow_z" in offered
+    assert plots.plot.plotItem.legend is None
+
+
+def test_window_geometry_is_stored_as_text_not_a_binary_object(tmp_path):
+    from gui.settings import GuiSettings, open_settings
+
+    settings = GuiSettings()
+    settings.window_geometry = b"\x01\xd9\xd0\xcb\x00\x03\x00\x00binary"
+    settings.sync()
+    text = next(tmp_path.glob("settings/**/*.ini")).read_text()
+    assert "@ByteArray" not in text and "geometry_b64=" in text
+    assert GuiSettings(open_settings()).window_geometry == b"\x01\xd9\xd0\xcb\x00\x03\x00\x00binary"
+
+
+def test_offscreen_platform_takes_the_2d_view_even_with_a_display(qapp, monkeypatch):
+    from PySide6.QtGui import QGuiApplication
+
+    from gui import gl_support
+
+    monkeypatch.setattr(QGuiApplication, "platformName", staticmethod(lambda: "offscreen"))
+    support = gl_support.probe_opengl()
+    assert not support.available and "offscreen" in support.reason
