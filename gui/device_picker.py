@@ -1,11 +1,16 @@
 """Pick a device (simulator, serial port, HID device, Senso provider, replay file), connect, see its stats.
 
 The fields of each kind compose a device URL (the same URLs as the CLI, see :mod:`glove_io.device`)
-in an editable line; Connect uses that line, so any URL can be typed in directly.
+in an editable line; Connect uses that line, so any URL can be typed in directly. The two stay in step
+both ways: a URL set or typed in fills the fields (options the fields do not show are kept and
+composed back), and a field changed rewrites the URL from the fields as they now are. Serial and HID
+ports are enumerated on a worker thread (HID enumeration can block for a long time).
 """
 
 from __future__ import annotations
 
+import logging
+import threading
 from urllib.parse import urlencode
 
 from PySide6.QtCore import Qt, Signal
@@ -24,8 +29,9 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from glove_io.device import DeviceStats
+from glove_io.device import DeviceStats, parse_device_url
 from glove_io.devices import listing
+from glove_io.errors import BadURL
 from glove_io.labels import ACTIONS, EMOTIONS
 
 KINDS: tuple[tuple[str, str], ...] = (
@@ -36,6 +42,10 @@ KINDS: tuple[tuple[str, str], ...] = (
     ("replay", "Replay file"),
 )
 _ANY = "(cycle)"
+log = logging.getLogger(__name__)
+# The options each kind's fields show; any other option of a URL is kept as it is.
+_FIELD_OPTIONS = {"sim": ("action", "emotion", "rate"), "serial": ("baud", "protocol"), "hid": (),
+                  "senso-tcp": (), "replay": ("speed",)}
 
 
 def serial_port_choices() -> list[tuple[str, str]]:
@@ -43,6 +53,7 @@ def serial_port_choices() -> list[tuple[str, str]]:
     try:
         ports = listing.list_serial_ports()
     except Exception:  # a platform where pyserial cannot enumerate: type the path instead
+        log.exception("cannot list serial ports")
         return []
     return [(p.detail.get("device", ""), p.name) for p in ports]
 
@@ -58,9 +69,13 @@ def hid_device_choices() -> list[tuple[str, str]]:
 class DevicePicker(QGroupBox):
     connect_requested = Signal(str)
     disconnect_requested = Signal()
+    _ports_listed = Signal(list, list)  # from the enumeration thread to the GUI thread
 
     def __init__(self, parent=None) -> None:
         super().__init__("Device", parent)
+        self._extra: dict[str, str] = {}  # options of the last URL set that no field shows
+        self._filling = False  # set_url is filling the fields: do not compose meanwhile
+        self._ports_listed.connect(self._fill_ports)
         self.kind = QComboBox()
         for key, label in KINDS:
             self.kind.addItem(label, key)
@@ -72,6 +87,7 @@ class DevicePicker(QGroupBox):
         self._build_replay_page()
         self.url_edit = QLineEdit()
         self.url_edit.setToolTip("Device URL; edit it directly for options the fields do not show")
+        self.url_edit.editingFinished.connect(lambda: self.set_url(self.url()))
         self.connect_button = QPushButton("Connect")
         self.disconnect_button = QPushButton("Disconnect")
         self.connect_button.clicked.connect(lambda: self.connect_requested.emit(self.url()))
@@ -193,63 +209,127 @@ class DevicePicker(QGroupBox):
             self.replay_path.setText(path)
 
     # --- URL ---------------------------------------------------------------------------------
-    def refresh_ports(self) -> None:
-        current = self.serial_port.currentText()
-        self.serial_port.clear()
-        for path, name in serial_port_choices():
-            self.serial_port.addItem(path)
-            self.serial_port.setItemData(self.serial_port.count() - 1, name, Qt.ItemDataRole.ToolTipRole)
-        if current:
+    def refresh_ports(self) -> threading.Thread:
+        """List serial ports and HID devices on a worker thread; the lists fill in when it is done."""
+        def run() -> None:
+            try:
+                serial, hid = serial_port_choices(), hid_device_choices()
+            except Exception:  # a broken hidapi must not take the picker down
+                log.exception("cannot list devices")
+                serial, hid = [], []
+            self._ports_listed.emit(serial, hid)
+
+        thread = threading.Thread(target=run, name="gui-list-ports", daemon=True)
+        thread.start()
+        return thread
+
+    def _fill_ports(self, serial: list, hid: list) -> None:
+        url = self.url()
+        self._filling = True
+        try:
+            current = self.serial_port.currentText()
+            self.serial_port.clear()
+            for path, name in serial:
+                self.serial_port.addItem(path)
+                self.serial_port.setItemData(self.serial_port.count() - 1, name, Qt.ItemDataRole.ToolTipRole)
             self.serial_port.setCurrentText(current)
-        current = self.hid_device.currentText()
-        self.hid_device.clear()
-        for key, name in hid_device_choices():
-            self.hid_device.addItem(f"{key}  {name}".strip(), key)
-        if current:
+            current = self.hid_device.currentText()
+            self.hid_device.clear()
+            for key, name in hid:
+                self.hid_device.addItem(f"{key}  {name}".strip(), key)
             self.hid_device.setCurrentText(current)
+        finally:
+            self._filling = False
+        self.url_edit.setText(url)  # listing ports changes no choice
 
     def _on_kind(self, index: int) -> None:
         self.pages.setCurrentIndex(index)
+        self._extra = {}
         if self.kind.currentData() in ("serial", "hid"):
             self.refresh_ports()
         self._compose()
 
     def _compose(self, *_: object) -> None:
+        if self._filling:
+            return
         kind = self.kind.currentData()
+        extra = urlencode(self._extra)
         if kind == "sim":
             params = {}
             if self.sim_action.currentText() != _ANY:
                 params["action"] = self.sim_action.currentText()
             params["emotion"] = self.sim_emotion.currentText()
             params["rate"] = str(self.sim_rate.value())
-            url = "sim://?" + urlencode(params)
+            url = "sim://?" + urlencode({**params, **self._extra})
+            extra = ""
         elif kind == "serial":
             port = self.serial_port.currentText().strip()
             options = {"baud": self.serial_baud.currentText().strip(),
-                       "protocol": self.serial_protocol.currentText()}
+                       "protocol": self.serial_protocol.currentText(), **self._extra}
             url = f"serial://{port}?" + urlencode(options)
+            extra = ""
         elif kind == "hid":
             words = self.hid_device.currentText().split()
             url = f"hid://{words[0] if words else ''}"
         elif kind == "senso-tcp":
             url = f"senso-tcp://{self.senso_host.text().strip()}:{self.senso_port.value()}"
         else:
-            url = f"replay://{self.replay_path.text().strip()}?speed={self.replay_speed.currentText().strip()}"
-        self.url_edit.setText(url)
+            options = {"speed": self.replay_speed.currentText().strip(), **self._extra}
+            url = f"replay://{self.replay_path.text().strip()}?" + urlencode(options)
+            extra = ""
+        self.url_edit.setText(url + (("&" if "?" in url else "?") + extra if extra else ""))
 
     def url(self) -> str:
         return self.url_edit.text().strip()
 
     def set_url(self, url: str) -> None:
-        """Show ``url`` (e.g. the one remembered from last time) and select its kind."""
-        scheme = url.split("://", 1)[0]
-        for i, (key, _) in enumerate(KINDS):
-            if key == scheme:
+        """Show ``url`` (e.g. the one remembered from last time): select its kind and fill the fields
+        from it, so that changing a field afterwards composes from this URL, not from stale fields."""
+        try:
+            parsed = parse_device_url(url)
+        except BadURL:
+            self.url_edit.setText(url)  # Connect will say what is wrong with it
+            return
+        keys = [key for key, _ in KINDS]
+        self._filling = True
+        try:
+            if parsed.scheme in keys:
+                index = keys.index(parsed.scheme)
                 self.kind.blockSignals(True)
-                self.kind.setCurrentIndex(i)
-                self.pages.setCurrentIndex(i)
+                self.kind.setCurrentIndex(index)
+                self.pages.setCurrentIndex(index)
                 self.kind.blockSignals(False)
+                self._fill_fields(parsed)
+                shown = _FIELD_OPTIONS.get(parsed.scheme, ())
+                self._extra = {k: v for k, v in parsed.params.items() if k not in shown}
+        finally:
+            self._filling = False
         self.url_edit.setText(url)
+
+    def _fill_fields(self, url) -> None:
+        p = url.params
+        if url.scheme == "sim":
+            self.sim_action.setCurrentText(p.get("action") if p.get("action") in ACTIONS else _ANY)
+            if p.get("emotion") in EMOTIONS:
+                self.sim_emotion.setCurrentText(p["emotion"])
+            try:
+                self.sim_rate.setValue(int(float(p.get("rate", "120"))))
+            except ValueError:
+                pass  # the URL line keeps the bad value; Connect reports it
+        elif url.scheme == "serial":
+            self.serial_port.setCurrentText(url.target or "")
+            self.serial_baud.setCurrentText(p.get("baud", "921600"))
+            self.serial_protocol.setCurrentText(p.get("protocol", "binary"))
+        elif url.scheme == "hid":
+            self.hid_device.setCurrentText(url.text.removeprefix("hid://").split("?", 1)[0])
+        elif url.scheme == "senso-tcp":
+            host, _, port = url.netloc.rpartition(":")
+            self.senso_host.setText(host or url.netloc)
+            if port.isdigit():
+                self.senso_port.setValue(int(port))
+        elif url.scheme == "replay":
+            self.replay_path.setText(url.target or "")
+            self.replay_speed.setCurrentText(p.get("speed", "1"))
 
     # --- stats ------------------------------------------------------------------------------
     def show_stats(self, stats: DeviceStats | None, state: str) -> None:

@@ -243,3 +243,25 @@ def test_offscreen_platform_takes_the_2d_view_even_with_a_display(qapp, monkeypa
     monkeypatch.setattr(QGuiApplication, "platformName", staticmethod(lambda: "offscreen"))
     support = gl_support.probe_opengl()
     assert not support.available and "offscreen" in support.reason
+
+
+def test_device_fields_and_url_stay_in_step_both_ways(qtbot):
+    from gui.device_picker import DevicePicker
+
+    picker = DevicePicker()
+    qtbot.addWidget(picker)
+    picker.set_url("replay:///takes/old.mcap?speed=1")
+    picker.set_url("replay:///takes/new.mcap?speed=2")  # e.g. Ctrl+O picked another file
+    assert picker.replay_path.text() == "/takes/new.mcap" and picker.replay_speed.currentText() == "2"
+    picker.replay_speed.setCurrentText("4")  # a field changed: composed from the fields as they are now
+    assert picker.url() == "replay:///takes/new.mcap?speed=4"
+    picker.set_url("sim://?action=crawling&seed=3&emotion=sad")
+    assert picker.sim_action.currentText() == "crawling" and picker.sim_emotion.currentText() == "sad"
+    picker.sim_rate.setValue(200)  # options the fields do not show (seed) are kept
+    assert picker.url() == "sim://?action=crawling&emotion=sad&rate=200&seed=3"
+    picker.set_url("sim://?emotion=neutral")
+    assert picker.sim_action.currentText() == "(cycle)"
+    picker.url_edit.setText("senso-tcp://10.1.2.3:6000")  # typed by hand
+    picker.url_edit.editingFinished.emit()
+    assert picker.kind.currentData() == "senso-tcp" and picker.senso_port.value() == 6000
+    assert picker.senso_host.text() == "10.1.2.3"
