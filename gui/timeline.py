@@ -29,7 +29,11 @@ class GestureTimeline(QTableWidget):
         """Show ``rows``; only rows that changed are rewritten (this runs on every GUI tick)."""
         if rows == self._rows:
             return
-        at_bottom = self.verticalScrollBar().value() >= self.verticalScrollBar().maximum() - 1
+        bar = self.verticalScrollBar()
+        # Follow new gestures only while the user is not working in the list: a row picked or the
+        # pointer over it keeps the view still, so a click lands on the row it was aimed at.
+        following = (bar.value() >= bar.maximum() - 1 and self.currentRow() < 0
+                     and not self.underMouse())
         self.setRowCount(len(rows))
         for r, row in enumerate(rows):
             if r < len(self._rows) and self._rows[r] == row:
@@ -37,7 +41,7 @@ class GestureTimeline(QTableWidget):
             for c, text in enumerate(row):
                 self.setItem(r, c, QTableWidgetItem(text))
         self._rows = list(rows)
-        if at_bottom:
+        if following:
             self.scrollToBottom()
 
     def replay_selected_or_last(self) -> None:

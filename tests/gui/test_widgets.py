@@ -265,3 +265,22 @@ def test_device_fields_and_url_stay_in_step_both_ways(qtbot):
     picker.url_edit.editingFinished.emit()
     assert picker.kind.currentData() == "senso-tcp" and picker.senso_port.value() == 6000
     assert picker.senso_host.text() == "10.1.2.3"
+
+
+def test_gesture_list_does_not_jump_while_a_row_is_picked(qtbot):
+    from gui.timeline import GestureTimeline
+
+    table = GestureTimeline()
+    table.resize(300, 120)  # a few rows visible
+    qtbot.addWidget(table)
+    table.show()
+    rows = [(str(i + 1), f"{i:.2f}", "1.00", "angry 100%", "0.80") for i in range(30)]
+    table.set_rows(rows[:20])
+    assert table.verticalScrollBar().value() == table.verticalScrollBar().maximum()  # follows new ones
+    table.verticalScrollBar().setValue(3)
+    table.setCurrentCell(5, 0)
+    table.set_rows(rows[:25])
+    assert table.verticalScrollBar().value() == 3 and table.currentRow() == 5
+    with qtbot.waitSignal(table.replay_requested) as signal:
+        table.cellClicked.emit(5, 0)
+    assert signal.args == [5]
