@@ -14,6 +14,8 @@ import logging
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+import pyqtgraph as pg
 from PySide6.QtCore import QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QKeySequence, QPainter, QPen, QShortcut
 from PySide6.QtWidgets import (
@@ -32,7 +34,9 @@ from PySide6.QtWidgets import (
 )
 
 from glove_io.labels import EMOTIONS
+from glove_io.skeleton import CHANNEL_NAMES
 from gui.emotion_panel import EMOTION_COLOURS
+from gui.plots import PLOTTABLE_CHANNELS
 from realtime.take import EmotionVariants, TakePlayer, export_variants, make_variants
 
 log = logging.getLogger(__name__)
@@ -112,6 +116,72 @@ class TimelineBar(QWidget):
     def mouseMoveEvent(self, event) -> None:
         if event.buttons() & Qt.MouseButton.LeftButton:
             self.seek_requested.emit(self.t_of(event.position().x()))
+
+
+class TakePlots(QWidget):
+    """Joint-angle curves that follow the take: the whole take with the playhead, or, in the emotions
+    view, the selection's input and each variant in its emotion's colour on the variants' clock."""
+
+    def __init__(self, parent=None) -> None:
+        super().__init__(parent)
+        self.channel = QComboBox()
+        self.channel.addItems(PLOTTABLE_CHANNELS)
+        self.channel.setCurrentText("index_proximal_x")
+        self.channel.setToolTip("joint angle to plot, by name")
+        self.plot = pg.PlotWidget(background=(20, 22, 28))
+        self.plot.setLabel("left", "angle", units="deg")
+        self.plot.setLabel("bottom", "time", units="s")
+        self.plot.showGrid(x=True, y=True, alpha=0.25)
+        self.plot.setMinimumHeight(120)
+        self.curves: dict[str, pg.PlotDataItem] = {}
+        for name in ("input", *EMOTIONS, "mix"):
+            colour = TAKE_COLOUR if name == "input" else EMOTION_COLOURS.get(name, MIX_COLOUR)
+            pen = pg.mkPen(tuple(int(255 * c) for c in colour[:3]), width=2 if name == "input" else 1)
+            self.curves[name] = self.plot.plot(pen=pen)
+        self.playhead = pg.InfiniteLine(angle=90, pen=pg.mkPen((255, 255, 255), width=1))
+        self.plot.addItem(self.playhead)
+        row = QHBoxLayout()
+        row.addWidget(QLabel("Plot"))
+        row.addWidget(self.channel)
+        row.addWidget(QLabel("input bright blue; each emotion in its colour"))
+        row.addStretch(1)
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.addLayout(row)
+        layout.addWidget(self.plot, 1)
+        self._shown: tuple | None = None
+
+    @property
+    def channel_index(self) -> int:
+        return CHANNEL_NAMES.index(self.channel.currentText())
+
+    def show_take(self, take: TakePlayer) -> None:
+        key = ("take", id(take), self.channel_index)
+        if key != self._shown:
+            self._shown = key
+            for curve in self.curves.values():
+                curve.setData([], [])
+            self.curves["input"].setData(take.times, take.motion.flat[:, self.channel_index])
+            self.plot.enableAutoRange()
+        self.playhead.setValue(take.position_s)
+
+    def show_variants(self, variants: EmotionVariants, t: float) -> None:
+        key = ("variants", id(variants), self.channel_index)
+        if key != self._shown:
+            self._shown = key
+            c = self.channel_index
+            for name, curve in self.curves.items():
+                motion = variants.input if name == "input" else variants.variants.get(name)
+                if motion is None:
+                    curve.setData([], [])
+                else:
+                    curve.setData(motion.times - motion.times[0], motion.flat[:, c])
+            self.plot.enableAutoRange()
+        self.playhead.setValue(t)
+
+    def curve_data(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        x, y = self.curves[name].getData()
+        return (np.zeros(0), np.zeros(0)) if x is None else (np.asarray(x), np.asarray(y))
 
 
 class TakeWorkspace(QWidget):
@@ -216,7 +286,10 @@ class TakeWorkspace(QWidget):
         transport.addStretch(1)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
-        layout.addWidget(self.pages, 1)
+        self.plots = TakePlots()
+        self.plots.channel.currentTextChanged.connect(lambda *_: self._after_move(redraw_only=True))
+        layout.addWidget(self.pages, 3)
+        layout.addWidget(self.plots, 1)
         layout.addWidget(self.help_label)
         layout.addWidget(self.bar)
         layout.addLayout(transport)
@@ -380,6 +453,10 @@ class TakeWorkspace(QWidget):
         self.time_label.setText(f"{take.position_s:7.3f} s  frame {take.frame_index + 1}/{len(take.times)}")
         self.take_view.set_pose(take.pose(), take.left_hand)
         self.take_view.request_redraw()
+        if self.emotions_shown and self.variants is not None:
+            self.plots.show_variants(self.variants, self.variant_time)
+        else:
+            self.plots.show_take(take)
         if self.emotions_shown:
             if not redraw_only:
                 start, _ = variants_span(take)

@@ -100,6 +100,16 @@ def test_emotions_view_shows_five_variants_with_figures_and_exports(open_window,
         expected = forward_kinematics(ws.variants.pose(name, 0.5))
         np.testing.assert_allclose(drawn_joints(view), expected, atol=1e-3)
         assert view.ghost.visible()
+    # the plots follow: the selection's input and each emotion's curve for the chosen joint
+    ws.plots.channel.setCurrentText("index_proximal_x")
+    ws._after_move(redraw_only=True)
+    c = ws.plots.channel_index
+    for name in ("input", "angry", "sad"):
+        motion = ws.variants.input if name == "input" else ws.variants.variants[name]
+        x, y = ws.plots.curve_data(name)
+        np.testing.assert_allclose(y, motion.flat[:, c])
+        assert x[-1] == pytest.approx(motion.duration)
+    assert ws.plots.playhead.value() == pytest.approx(ws.variant_time)
     done = ws.export(tmp_path / "variants" / "g.csv", "all")
     written = done.result(timeout=10)
     assert {p.name for p in written} >= {"g_angry.csv", "g_sad.csv", "g_input.csv"}
