@@ -404,7 +404,8 @@ class TakeWorkspace(QWidget):
             self.message.emit(f"cannot transfer the selection: {error}")
             return
         self.variants, self.variants_key = future.result(), key
-        self.variant_time = 0.0
+        start, _ = variants_span(self.take)
+        self.variant_time = min(max(self.take.position_s - start, 0.0), self.variants.duration)
         for name, label in self.figure_labels.items():
             fig = self.variants.figures.get(name)
             label.setText(fig.text().replace("   ", "\n") if fig else "-")
