@@ -1,4 +1,5 @@
-"""GUI drawing rate: frames of both hand views and the plots actually painted per second.
+"""GUI drawing rate: frames of both hand views and the plots actually painted per second; the
+emotions view (five solid hands playing) likewise; opening a 10-minute take and seeking in it.
 
 Run under a display, e.g. ``xvfb-run -a -s '-screen 0 1600x1000x24' python benchmarks/bench_gui.py``.
 The window is the app's own (default size 1400x860) on the simulated glove at 120 Hz with the shipped
@@ -23,7 +24,12 @@ SIM_URL = "sim://?rate=120"
 
 
 def bench(seconds: float = 5) -> dict:
-    """Median of one-second windows over ``seconds``; keys all start with ``gui_``."""
+    """The live window's figures, then the take figures; keys all start with ``gui_``."""
+    return {**bench_live(seconds), **bench_takes(seconds)}
+
+
+def bench_live(seconds: float = 5) -> dict:
+    """Median of one-second windows over ``seconds``."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         return {}
     import numpy as np
@@ -63,6 +69,78 @@ def bench(seconds: float = 5) -> dict:
             }
         finally:
             window.close()
+
+
+def bench_takes(seconds: float = 5) -> dict:
+    """``gui_fps_emotions_view``: paints per second of one of the five playing emotion hands (all five
+    are drawn every tick); ``gui_open_seek_s``: a 10-minute 120 Hz take, from the open call to the first
+    picture at a seek point 7 minutes in; ``gui_open_rss_mb``: what the open take added to the process."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return {}
+    import numpy as np
+
+    from glove_io.recording import save_motion
+    from glove_io.synth.stream import perform
+    from gui.app import MainWindow, make_application, wait_until
+    from gui.settings import GuiSettings, use_settings_folder
+    from realtime.session import LiveSession
+
+    with tempfile.TemporaryDirectory() as folder:
+        use_settings_folder(folder)
+        make_application()
+        motion, _ = perform(600.0, performer=1, seed=2, rate=120.0)
+        take_path = Path(folder) / "ten_minutes.mcap"
+        save_motion(take_path, motion)
+        del motion
+        session = LiveSession("sim://?rate=30")
+        window = MainWindow(session, GuiSettings(), device_url="sim://?rate=30")
+        window.show()
+        try:
+            wait_until(lambda: window.session.snapshot().connected, 30.0)
+            rss_before = _rss_mb()
+            view = window.take_workspace.take_view
+            drawn = view.frames_drawn
+            t0 = time.monotonic()
+            window.open_recording(str(take_path))
+            if not wait_until(lambda: window.showing_take, 60.0):
+                return {"gui_take_error": window.message}
+            window.take_workspace.seek(420.0)
+            wait_until(lambda: view.frames_drawn > drawn, 10.0)
+            open_seek_s = time.monotonic() - t0
+            rss_open = _rss_mb() - rss_before
+            ws = window.take_workspace
+            if ws.take.gestures:
+                ws.seek(ws.take.gestures[len(ws.take.gestures) // 2].start_s + 0.2)
+            else:  # no gesture found: compare a two-second range instead
+                ws.take.set_in(420.0)
+                ws.take.set_out(422.0)
+                ws.seek(420.0)
+            ws.loop_box.setChecked(True)
+            ws.emotions_button.setChecked(True)
+            ws.wait_for_variants(30.0)
+            ws.toggle_play()
+            wait_until(lambda: False, WARM_UP_S)
+            hand = ws.emotion_views["sad"]
+            rates = []
+            for _ in range(max(1, round(seconds))):
+                before, t = hand.frames_drawn, time.monotonic()
+                wait_until(lambda: False, 1.0)
+                rates.append((hand.frames_drawn - before) / (time.monotonic() - t))
+            q1, median, q3 = np.percentile(rates, [25, 50, 75])
+            return {"gui_fps_emotions_view": float(median), "gui_fps_emotions_view_spread": float(q3 - q1),
+                    "gui_open_seek_s": open_seek_s, "gui_open_rss_mb": rss_open,
+                    "gui_open_take_frames": len(ws.take.times),
+                    "gui_open_take_gestures": len(ws.take.gestures)}
+        finally:
+            window.close()
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
 
 
 if __name__ == "__main__":

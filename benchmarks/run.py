@@ -37,6 +37,8 @@ TARGETS: list[tuple[str, str, object, str]] = [
     ("bench_pipeline", "rss_growth_mb_per_hour", 20.0, "<="),
     ("bench_keyframes", "keyframes_ms", 5.0, "<="),
     ("bench_gui", "gui_fps", 60.0, ">="),
+    ("bench_gui", "gui_fps_emotions_view", 60.0, ">="),
+    ("bench_gui", "gui_open_seek_s", 0.5, "<="),
     ("bench_recording", "record_frames_per_s", None, ""),
     ("bench_recording", "record_over_1khz", 1.0, ">="),
 ]
