@@ -24,3 +24,15 @@ def pixels_near(rgb: np.ndarray, colour: tuple[int, int, int], tolerance: int = 
 
 def rgb255(colour: tuple[float, ...]) -> tuple[int, int, int]:
     return tuple(round(255 * c) for c in colour[:3])
+
+
+def pixels_shaded(rgb: np.ndarray, colour: tuple[int, int, int], tolerance: float = 0.12,
+                  darkest: int = 40) -> int:
+    """How many pixels are ``colour`` under some lighting (a solid, shaded surface): the same hue and
+    saturation at any brightness above ``darkest``, i.e. the pixel over its brightest channel is within
+    ``tolerance`` of the colour over its own."""
+    pixels = rgb.astype(float)
+    bright = pixels.max(axis=2)
+    target = np.array(colour, float) / max(colour)
+    close = np.abs(pixels / np.maximum(bright, 1)[..., None] - target).max(axis=2) < tolerance
+    return int((close & (bright > darkest)).sum())

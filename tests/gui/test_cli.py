@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from gui_images import VIEW_BACKGROUND, image_rgb, pixels_near, rgb255
+from gui_images import VIEW_BACKGROUND, image_rgb, pixels_near, pixels_shaded, rgb255
 
 from emoglove.cli import main
 from gui.app import LIVE_COLOUR, PASS_THROUGH_COLOUR
@@ -55,9 +55,11 @@ def test_screenshot_shows_both_hands_and_the_plots(tmp_path):
     assert width >= 800 and height >= 500
     # Layout: live hand, transferred hand, then the side panel, left to right; the plots below.
     top, third = rgb[: int(height * 0.6)], width // 3
-    assert pixels_near(top[:, :third], rgb255(LIVE_COLOUR)) > 300  # the live hand's bones
+    # the hands are solid and shaded: their colour at any brightness above the floor grid's
+    assert pixels_shaded(top[:, :third], rgb255(LIVE_COLOUR), darkest=100) > 300
     output_colours = [PASS_THROUGH_COLOUR, *EMOTION_COLOURS.values()]
-    assert sum(pixels_near(top[:, third : 2 * third], rgb255(c)) for c in output_colours) > 300
+    middle = top[:, third : 2 * third]
+    assert max(pixels_shaded(middle, rgb255(c), darkest=100) for c in output_colours) > 300
     plot_area = rgb[int(height * 0.7):, : 2 * third]
     assert pixels_near(plot_area, VIEW_BACKGROUND, tolerance=6) > 10000  # the plot's background
     assert pixels_near(plot_area, (90, 200, 250), tolerance=30) > 200  # and its first input curve

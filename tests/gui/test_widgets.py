@@ -71,7 +71,7 @@ def test_2d_views_link_pan_and_zoom(qtbot):
 
 
 @pytest.mark.gl
-def test_3d_view_draws_bones_and_joints(qtbot):
+def test_3d_view_draws_a_solid_hand(qtbot):
     from gui.hand_view_3d import HandView3D
 
     view = HandView3D("live", (1.0, 0.2, 0.2, 1.0))
@@ -80,7 +80,8 @@ def test_3d_view_draws_bones_and_joints(qtbot):
     view.widget.show()
     qtbot.waitUntil(view.isExposed, timeout=3000)
     view.set_pose(flexed_pose(50))
-    np.testing.assert_allclose(view.bones.pos, view.hand.segments)
+    np.testing.assert_allclose(view.mesh.joints, view.hand.joints)  # the mesh follows the pose
+    np.testing.assert_allclose(view.solid.opts["meshdata"].vertexes(), view.mesh.vertices)
     before = view.frames_drawn
     view.request_redraw()
     qtbot.waitUntil(lambda: view.frames_drawn > before, timeout=3000)
@@ -182,9 +183,9 @@ def test_plots_follow_the_chosen_channels(qtbot):
     assert y_in[0] == CHANNEL_NAMES.index("thumb_distal_x")
     assert y_out[0] == CHANNEL_NAMES.index("thumb_distal_x") + 1000
     with qtbot.waitSignal(plots.channels_changed):
-        plots.choosers[1].setCurrentText("little_tip_z")
+        plots.choosers[1].setCurrentText("little_distal_z")
     plots.update_traces((times, values), None)
-    assert plots.input_curves[1].getData()[1][0] == CHANNEL_NAMES.index("little_tip_z")
+    assert plots.input_curves[1].getData()[1][0] == CHANNEL_NAMES.index("little_distal_z")
     assert plots.output_curves[1].getData()[0] is None or len(plots.output_curves[1].getData()[0]) == 0
 
 
@@ -210,3 +211,76 @@ def test_gl_probe_can_be_forced_off(qapp, monkeypatch):
     monkeypatch.setenv("EMOGLOVE_NO_GL", "1")
     support = probe_opengl()
     assert not support.available and "EMOGLOVE_NO_GL" in support.reason
+
+
+def test_plot_pickers_offer_no_fingertip_channels_and_no_legend_covers_the_curves(qtbot):
+    from gui.plots import AnglePlots
+
+    plots = AnglePlots()
+    qtbot.addWidget(plots)
+    offered = [plots.choosers[0].itemText(i) for i in range(plots.choosers[0].count())]
+    assert offered and not any("_tip_" in name for name in offered)
+    assert "little_distal_x" in offered and "elbow_z" in offered
+    assert plots.plot.plotItem.legend is None
+
+
+def test_window_geometry_is_stored_as_text_not_a_binary_object(tmp_path):
+    from gui.settings import GuiSettings, open_settings
+
+    settings = GuiSettings()
+    settings.window_geometry = b"\x01\xd9\xd0\xcb\x00\x03\x00\x00binary"
+    settings.sync()
+    text = next(tmp_path.glob("settings/**/*.ini")).read_text()
+    assert "@ByteArray" not in text and "geometry_b64=" in text
+    assert GuiSettings(open_settings()).window_geometry == b"\x01\xd9\xd0\xcb\x00\x03\x00\x00binary"
+
+
+def test_offscreen_platform_takes_the_2d_view_even_with_a_display(qapp, monkeypatch):
+    from PySide6.QtGui import QGuiApplication
+
+    from gui import gl_support
+
+    monkeypatch.setattr(QGuiApplication, "platformName", staticmethod(lambda: "offscreen"))
+    support = gl_support.probe_opengl()
+    assert not support.available and "offscreen" in support.reason
+
+
+def test_device_fields_and_url_stay_in_step_both_ways(qtbot):
+    from gui.device_picker import DevicePicker
+
+    picker = DevicePicker()
+    qtbot.addWidget(picker)
+    picker.set_url("replay:///takes/old.mcap?speed=1")
+    picker.set_url("replay:///takes/new.mcap?speed=2")  # e.g. Ctrl+O picked another file
+    assert picker.replay_path.text() == "/takes/new.mcap" and picker.replay_speed.currentText() == "2"
+    picker.replay_speed.setCurrentText("4")  # a field changed: composed from the fields as they are now
+    assert picker.url() == "replay:///takes/new.mcap?speed=4"
+    picker.set_url("sim://?action=crawling&seed=3&emotion=sad")
+    assert picker.sim_action.currentText() == "crawling" and picker.sim_emotion.currentText() == "sad"
+    picker.sim_rate.setValue(200)  # options the fields do not show (seed) are kept
+    assert picker.url() == "sim://?action=crawling&emotion=sad&rate=200&seed=3"
+    picker.set_url("sim://?emotion=neutral")
+    assert picker.sim_action.currentText() == "(cycle)"
+    picker.url_edit.setText("senso-tcp://10.1.2.3:6000")  # typed by hand
+    picker.url_edit.editingFinished.emit()
+    assert picker.kind.currentData() == "senso-tcp" and picker.senso_port.value() == 6000
+    assert picker.senso_host.text() == "10.1.2.3"
+
+
+def test_gesture_list_does_not_jump_while_a_row_is_picked(qtbot):
+    from gui.timeline import GestureTimeline
+
+    table = GestureTimeline()
+    table.resize(300, 120)  # a few rows visible
+    qtbot.addWidget(table)
+    table.show()
+    rows = [(str(i + 1), f"{i:.2f}", "1.00", "angry 100%", "0.80") for i in range(30)]
+    table.set_rows(rows[:20])
+    assert table.verticalScrollBar().value() == table.verticalScrollBar().maximum()  # follows new ones
+    table.verticalScrollBar().setValue(3)
+    table.setCurrentCell(5, 0)
+    table.set_rows(rows[:25])
+    assert table.verticalScrollBar().value() == 3 and table.currentRow() == 5
+    with qtbot.waitSignal(table.replay_requested) as signal:
+        table.cellClicked.emit(5, 0)
+    assert signal.args == [5]
