@@ -168,8 +168,17 @@ class GestureCodec:
         return np.concatenate(cols, axis=2)
 
     def encode_keyframes(self, keys: Keyframes) -> np.ndarray:
-        """Eq. 4: keyframes -> float32 (3, k, W) image in [0, 1]."""
-        return features_to_image(self.features(keys), self._norm())
+        """Eq. 4: keyframes -> float32 (3, k, W) image in [0, 1].
+
+        Values beyond the codec's range are clipped to it before the Eq. 3 velocities are taken, so the
+        image's velocities describe the keys the image holds (a channel pinned at the edge of its range
+        does not move) and Eq. 6 reads the gesture's own timing back from it.
+        """
+        norm = self._norm()
+        lo = norm.p_min[:, : self.n_joints].T  # (J, 3)
+        hi = norm.p_max[:, : self.n_joints].T
+        held = Keyframes(keys.indices, keys.times, np.clip(keys.values, lo, hi))
+        return features_to_image(self.features(held), norm)
 
     def encode_values(self, times: np.ndarray, values: np.ndarray) -> np.ndarray:
         """A motion as times (N,) and values (N, J, 3) -> float32 (3, k, W) image in [0, 1]."""

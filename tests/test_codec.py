@@ -216,3 +216,15 @@ def test_keys_past_a_limit_are_clipped_but_keep_their_timing():
     decoded = codec.decode_keyframes(codec.encode_keyframes(keys))
     assert within_limits(decoded.values).all()
     np.testing.assert_allclose(decoded.times, keys.times, rtol=1e-5, atol=1e-5)
+
+
+def test_a_gesture_beyond_the_codec_range_keeps_its_timing(fitted):
+    """Angles outside the fitted range are clipped in the image; their velocities follow the clipped
+    keys, so the channels still inside the range give the gesture's own duration back."""
+    motion = sway(seed=6)
+    top = fitted.normalization.p_max[:, :2].T  # (2, 3): forearm and wrist rise from inside the range
+    ramp = np.linspace(-30.0, 300.0, len(motion))[:, None, None]  # ... to far past it
+    motion.angles[:, :2] = top + ramp
+    keys = fitted.keyframes(motion)
+    decoded = fitted.decode_keyframes(fitted.encode_keyframes(keys))
+    np.testing.assert_allclose(decoded.times, keys.times, rtol=1e-4, atol=1e-4)

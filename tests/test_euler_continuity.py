@@ -10,12 +10,16 @@ passes again and again through our elbow's Euler singularity (flexion x = 90; at
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from glove_io import bvh
+from glove_io.recording import load_motion
 from glove_io.recording.hand_bvh import read_hand_bvh
 from glove_io.skeleton import (
     JOINT_INDEX,
@@ -213,3 +217,15 @@ def test_another_tools_full_body_hand_imports_continuously(smplx_file):
     u, _, vt = np.linalg.svd(ours.T @ theirs)
     fit = u @ np.diag([1, 1, np.sign(np.linalg.det(u @ vt))]) @ vt
     assert np.degrees(np.arccos(np.clip(np.sum((theirs @ fit.T) * ours, axis=1), -1, 1))).max() < 0.5
+@pytest.mark.parametrize("emotion", ["angry", "sad"])
+def test_transfer_of_that_take_has_no_jumps(smplx_file, tmp_path, emotion):
+    out = tmp_path / f"take_{emotion}.csv"
+    done = subprocess.run([sys.executable, "-m", "emoglove", "transfer", str(smplx_file), "--to", emotion,
+                           "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    result = load_motion(out)
+    source = load_motion(smplx_file)
+    jumps = np.abs(np.diff(result.angles, axis=0)).max()
+    assert jumps <= 45.0, f"{emotion}: {jumps:.1f} deg between output frames"
+    ratio = result.duration / source.duration  # synthetic truth: angry 0.62x, sad 1.43x
+    assert (ratio > 1.2) if emotion == "sad" else (0.45 < ratio < 0.8), f"{emotion}: duration x{ratio:.2f}"
