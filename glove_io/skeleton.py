@@ -169,17 +169,29 @@ def euler_to_matrix(angles_deg: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_euler(m: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`euler_to_matrix` (x in [-90, 90]); returns (..., 3) degrees (x, y, z)."""
+    """Inverse of :func:`euler_to_matrix` (x in [-90, 90]); returns (..., 3) degrees (x, y, z).
+
+    In gimbal lock (x = +-90) only z +- y is defined: it goes into z, with y = 0 (read from the
+    elements that still hold it, so :func:`continuous_euler` can split it nearest the previous frame).
+    """
     m = np.asarray(m, dtype=np.float64)
-    x = np.arcsin(np.clip(m[..., 2, 1], -1.0, 1.0))
+    cos_x = np.hypot(m[..., 2, 0], m[..., 2, 2])
+    x = np.arctan2(m[..., 2, 1], cos_x)  # accurate near +-90, where arcsin is not
     y = np.arctan2(-m[..., 2, 0], m[..., 2, 2])
     z = np.arctan2(-m[..., 0, 1], m[..., 1, 1])
+    locked = cos_x < 1e-9
+    if np.any(locked):  # R = Rz(z +- y) Rx(+-90): y and z alone are rounding noise here
+        y = np.where(locked, 0.0, y)
+        z = np.where(locked, np.arctan2(m[..., 1, 0], m[..., 0, 0]), z)
     return np.rad2deg(np.stack([x, y, z], axis=-1))
 
 
 # --- continuous Euler angles -------------------------------------------------------------------------
 #: Within this many degrees of +-90 in the middle angle, a rotation is in gimbal lock (only a sum or
-#: difference of the outer angles is defined; the split is taken from the previous frame).
+#: difference of the outer angles is defined; the split is taken from the previous frame). Angles read
+#: from files are rounded: 1e-5 degree rounding makes the split noisy by tenths of a degree here, and
+#: by whole turns much nearer the lock. Re-splitting a triple this near the lock turns its rotation by
+#: at most about 3e-5 rad (0.002 degree).
 GIMBAL_LOCK_TOLERANCE_DEG = 1e-3
 
 

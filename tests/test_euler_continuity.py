@@ -50,7 +50,10 @@ def test_continuous_euler_follows_a_smooth_rotation_in_any_order(order, seed):
     rotations = bvh.euler_to_matrix(truth, order)
     raw = bvh.matrix_to_euler(rotations, order)
     out = continuous_euler(raw, order)
-    np.testing.assert_allclose(bvh.euler_to_matrix(out, order), rotations, atol=1e-9)  # same rotations
+    # the same rotations (within 1e-3 degree of gimbal lock the split may turn one by up to 3e-5 rad)
+    np.testing.assert_allclose(bvh.euler_to_matrix(out, order), rotations, atol=5e-5)
+    far = np.abs(np.abs((raw[:, 1] + 90.0) % 180.0 - 90.0) - 90.0) > 1e-3
+    np.testing.assert_allclose(bvh.euler_to_matrix(out, order)[far], rotations[far], atol=1e-9)
     true_step = np.abs(np.diff(truth, axis=0)).max()
     # the true path is one continuous choice, so the nearest-previous one never steps further
     # (up to the split at gimbal lock, where only a sum of the outer angles is defined)

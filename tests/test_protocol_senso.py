@@ -278,3 +278,24 @@ def test_battery_and_gesture_packets_carry_only_plain_values():
     (frame,) = decoder.feed(position_line())
     assert decoder.battery == {} and decoder.bad_packets == 2
     assert frame.extras["gestures"] == [{"hand": "rh", "name": "pinch", "fingers": [0, 1]}]
+
+
+def test_wrist_through_the_euler_singularity_stays_continuous_across_packets():
+    """The palm flexed through 90 degrees against the forearm, with some splay and twist: per packet the
+    Euler conversion would flip branch; the decoder follows the previous packet instead."""
+    from glove_io.skeleton import euler_to_matrix
+
+    decoder = SensoDecoder()
+    frames, truth = [], []
+    c = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])  # ours <- Senso, right hand
+    for x in np.linspace(60.0, 130.0, 71):
+        angles = np.array([x, 12.0, -8.0])
+        truth.append(angles)
+        q = matrix_to_quat(c.T @ euler_to_matrix(angles) @ c)
+        frames += decoder.feed(position_line(palm=q.tolist(), wrist=None))
+    wrist = np.array([f.angles[J["wrist"]] for f in frames])
+    assert np.abs(np.diff(wrist, axis=0)).max() < 3.0
+    np.testing.assert_allclose(wrist, truth, atol=1e-6)
+    # a jump (a dropout, a glove put down) is not followed: the next packet starts from the canonical form
+    frames = decoder.feed(position_line(palm=IDENTITY, wrist=None))
+    np.testing.assert_allclose(frames[0].angles[J["wrist"]], [0.0, 0.0, 0.0], atol=1e-9)
