@@ -272,3 +272,25 @@ def test_absurd_counts_are_refused_before_any_work(tmp_path: Path) -> None:
     _check_error(_broken(tmp_path, text), 9, "channel count")
     text = FIXTURE.read_text().replace("CHANNELS 3 Xrotation", "CHANNELS 99999999999 Xrotation", 1)
     _check_error(_broken(tmp_path, text), 9, "channel count")
+
+
+@pytest.mark.parametrize("order", ["ZXY", "XYZ", "YZX", "ZYX"])
+def test_set_local_rotations_through_gimbal_lock_is_continuous(order: str) -> None:
+    """What IK writes through: a joint turned about its middle channel's axis through 90 degrees (and a
+    second joint spinning past 180 about its first): the channels follow the motion, with no 180-degree
+    branch flip or 360-degree wrap, and encode the same rotations."""
+    n = 121
+    joints = [BvhJoint("a", -1, [0, 0, 0], tuple(f"{c}rotation" for c in order)),
+              BvhJoint("b", 0, [0, 1, 0], tuple(f"{c}rotation" for c in order), [0, 1, 0])]
+    m = BvhMotion(joints, 1 / 30, np.zeros((n, 6)))
+    truth = np.zeros((n, 2, 3))
+    truth[:, 0] = np.stack([np.full(n, 20.0), np.linspace(30.0, 150.0, n), np.linspace(-10.0, 25.0, n)], -1)
+    truth[:, 1, 0] = np.linspace(0.0, 400.0, n)
+    rotations = euler_to_matrix(truth, order)
+    raw = matrix_to_euler(rotations, order)
+    assert np.abs(np.diff(raw, axis=0)).max() > 90.0  # frame by frame it flips
+    out = set_local_rotations(m, rotations)
+    np.testing.assert_allclose(out.local_rotations(), rotations, atol=1e-9)
+    # the truth itself, except at the lock frame, where only a sum of the outer angles is defined and
+    # its split is taken from the frame before
+    np.testing.assert_allclose(out.data.reshape(n, 2, 3), truth, atol=0.2)
