@@ -70,8 +70,10 @@ def strictly_increasing(times: np.ndarray, after: float | None = None,
     t = np.asarray(times, dtype=np.float64)
     if t.size == 0:
         return t.copy()
-    ramp = np.arange(t.size) * min_step
     floor = -np.inf if after is None else after + min_step
+    if t[0] >= floor and (np.diff(t) >= min_step).all():
+        return t.copy()  # nothing to move (and no rounding added)
+    ramp = np.arange(t.size) * min_step
     return np.maximum(np.maximum.accumulate(t - ramp), floor) + ramp
 
 
@@ -95,8 +97,8 @@ class TimeBase:
         self._seq = Unwrapper(16)
         self._prev: tuple[int, int, float, float] | None = None  # last seq, device us, host s, time
         self._zero = 0.0  # clock reading that maps to origin_s
-        self._anchor = (0, 0.0)  # (device us, time) of the last frame timed by the device clock
-        self._anchor_is_prev = True
+        self._anchor = (0, 0.0)  # (device us, time) where the device clock was last taken up
+        self._synced = True  # the last frame was timed by the device clock from the anchor
         self._fit_x = np.zeros(0)  # the current de-jitter line's recent frames
         self._fit_y = np.zeros(0)
 
@@ -137,7 +139,7 @@ class TimeBase:
         i = 0
         if self._prev is None:
             t[0] = dev[0] * 1e-6 - self._zero
-            self._anchor, self._anchor_is_prev = (int(dev[0]), float(t[0])), True
+            self._anchor, self._synced = (int(dev[0]), float(t[0])), True
             prev_seq, prev_dev, prev_host, t_prev = int(seqs[0]), int(dev[0]), float(host[0]), float(t[0])
             i = 1
         else:
@@ -154,30 +156,30 @@ class TimeBase:
             self.period_s = float(np.median(d_dev[per_frame] / d_seq[per_frame]))
         bad_at = np.flatnonzero(~good[i:]) + i
         while i < n:
-            if self._anchor_is_prev:  # a run of good steps, all at once
+            anchor_dev, anchor_t = self._anchor
+            if self._synced:  # a run of good steps, all at once, from the anchor (the same for any chunks)
                 j = int(bad_at[np.searchsorted(bad_at, i)]) if bad_at.size and bad_at[-1] >= i else n
                 if j > i:
-                    t[i:j] = t_prev + np.cumsum(d_dev[i:j])
+                    t[i:j] = anchor_t + (dev[i:j] - anchor_dev) * 1e-6
                     t_prev = float(t[j - 1])
-                    self._anchor = (int(dev[j - 1]), t_prev)
                     i = j
                     continue
-            anchor_dev, anchor_t = self._anchor
             again = anchor_t + (int(dev[i]) - anchor_dev) * 1e-6  # the clock taken up where it left off
             if 0 < again - t_prev <= d_host[i] + JUMP_S:
                 t[i] = again
             elif good[i]:  # the clock goes on from a new reading (it was reset)
                 t[i] = t_prev + d_dev[i]
+                self._anchor = (int(dev[i]), float(t[i]))
             else:
                 plausible = 1 <= d_seq[i] <= _MAX_SEQ_STEP
                 t[i] = t_prev + (d_seq[i] * self.period_s if plausible else max(d_host[i], self.period_s))
                 self.repaired += 1
-                self._anchor_is_prev = False
+                self._synced = False
                 t_prev = float(t[i])
                 i += 1
                 continue
+            self._synced = True
             t_prev = float(t[i])
-            self._anchor, self._anchor_is_prev = (int(dev[i]), t_prev), True
             i += 1
         return t
 

@@ -53,7 +53,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
-from scipy.signal import lfilter
+from scipy.signal import fftconvolve, lfilter
 
 from glove_io.frame import Frame
 from glove_io.motion import HandMotion
@@ -231,25 +231,47 @@ class GestureSegmenter:
         self._last_smooth, self._last_time = smooth[-1], float(times[-1])
         self.energy = float(energy[-1])
 
+        return self._run_state_machine(first_index, times, energy)
+
+    def _run_state_machine(self, first_index: int, times: np.ndarray, energy: np.ndarray) -> list[Segment]:
+        """The hysteresis, frame by frame in effect, but vectorised between events (a gesture opening,
+        closing or cut), so its cost follows the gestures, not the rate."""
+        cfg = self.config
         ended: list[Segment] = []
-        for k, (t, e) in enumerate(zip(times.tolist(), energy.tolist(), strict=True)):
-            i = first_index + k
+        n, k = len(times), 0
+        while k < n:
             if not self._active:
-                if e > cfg.start_threshold_deg_s:
-                    self._open(i, t, split=False)
+                starts = np.flatnonzero(energy[k:] > cfg.start_threshold_deg_s)
+                if starts.size == 0:
+                    break
+                j = k + int(starts[0])
+                self._open(first_index + j, float(times[j]), split=False)
+                k = j + 1
                 continue
-            if e >= cfg.stop_threshold_deg_s:
-                self._last_active, self._last_active_t = i, t
-            elif t - self._last_active_t >= cfg.hold_s:
+            t, e = times[k:], energy[k:]
+            above = e >= cfg.stop_threshold_deg_s
+            last_t = np.maximum(self._last_active_t, np.maximum.accumulate(np.where(above, t, -np.inf)))
+            rest = ~above & (t - last_t >= cfg.hold_s)
+            index = first_index + k + np.arange(len(t))
+            cut = (t - self._start_t >= cfg.max_length_s) | (index - self._start >= MAX_GESTURE_FRAMES)
+            events = np.flatnonzero(rest | cut)
+            stop = int(events[0]) if events.size else len(t) - 1
+            moving = np.flatnonzero(above[:stop + 1])
+            if moving.size:
+                self._last_active, self._last_active_t = int(index[moving[-1]]), float(t[moving[-1]])
+            if not events.size:
+                break
+            i, t_event = int(index[stop]), float(t[stop])
+            if rest[stop]:
                 ended += self._close(i, "rest")
-                continue
-            if t - self._start_t >= cfg.max_length_s or i - self._start >= MAX_GESTURE_FRAMES:
-                if t - self._start_t < cfg.max_length_s:
-                    log.warning("gesture cut at %d frames (%.3f s): max_gesture_frames reached; the frame "
-                                "times advance %.1f us per frame", i - self._start, t - self._start_t,
-                                1e6 * (t - self._start_t) / max(i - self._start, 1))
+            else:
+                if t_event - self._start_t < cfg.max_length_s:
+                    log.warning("gesture cut at %d frames (%.3f s): MAX_GESTURE_FRAMES reached; the frame "
+                                "times advance %.1f us per frame", i - self._start, t_event - self._start_t,
+                                1e6 * (t_event - self._start_t) / max(i - self._start, 1))
                 ended += self._close(i, "max_length")
-                self._open(i, t, split=True)
+                self._open(i, t_event, split=True)
+            k += stop + 1
         return ended
 
     def _reserve(self, n: int) -> None:
@@ -301,7 +323,7 @@ class GestureSegmenter:
         if n < 3:
             return 0, n - 1, 0.0
         dt = max(float(np.median(np.diff(times))), 1e-4)
-        smooth = gaussian_filter1d(flat, cfg.boundary_smoothing_s / dt, axis=0, mode="nearest")
+        smooth = _gaussian_smooth(flat, cfg.boundary_smoothing_s / dt)
         vel = np.gradient(smooth, times, axis=0)
         energy = np.sqrt(np.mean(vel * vel, axis=1))
         # noise adds in quadrature; the floor is what the quiet part of the window measures
@@ -323,3 +345,16 @@ class GestureSegmenter:
             end = min(last + int(quiet_after[0]) + pad, n - 1) if quiet_after.size else n - 1
         end = max(end, start)
         return start, end, float(motion[start:end + 1].max())
+
+
+def _gaussian_smooth(flat: np.ndarray, sigma: float) -> np.ndarray:
+    """``gaussian_filter1d(flat, sigma, axis=0, mode="nearest")``; by FFT for wide kernels (fast rates),
+    whose direct convolution costs the square of the rate (the same result to rounding)."""
+    radius = int(4.0 * sigma + 0.5)  # scipy's default truncate = 4
+    if radius <= 16 or len(flat) <= 2 * radius:
+        return gaussian_filter1d(flat, sigma, axis=0, mode="nearest")
+    x = np.arange(-radius, radius + 1)
+    kernel = np.exp(-0.5 * (x / sigma) ** 2)
+    kernel /= kernel.sum()
+    padded = np.concatenate([np.repeat(flat[:1], radius, axis=0), flat, np.repeat(flat[-1:], radius, axis=0)])
+    return fftconvolve(padded, kernel[:, None], mode="valid", axes=0)
