@@ -90,11 +90,15 @@ def test_ten_minutes_at_a_high_rate_are_cut_into_the_same_gestures_as_at_120hz(t
 
 def test_replay_and_transfer_at_1000hz_find_the_gestures_of_120hz(tmp_path):
     slow, fast = tmp_path / "slow.mcap", tmp_path / "fast.mcap"
-    _write(slow, 90.0, rate=120.0, seed=5)
-    _write(fast, 90.0, rate=1000.0, seed=5)  # the same performance, generated at 1 kHz
+    _write(slow, 45.0, rate=120.0, seed=5)
+    motion = load_motion(slow)
+    sink = MotionSink(fast)  # the same performance at 1 kHz
+    for t, a in _resampled_chunks(motion.times, motion.flat, 1000.0):
+        sink.write(t, a)
+    sink.close()
     at_120 = replay_recording(slow, TableOneStandIn(), "happy")
     at_1000 = replay_recording(fast, TableOneStandIn(), "happy")
-    assert len(at_1000.gestures) == len(at_120.gestures) >= 15
+    assert len(at_1000.gestures) == len(at_120.gestures) >= 8
     out = tmp_path / "out.mcap"
     summary = transfer_file(fast, out, "happy", transfer=TableOneStandIn())
     starts = [s["input_start_s"] for s in summary.meta["segments"]]
@@ -102,7 +106,7 @@ def test_replay_and_transfer_at_1000hz_find_the_gestures_of_120hz(tmp_path):
     assert written.recovery.complete and len(written.motion) == summary.frames
     assert written.motion.meta["segments"] == summary.meta["segments"]  # written at close
     np.testing.assert_allclose(starts, [g.segment.start_s for g in at_1000.gestures], atol=2e-3)
-    np.testing.assert_allclose(starts, [g.segment.start_s for g in at_120.gestures], atol=0.1)
+    np.testing.assert_allclose(starts, [g.segment.start_s for g in at_120.gestures], atol=2 / 120)
 
 
 def test_emoglove_transfer_of_sessions_past_the_old_buffer_exits_0(tmp_path):
@@ -121,7 +125,7 @@ def test_emoglove_transfer_of_sessions_past_the_old_buffer_exits_0(tmp_path):
 
 def test_a_half_copied_offline_file_is_read_up_to_its_last_chunk(tmp_path):
     whole = tmp_path / "whole.mcap"
-    _write(whole, 60.0, rate=500.0)
+    _write(whole, 30.0, rate=500.0)
     data = whole.read_bytes()
     for fraction in (0.5, 0.9):
         cut = tmp_path / f"cut{fraction}.mcap"
@@ -129,7 +133,7 @@ def test_a_half_copied_offline_file_is_read_up_to_its_last_chunk(tmp_path):
         rec = read_recording(cut)
         assert rec.truncated
         # chunks end every 0.25 s of the recording: at most that much (plus the cut chunk) is lost
-        assert len(rec.motion) >= fraction * 30000 - 2 * 125, (fraction, len(rec.motion))
+        assert len(rec.motion) >= fraction * 15000 - 2 * 125, (fraction, len(rec.motion))
         csv = tmp_path / f"cut{fraction}.csv"
         summary = convert_motion(cut, csv)
         assert summary.meta["truncated"] and len(load_motion(csv)) == len(rec.motion)
@@ -152,7 +156,7 @@ def test_the_reader_streams_in_chunks_and_the_streamed_frames_equal_the_whole(te
     with MotionSource(path, chunk_frames=5000) as source:
         for chunk in source.chunks():
             assert len(chunk) <= 5000
-            np.testing.assert_array_equal(chunk.times, whole.times[seen:seen + len(chunk)])
+            np.testing.assert_array_equal(chunk.times, whole.times[seen:seen + len(chunk)])  # any chunking
             np.testing.assert_array_equal(chunk.angles, whole.angles[seen:seen + len(chunk)])
             seen += len(chunk)
     assert seen == len(whole) == 72000

@@ -588,10 +588,11 @@ def _chunk_records(chunk: Chunk) -> list[object]:
     return out
 
 
-def _host_stamped(device_url: str) -> bool | None:
-    """Senso frames carry only the host's arrival time; otherwise the time base decides."""
+def _host_stamped(device_url: str) -> bool:
+    """Senso frames carry only the host's arrival time; every other source has a device clock (a file
+    written offline has device and host times equal, so the first frame cannot tell)."""
     url = device_url.lower()
-    return True if url.startswith("senso") or "protocol=senso" in url else None
+    return url.startswith("senso") or "protocol=senso" in url
 
 
 def read_recording(path: str | os.PathLike, *, strict: bool = False) -> Recording:
