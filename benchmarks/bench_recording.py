@@ -1,14 +1,24 @@
-"""Recording speed (BRIEF §5, §10, issue 3): MCAP frames written and read per second, bytes per frame.
+"""Recording speed and memory: MCAP frames written and read per second, bytes per frame, and the peak
+memory of `emoglove simulate`, `convert` and `transfer` on long recordings.
 
 A 1000 Hz glove needs the writer to keep up with 1000 frames/s with room to spare for the rest of
 the app; the figure is how many times faster than that the writer runs (``record_over_1khz``).
 The motion is the synthetic corpus (a real-looking hand), the writer flushes and fsyncs every
 0.25 s of wall clock as in a live recording. Medians over repeats; spreads are interquartile ranges.
+
+Memory (``memory=True``): each command runs in its own process on a ten-minute 1 kHz recording
+(600,000 frames) and on an hour at 120 Hz (432,000 frames), both made by `emoglove simulate`; the
+figure is that process's peak resident set size (``os.wait4``'s ``ru_maxrss``), in MB. The target is
+300 MB each: memory must not grow with the length of the file. Wall times are reported beside them
+(the machine's load shows in them).
 """
 
 from __future__ import annotations
 
+import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -24,7 +34,43 @@ def _iqr(xs: list[float]) -> float:
     return q[2] - q[0]
 
 
-def bench(repeats: int = 5, frames: int = 5000) -> dict:
+#: (name, seconds, rate) of the long recordings the memory figures are measured on
+LONG_RECORDINGS = (("10min_1khz", 600, 1000), ("1h_120hz", 3600, 120))
+
+
+def peak_rss_mb(args: list[str]) -> tuple[float, float]:
+    """Run ``python -m emoglove ARGS`` in its own process; its peak RSS (MB) and wall time (s)."""
+    root = str(Path(__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    start = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "emoglove", *args], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"emoglove {' '.join(args)} failed: {proc.stderr.read().decode()[-400:]}")
+    return usage.ru_maxrss / 1024.0, wall  # ru_maxrss is in KiB on Linux
+
+
+def bench_memory(recordings=LONG_RECORDINGS) -> dict:
+    out: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, seconds, rate in recordings:
+            src, folder = Path(tmp) / f"{name}.mcap", Path(tmp)
+            jobs = {
+                "simulate": ["simulate", "--seconds", str(seconds), "--rate", str(rate), "--out", str(src)],
+                "convert": ["convert", str(src), str(folder / f"{name}.csv")],
+                "transfer": ["transfer", str(src), "--to", "sad", "--out", str(folder / f"{name}_sad.mcap")],
+            }
+            for job, args in jobs.items():
+                rss, wall = peak_rss_mb(args)
+                out[f"{job}_{name}_peak_rss_mb"] = rss
+                out[f"{job}_{name}_wall_s"] = wall
+            out[f"mcap_{name}_mb"] = src.stat().st_size / 1e6
+    return out
+
+
+def bench(repeats: int = 5, frames: int = 5000, memory: bool = True) -> dict:
     motion = generate_gesture("gripping", "happy", rate=1000.0)
     clip = list(motion.to_frames())
     source = [clip[i % len(clip)] for i in range(frames)]
@@ -42,7 +88,9 @@ def bench(repeats: int = 5, frames: int = 5000) -> dict:
             assert len(read_recording(path).motion) == frames
             read_rates.append(frames / (time.perf_counter() - start))
     record = statistics.median(write_rates)
+    figures = bench_memory() if memory else {}
     return {
+        **figures,
         "record_frames_per_s": record,
         "record_frames_per_s_spread": _iqr(write_rates),
         "record_over_1khz": record / 1000.0,

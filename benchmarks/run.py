@@ -1,4 +1,4 @@
-"""Run every benchmark and print a table of figures against the targets of BRIEF §10.
+"""Run every benchmark and print a table of figures against their targets.
 
     python benchmarks/run.py            # table
     python benchmarks/run.py --json     # table, then one JSON object as the last line on stdout
@@ -39,6 +39,12 @@ TARGETS: list[tuple[str, str, object, str]] = [
     ("bench_gui", "gui_fps", 60.0, ">="),
     ("bench_recording", "record_frames_per_s", None, ""),
     ("bench_recording", "record_over_1khz", 1.0, ">="),
+    ("bench_recording", "simulate_10min_1khz_peak_rss_mb", 300.0, "<="),
+    ("bench_recording", "convert_10min_1khz_peak_rss_mb", 300.0, "<="),
+    ("bench_recording", "transfer_10min_1khz_peak_rss_mb", 300.0, "<="),
+    ("bench_recording", "simulate_1h_120hz_peak_rss_mb", 300.0, "<="),
+    ("bench_recording", "convert_1h_120hz_peak_rss_mb", 300.0, "<="),
+    ("bench_recording", "transfer_1h_120hz_peak_rss_mb", 300.0, "<="),
 ]
 MODULES = [
     "bench_decode", "bench_keyframes", "bench_transfer", "bench_pipeline", "bench_recording", "bench_gui",
