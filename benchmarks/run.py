@@ -1,4 +1,4 @@
-"""Run every benchmark and print a table of figures against the targets of BRIEF §10.
+"""Run every benchmark and print a table of figures against their targets.
 
     python benchmarks/run.py            # table
     python benchmarks/run.py --json     # table, then one JSON object as the last line on stdout
@@ -48,6 +48,12 @@ TARGETS: list[tuple[str, str, object, str]] = [
     ("bench_stream", "stream_end_to_ready_ms_p99", None, ""),
     ("bench_stream", "nostream_end_to_ready_ms_p99", None, ""),
     ("bench_body", "body_transfer_s_per_min", None, ""),
+    ("bench_recording", "simulate_10min_1khz_peak_rss_mb", 300.0, "<="),
+    ("bench_recording", "convert_10min_1khz_peak_rss_mb", 300.0, "<="),
+    ("bench_recording", "transfer_10min_1khz_peak_rss_mb", 300.0, "<="),
+    ("bench_recording", "simulate_1h_120hz_peak_rss_mb", 300.0, "<="),
+    ("bench_recording", "convert_1h_120hz_peak_rss_mb", 300.0, "<="),
+    ("bench_recording", "transfer_1h_120hz_peak_rss_mb", 300.0, "<="),
 ]
 MODULES = [
     "bench_decode", "bench_keyframes", "bench_transfer", "bench_pipeline", "bench_recording", "bench_stream",
