@@ -1,0 +1,51 @@
+"""The window's recording path on a real LiveSession and real files: closing the window mid-gesture keeps
+that gesture in the file; a disk that fills up shows a recording error while the transfer goes on."""
+
+from __future__ import annotations
+
+from PySide6.QtCore import Qt
+
+from glove_io.recording import mcap_io, read_recording
+from tests.test_live_session_recording import FullDisk
+
+QUICK_SIM = "sim://?action=gripping&seed=1&emotion=neutral&rate=120"
+
+
+def test_closing_the_window_mid_gesture_keeps_that_gesture_in_the_file(open_window, qtbot, tmp_path):
+    window = open_window(QUICK_SIM, use_gl=False)
+    target = tmp_path / "closed.mcap"
+    window.recording_panel.path_edit.setText(str(target))
+    qtbot.keyClick(window, Qt.Key.Key_R)
+    qtbot.waitUntil(lambda: window.session.snapshot().recording, timeout=10000)
+    qtbot.waitUntil(lambda: window.session.snapshot(traces=False).in_gesture, timeout=15000)
+    qtbot.wait(450)  # past the segmenter's minimum gesture length
+    snap = window.session.snapshot(traces=False)
+    assert snap.in_gesture  # (gripping lasts over a second)
+    frames_before_close = snap.device.frames
+    window.close()
+    rec = read_recording(target, strict=True)  # summary and footer written
+    assert len(rec.motion) >= 60 and rec.device_stats["frames"] >= frames_before_close
+    last = rec.segments[-1]
+    assert last["reason"] == "flush"  # the gesture in progress, closed by the stop
+    assert last["index"] in rec.transferred and len(rec.transferred[last["index"]]) > 10
+
+
+def test_a_full_disk_shows_a_recording_error_and_the_transfer_goes_on(open_window, qtbot, tmp_path,
+                                                                      monkeypatch):
+    target = tmp_path / "full.mcap"
+    real_open = open
+
+    def small_disk(path, mode="r", *args, **kwargs):
+        f = real_open(path, mode, *args, **kwargs)
+        return FullDisk(f, quota=40_000) if str(path) == str(target) and "w" in mode else f
+
+    monkeypatch.setattr(mcap_io, "open", small_disk, raising=False)
+    window = open_window(QUICK_SIM, use_gl=False)
+    window.recording_panel.path_edit.setText(str(target))
+    qtbot.keyClick(window, Qt.Key.Key_R)
+    qtbot.waitUntil(lambda: "recording error" in window.message, timeout=20000)
+    assert "No space left on device" in window.message
+    qtbot.waitUntil(lambda: not window.recording_panel.recording, timeout=2000)
+    transferred = window.session.snapshot(traces=False).pipeline.gestures_transferred
+    qtbot.waitUntil(lambda: window.session.snapshot(traces=False).pipeline.gestures_transferred > transferred,
+                    timeout=15000)  # the live transfer goes on
