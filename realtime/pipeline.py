@@ -47,7 +47,6 @@ import logging
 import queue
 import threading
 import time
-from array import array
 from collections import deque
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future
@@ -265,8 +264,10 @@ class Pipeline:
         self._pipeline_errors = 0
         self._transferred = 0
         self._last_error = ""
-        self._latencies = array("d")  # every gesture's (8 bytes each: an hour of gestures is a few kB)
-        self._end_to_ready = array("d")
+        # every gesture's (an hour of gestures is a few kB); lists, as other threads copy them while the
+        # pipeline thread appends (an array.array would refuse to grow while numpy holds its buffer)
+        self._latencies: list[float] = []
+        self._end_to_ready: list[float] = []
         self._process_lock = threading.RLock()  # one consumer at a time (thread or synchronous caller)
         self._commands: queue.SimpleQueue = queue.SimpleQueue()
         self._observers: list[PipelineObserver] = []
@@ -604,11 +605,11 @@ class Pipeline:
     @property
     def latencies_ms(self) -> np.ndarray:
         """Segmenter-closed -> transferred-ready times of every gesture, oldest first."""
-        return np.array(self._latencies)
+        return np.array(list(self._latencies))
 
     def stats(self) -> PipelineStats:
-        lat = np.array(self._latencies) if len(self._latencies) else np.zeros(1)
-        e2r = np.array(self._end_to_ready) if len(self._end_to_ready) else np.zeros(1)
+        lat = np.array(list(self._latencies) or [0.0])  # list(): one atomic copy of a growing list
+        e2r = np.array(list(self._end_to_ready) or [0.0])
         return PipelineStats(
             frames_in=self.input.written, frames_processed=self._processed, frames_lost=self._lost,
             gestures=self.segmenter.segments_emitted, gestures_rejected=self.segmenter.rejected,
