@@ -35,11 +35,15 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class UsageError(Exception):
+    """A command line argparse refused; the message is the whole line to print."""
+
+
 class OneLineParser(argparse.ArgumentParser):
-    """Usage errors as one line on stderr (``emoglove CMD: error: ...; see --help``), exit status 2."""
+    """Usage errors as one line on stderr (``emoglove CMD: error: ... (see --help)``), exit status 2."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        raise UsageError(f"{self.prog}: error: {message} (see {self.prog} --help)")
 
 
 #: what to install for a missing optional module (the pyproject extras)
@@ -92,7 +96,11 @@ def _log_to_stderr(command: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     _log_to_stderr(args.command)
     try:
         return int(args._run(args) or 0)
