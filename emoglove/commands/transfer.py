@@ -33,13 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from glove_io.errors import BadInput
-    from glove_io.labels import check_emotion, check_strength
+    from glove_io.labels import check_emotion
     from glove_io.recording import MOTION_EXTENSIONS
     from realtime.offline import motion_files, transfer_file, transfer_folder
     from realtime.transfer import EmotionTransfer
 
     check_emotion(args.emotion)
-    check_strength(args.strength)
     source, target = Path(args.input), Path(args.out)
     if not source.exists():
         raise BadInput(f"{source}: no such file or folder")
