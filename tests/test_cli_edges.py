@@ -30,6 +30,8 @@ def originals(tmp_path_factory) -> Path:
         save_motion(root / f"take{ext}", motion)
     (root / "takes").mkdir()
     save_motion(root / "takes" / "a.csv", motion)
+    (root / "done").mkdir()
+    (root / "done" / "a.csv").write_text("an earlier result the user kept\n")
     (root / "corpus").mkdir()
     (root / "corpus" / "labels.csv").write_text("someone else's labels\n")
     (root / "report").mkdir()
@@ -95,6 +97,8 @@ CASES = [
     (["transfer", "takes", "--to", "angry", "--out", "takes"], "is the input folder"),
     (["transfer", "takes", "--to", "angry", "--out", "takes/sub"], "is inside the input folder"),
     (["transfer", "takes", "--to", "angry", "--out", "plain.txt"], "is a file; expected a folder"),
+    (["transfer", "takes", "--to", "angry", "--out", "done"], "a.csv: already exists; give --overwrite"),
+    (["transfer", "take.mcap", "--to", "angry", "--out", "done/a.csv"], "a.csv: already exists"),
     (["transfer", "missing.mcap", "--to", "angry", "--out", "o.mcap"], "no such file or folder"),
     (["transfer", "take.mcap", "--to", "angry", "--out", "o.mcap", "--strength", "-0.5"],
      "--strength: must be at least 0"),

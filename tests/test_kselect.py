@@ -63,3 +63,16 @@ def test_keyframes_command_on_the_synthetic_corpus(capsys):
 def test_keyframes_command_bad_arguments(capsys):
     assert main(["keyframes", "--kmin", "9", "--kmax", "4"]) == 2
     assert "kmin" in capsys.readouterr().err
+
+
+def test_the_optimal_error_never_rises_with_k_per_gesture():
+    """The default measure is the selection's own objective, so more keys never rebuild worse (the
+    PCHIP measure rose for pointing from k = 3 to 4 before); gestures of 111-488 frames, the coarse-to-
+    fine search included."""
+    from glove_io.synth import generate_gesture
+
+    for action, emotion in (("pointing", "neutral"), ("crawling", "sad"), ("gripping", "angry"),
+                            ("impatient", "fearful"), ("pushing", "happy")):
+        m = generate_gesture(action, emotion, performer=1, seed=0)
+        errors = [reconstruction_error(m.times, m.angles, k) for k in range(3, 13)]
+        assert (np.diff(errors) <= 1e-9).all(), (action, emotion, errors)

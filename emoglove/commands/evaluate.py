@@ -51,9 +51,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_cache:
         output_folder(args.cache, create=False)
     if args.report is not None:
+        from glove_io.labels import ACTIONS
+
+        figures = ("confusion", "duration_ratio", *(f"curves_{args.setup}_{a}" for a in ACTIONS))
         output_folder(args.report, overwrite=args.overwrite, create=False,
-                      files=["evaluation.json", f"confusion_{args.setup}.png",
-                             f"duration_ratio_{args.setup}.png"])
+                      files=["evaluation.json", *(f"{f}_{args.setup}.png" if not f.startswith("curves")
+                                                  else f"{f}.png" for f in figures)])
     from training.evaluate import evaluate, spec_for_setup
     from training.report import write_report
 
