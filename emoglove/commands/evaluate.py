@@ -53,10 +53,10 @@ def run(args: argparse.Namespace) -> int:
     if args.report is not None:
         from glove_io.labels import ACTIONS
 
-        figures = ("confusion", "duration_ratio", *(f"curves_{args.setup}_{a}" for a in ACTIONS))
-        output_folder(args.report, overwrite=args.overwrite, create=False,
-                      files=["evaluation.json", *(f"{f}_{args.setup}.png" if not f.startswith("curves")
-                                                  else f"{f}.png" for f in figures)])
+        setup = args.setup
+        written = ["evaluation.json", f"confusion_{setup}.png", f"duration_ratio_{setup}.png",
+                   *(f"curves_{setup}_{a}.png" for a in ACTIONS)]  # what training.report writes
+        output_folder(args.report, overwrite=args.overwrite, create=False, files=written)
     from training.evaluate import evaluate, spec_for_setup
     from training.report import write_report
 
