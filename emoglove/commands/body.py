@@ -2,11 +2,12 @@
 
   emoglove body transfer IN.bvh --to EMOTION --out OUT.bvh|.npz|.csv [--strength F] [--model M.onnx]
   emoglove body train [--dataset DIR] [--out M.onnx] [--iterations N] [--seed S] [--paper]
-                      [--adversarial A.onnx]
+                      [--adversarial A.onnx] [--overwrite]
   emoglove body evaluate [--dataset DIR] [--contents walk,bow] [--iterations N] [--json] [--out R.json]
                          [--cache DIR]
 
-Emotions: angry, happy, neutral, sad. The shipped model was trained on the Bandai-Namco-Research-
+An output is never the input; an existing file (the shipped model, train's default) is replaced only with
+--overwrite. Emotions: angry, happy, neutral, sad. The shipped model was trained on the Bandai-Namco-Research-
 Motiondataset (CC BY-NC 4.0; see realtime/models/body_stargan_ATTRIBUTION.md): non-commercial use only.
 """
 
