@@ -38,11 +38,15 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class UsageError(Exception):
+    """A command line argparse refused; the message is the whole line to print."""
+
+
 class OneLineParser(argparse.ArgumentParser):
-    """Usage errors as one line on stderr (``emoglove CMD: error: ...; see --help``), exit status 2."""
+    """Usage errors as one line on stderr (``emoglove CMD: error: ... (see --help)``), exit status 2."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        raise UsageError(f"{self.prog}: error: {message} (see {self.prog} --help)")
 
 
 #: what to install for a missing optional module (the pyproject extras)
@@ -99,7 +103,11 @@ def _log_to_stderr(command: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     _log_to_stderr(args.command)
     try:
         if args.command != "gui":  # the GUI sets up its own (a file in the user's log folder by default)

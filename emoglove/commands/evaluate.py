@@ -51,9 +51,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_cache:
         output_folder(args.cache, create=False)
     if args.report is not None:
-        output_folder(args.report, overwrite=args.overwrite, create=False,
-                      files=["evaluation.json", f"confusion_{args.setup}.png",
-                             f"duration_ratio_{args.setup}.png"])
+        from glove_io.labels import ACTIONS
+
+        setup = args.setup
+        written = ["evaluation.json", f"confusion_{setup}.png", f"duration_ratio_{setup}.png",
+                   *(f"curves_{setup}_{a}.png" for a in ACTIONS)]  # what training.report writes
+        output_folder(args.report, overwrite=args.overwrite, create=False, files=written)
     from training.evaluate import evaluate, spec_for_setup
     from training.report import write_report
 
