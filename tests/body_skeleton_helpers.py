@@ -1,12 +1,12 @@
 """Synthetic BVH skeletons of other tools' namings, all performing one captured motion.
 
 :func:`synthetic_skeleton` rebuilds a Bandai-Namco clip on another tool's skeleton: its joint names
-(Mixamo, CMU, CMU as exported by Daz, SMPL-X, Rokoko, Xsens), extra joints inside segments (spine joints,
-CMU's hip joints), extra joints beside the chain with motion of their own (fingers, a twist bone, a head
-end, a jaw), its own rest orientation per joint (a seeded constant rotation, so offsets and channel values
-differ from the capture's), its own units and channel orders, and no placement node above the hips. The
-world positions of the joints that exist in both are the capture's times the unit scale, so a transfer
-of either must move them alike.
+(Mixamo, CMU, CMU as exported by Daz, SMPL-X, Rokoko, Xsens segments, Xsens MVN's BVH export), extra
+joints inside segments (spine joints, CMU's hip joints), extra joints beside the chain with motion of
+their own (fingers, a twist bone, a head end, a jaw), its own rest orientation per joint (a seeded
+constant rotation, so offsets and channel values differ from the capture's), its own units and channel
+orders, and no placement node above the hips. The world positions of the joints that exist in both are
+the capture's times the unit scale, so a transfer of either must move them alike.
 """
 
 from __future__ import annotations
@@ -109,6 +109,12 @@ NAMINGS: dict[str, Naming] = {
                   "{S}Foot", "{S}Toe")},
         inserted=[("L5", "Hips", "Spine", 0.33), ("T12", "Spine", "Chest", 0.5)],
         unit=0.01, orders=("ZXY", "ZYX", "XZY")),
+    "xsens_mvn_bvh": Naming(  # the names MVN writes in its own BVH export
+        {"Hips": "Hips", "Spine": "Chest2", "Chest": "Chest4", "Neck": "Neck", "Head": "Head",
+         **_limbs("{S}Collar", "{S}Shoulder", "{S}Elbow", "{S}Wrist", "{S}Hip", "{S}Knee", "{S}Ankle",
+                  "{S}Toe")},
+        inserted=[("Chest", "Hips", "Spine", 0.5), ("Chest3", "Spine", "Chest", 0.5)],
+        orders=("ZXY",)),
 }
 
 

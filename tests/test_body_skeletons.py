@@ -1,7 +1,8 @@
 """realtime.body.skeletons: other tools' skeletons onto the body model and back.
 
 Every skeleton here is generated from one captured walk (tests/body_skeleton_helpers.py): Mixamo, CMU,
-CMU as Daz exports it (no toes), SMPL-X (metres), Rokoko and Xsens namings, each with its own rest
+CMU as Daz exports it (no toes), SMPL-X (metres), Rokoko, Xsens segments and Xsens MVN's BVH export
+namings, each with its own rest
 orientation per joint, units, channel orders, extra spine/hip joints and fingers, twist bones, eyes or
 a jaw with motion of their own. The shipped model transfers them; the joints they share with the capture
 must move exactly as the capture's own transfer moves them (times the unit), the rest pass through.
