@@ -17,14 +17,16 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QByteArray, QSize, Qt, QTimer
+from PySide6.QtCore import QByteArray, QEvent, QSize, Qt, QTimer
 from PySide6.QtGui import QImage, QKeySequence, QShortcut
 from PySide6.QtWidgets import (
     QApplication,
     QGroupBox,
     QHBoxLayout,
     QLabel,
+    QLineEdit,
     QMainWindow,
+    QScrollArea,
     QSplitter,
     QStackedWidget,
     QVBoxLayout,
@@ -47,6 +49,8 @@ from gui.timeline import GestureTimeline
 FRAME_INTERVAL_MS = 16  # ~60 frames/s
 PANEL_EVERY_N_TICKS = 6  # stats, timeline and status text ~10 times a second: text layout is costly
 MESSAGE_S = 6.0  # how long an informational status message stays
+NO_DATA_S = 1.0  # a device that sent nothing for this long is shown as silent (greyed hands)
+MINIMUM_SIZE = (960, 640)  # below this the side panel scrolls rather than overlap
 LIVE_COLOUR = (0.35, 0.80, 0.95, 1.0)
 PASS_THROUGH_COLOUR = (0.78, 0.80, 0.84, 1.0)  # the output hand between gestures (the live pose)
 DEFAULT_DEVICE = "sim://"
@@ -73,7 +77,11 @@ class MainWindow(QMainWindow):
         self._panels_due = False  # refresh the text panels on the next tick, not in up to 6
         self._output_emotion = ""
         self._gestures: list[dict] = []
-        self._ghost: tuple[object, float] | None = None  # (input gesture HandMotion, replay start)
+        self._ghost: tuple[object, float] | None = None
+        self._replaying: tuple[str, float] | None = None  # (emotion, until) of a replay from the list
+        self._drawn_key: tuple | None = None  # what the views show now: skip repainting the same frames
+        self._last_frame_at = time.monotonic()
+        self._no_data = False  # (input gesture HandMotion, replay start)
         self._recording_busy = False  # a start or stop is on the worker: the panel shows the request
 
         support = opengl_support()
@@ -101,6 +109,7 @@ class MainWindow(QMainWindow):
         self.timeline = GestureTimeline()
         self.plots = AnglePlots(self.settings.plot_channels or DEFAULT_CHANNELS)
         self._build_layout()
+        self.setMinimumSize(*MINIMUM_SIZE)
         self._build_status_bar()
         self._build_shortcuts()
 
@@ -159,15 +168,24 @@ class MainWindow(QMainWindow):
         side.addWidget(self.timeline, 1)
         side_widget = QWidget()
         side_widget.setLayout(side)
-        side_widget.setMaximumWidth(460)
+        # Scrolls rather than squeeze its stats into each other in a small window.
+        side_scroll = QScrollArea()
+        side_scroll.setWidget(side_widget)
+        side_scroll.setWidgetResizable(True)
+        side_scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        side_scroll.setMinimumWidth(side_widget.minimumSizeHint().width() + 20)
+        side_scroll.setMaximumWidth(480)
+        self.side_panel = side_scroll
 
         # The live session's hands and plots, or an opened take (timeline and emotions view).
         self.centre_pages = QStackedWidget()
+        self.centre_pages.setMinimumWidth(max(MINIMUM_SIZE[0] - side_scroll.minimumWidth(), 400))
         self.centre_pages.addWidget(centre)
         self.centre_pages.addWidget(self.take_workspace)
         main = QSplitter(Qt.Orientation.Horizontal)
         main.addWidget(self.centre_pages)
-        main.addWidget(side_widget)
+        main.addWidget(side_scroll)
+        main.setChildrenCollapsible(False)
         main.setStretchFactor(0, 3)
         main.setStretchFactor(1, 1)
         self.setCentralWidget(main)
@@ -192,6 +210,16 @@ class MainWindow(QMainWindow):
         shortcut("Ctrl+O", self.recording_panel.choose_recording_to_open)
         shortcut("Ctrl+E", self.recording_panel.choose_export_target)
         shortcut("Ctrl+Q", self.close)
+        # A text field would take Ctrl+E (end of line) and Ctrl+O for itself; the window's shortcuts win.
+        for field in self.findChildren(QLineEdit):
+            field.installEventFilter(self)
+
+    def eventFilter(self, watched, event) -> bool:  # noqa: N802 (Qt's name)
+        if (event.type() == QEvent.Type.ShortcutOverride
+                and event.modifiers() == Qt.KeyboardModifier.ControlModifier
+                and event.key() in (Qt.Key.Key_E, Qt.Key.Key_O, Qt.Key.Key_Q)):
+            return True  # not offered to the field: the window's shortcut runs
+        return super().eventFilter(watched, event)
 
     # --- measurement -------------------------------------------------------------------------
     @property
@@ -270,7 +298,13 @@ class MainWindow(QMainWindow):
         """Start recording to ``path`` on the worker thread (opening the file may wait on the disk)."""
         if not path:
             self._say("cannot record: no file name to record to")
-            self.recording_panel.set_recording(False)
+            self.recording_panel.set_failed("no file name")
+            return
+        if Path(path).suffix.lower() != ".mcap":
+            # a recording keeps raw frames, segments and output: MCAP; CSV and BVH come from Export
+            reason = f"{Path(path).name}: recordings are .mcap files (Export writes .csv and .bvh)"
+            self._say(f"cannot record: {reason}")
+            self.recording_panel.set_failed(reason)
             return
 
         def start() -> None:
@@ -286,7 +320,7 @@ class MainWindow(QMainWindow):
                 if not isinstance(error, BadInput | OSError):
                     log.error("starting the recording failed", exc_info=error)
                 self._say(f"cannot record: {_one_line(error)}")
-                self.recording_panel.set_recording(False)
+                self.recording_panel.set_failed(_one_line(error))
 
         self._recording_busy = True
         self._in_background(start, done)
@@ -316,6 +350,8 @@ class MainWindow(QMainWindow):
         self._in_background(self.session.finish_recording, done)
 
     def export_output(self, path: str) -> None:
+        self._say(f"exporting {path} ...", sticky=True)
+
         def done(_result, error):
             self._say(f"export failed: {_one_line(error)}" if error else f"exported {path}")
 
@@ -343,6 +379,10 @@ class MainWindow(QMainWindow):
                 self._say(f"replaying gesture {row + 1} as {emotion}")
                 # the recorded input, drawn faintly over the replay to compare
                 self._ghost = (result.segment.motion, time.monotonic())
+                played = result.outputs.get(emotion) if hasattr(result, "outputs") else None
+                length = played.duration if played is not None else result.segment.motion.duration
+                self._replaying = (emotion, time.monotonic() + length + 0.5)  # drawn in its colour
+                self._panels_due = True
 
         self._pending.append((replay, done))
 
@@ -388,14 +428,33 @@ class MainWindow(QMainWindow):
                 self._say(f"display error: {type(exc).__name__}: {_one_line(exc)}", sticky=True)
                 self.status_label.setText(self._message)
             return
-        self.live_view.set_pose(snap.live_pose, snap.left_hand)
-        self.output_view.set_pose(snap.output_pose, snap.left_hand)
-        self.plots.update_traces((snap.trace_times, snap.trace_input),
-                                 (snap.trace_output_times, snap.trace_output))
-        if self._ghost is not None:
-            self._draw_ghost()
-        self.live_view.request_redraw()
-        self.output_view.request_redraw()
+        key = (float(snap.trace_times[-1]) if len(snap.trace_times) else None,
+               float(snap.trace_output_times[-1]) if len(snap.trace_output_times) else None, snap.status)
+        if key != self._drawn_key or self._ghost is not None:
+            # something new to show (frames that arrived, a replay's ghost); identical frames are not
+            # drawn again, which kept a core busy while the glove was silent
+            if key[:2] != (self._drawn_key or (None, None, None))[:2]:
+                self._last_frame_at = now
+                self._no_data = False
+            self._drawn_key = key
+            self.live_view.set_pose(snap.live_pose, snap.left_hand)
+            # a finished replay: the output hand comes back to the take's last pose, not mid-gesture
+            output = snap.live_pose if snap.status == "finished" else snap.output_pose
+            self.output_view.set_pose(output, snap.left_hand)
+            self.plots.update_traces((snap.trace_times, snap.trace_input),
+                                     (snap.trace_output_times, snap.trace_output))
+            if self._ghost is not None:
+                self._draw_ghost()
+            self.live_view.request_redraw()
+            self.output_view.request_redraw()
+        elif (not self._no_data and snap.status == "running" and snap.live_pose is not None
+              and now - self._last_frame_at > NO_DATA_S):
+            self._no_data = True  # grey hands: what is shown is no longer the glove
+            self.live_view.set_pose(None)
+            self.output_view.set_pose(None)
+            self.live_view.request_redraw()
+            self.output_view.request_redraw()
+            self._panels_due = True
         drawn = self.live_view.frames_drawn
         self._fps_meter.add(drawn - self._frames_seen)
         self._frames_seen = drawn
@@ -406,14 +465,22 @@ class MainWindow(QMainWindow):
 
     def _update_panels(self, snap) -> None:
         self._gestures = snap.gestures
-        playing = playing_gesture(snap)
+        finished = snap.status == "finished"
+        playing = None if finished else playing_gesture(snap)  # a finished replay plays nothing more
         emotion = playing["emotion"] if playing else ""
+        if self._replaying is not None:
+            if time.monotonic() < self._replaying[1]:
+                emotion = self._replaying[0]
+            else:
+                self._replaying = None
         if emotion != self._output_emotion:
             self._output_emotion = emotion
             self.output_view.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
         state = {"running": "connected", "reconnecting": "reconnecting (link lost)",
                  "finished": "replay finished"}.get(snap.status, snap.status)
         self.device_picker.show_stats(snap.device, state)
+        if finished or self._no_data:
+            self.device_picker.stats_labels["frames_per_s"].setText("0.0")
         if snap.error:
             self.device_picker.stats_labels["last_error"].setText(snap.error)
         self.timeline.set_rows([gesture_row(i, g) for i, g in enumerate(snap.gestures)])
@@ -436,7 +503,9 @@ class MainWindow(QMainWindow):
             parts.append(snap.error)
         if not parts:
             parts.append(f"{snap.status}: {snap.device_url}")
-            if playing:
+            if self._no_data and snap.status == "running":
+                parts.append(f"no data from the device for {time.monotonic() - self._last_frame_at:.0f} s")
+            elif playing:
                 parts.append(f"playing gesture {playing['index'] + 1} as {playing['emotion']}")
             elif snap.in_gesture:
                 parts.append("gesture in progress")

@@ -32,8 +32,11 @@ class RecordingPanel(QGroupBox):
     def __init__(self, folder: Path, parent=None) -> None:
         super().__init__("Recording", parent)
         self.folder = folder
-        self.path_edit = QLineEdit(str(default_recording_name(folder)))
-        self.path_edit.setToolTip("The MCAP file the next recording goes to")
+        self._proposed = str(default_recording_name(folder))
+        self.path_edit = QLineEdit(self._proposed)
+        self.path_edit.setToolTip("The MCAP file the next recording goes to (named when you press Record, "
+                                  "unless you type a name)")
+
         browse = QPushButton("...")
         browse.setFixedWidth(30)
         browse.clicked.connect(self._browse_target)
@@ -42,7 +45,7 @@ class RecordingPanel(QGroupBox):
         self.record_button.clicked.connect(self._on_record_clicked)
         self.elapsed_label = QLabel("not recording")
         self.open_button = QPushButton("Open recording...")
-        self.open_button.setToolTip("Replay a recording through the pipeline (Ctrl+O)")
+        self.open_button.setToolTip("Open a recording as a take: timeline and emotions view (Ctrl+O)")
         self.open_button.clicked.connect(self.choose_recording_to_open)
         self.export_button = QPushButton("Export output...")
         self.export_button.setToolTip("Save the transferred output as MCAP, CSV or BVH (Ctrl+E)")
@@ -70,6 +73,9 @@ class RecordingPanel(QGroupBox):
 
     def _on_record_clicked(self, checked: bool) -> None:
         if checked:
+            if self.path_edit.text() == self._proposed:  # still our proposal: named when recording starts
+                self._proposed = str(default_recording_name(self.folder))
+                self.path_edit.setText(self._proposed)
             self.record_requested.emit(self.path_edit.text().strip())
         else:
             self.stop_requested.emit()
@@ -84,10 +90,17 @@ class RecordingPanel(QGroupBox):
         elif path:
             self.elapsed_label.setText(f"saved {Path(path).name}")
 
+    def set_failed(self, reason: str) -> None:
+        """A recording could not start: say so where "saved ..." would be."""
+        self.set_recording(False)
+        self.elapsed_label.setText(f"not recording: {reason}")
+        self.elapsed_label.setToolTip(reason)
+
     def next_file(self, saved: str) -> None:
         """After a recording is saved, propose a fresh name in the same folder."""
         self.folder = Path(saved).parent
-        self.path_edit.setText(str(default_recording_name(self.folder)))
+        self._proposed = str(default_recording_name(self.folder))
+        self.path_edit.setText(self._proposed)
 
     def _browse_target(self) -> None:
         path, _ = QFileDialog.getSaveFileName(self, "Record to", self.path_edit.text(), "MCAP (*.mcap)")
@@ -95,8 +108,8 @@ class RecordingPanel(QGroupBox):
             self.path_edit.setText(path if path.endswith(".mcap") else path + ".mcap")
 
     def choose_recording_to_open(self) -> None:
-        path, _ = QFileDialog.getOpenFileName(self, "Open a recording to replay", str(self.folder),
-                                              "Recordings (*.mcap);;All files (*)")
+        path, _ = QFileDialog.getOpenFileName(self, "Open a recording", str(self.folder),
+                                              "Recordings (*.mcap *.csv *.bvh);;All files (*)")
         if path:
             self.open_requested.emit(path)
 

@@ -160,20 +160,26 @@ class LiveSession:
         self.stop()
 
     def connect(self, url: str) -> None:
-        """Open the device ``url`` (closing the current one) and start reading it."""
-        self.disconnect()
-        self.device_url = url
+        """Open the device ``url`` and start reading it. The current device is closed only once the new
+        one has opened, so a connect that fails leaves a working device running (the same URL again is
+        closed first: a serial port or socket cannot be opened twice)."""
+        if url == self.device_url or self.device is None:
+            self.disconnect()
         try:
             device = make_device(url)
             device.open()
         except BadInput as exc:
-            self._set_status("error", str(exc))
+            if self.device is None:
+                self.device_url = url
+                self._set_status("error", str(exc))
             raise
         try:
             self._ensure_pipeline()
         except BadInput:
             device.close()
             raise
+        self.disconnect()
+        self.device_url = url
         self.device = device
         if self._recorder is not None:
             self._recorder.block = not is_paced(device)
@@ -338,6 +344,7 @@ class LiveSession:
         keep = np.concatenate([[True], np.diff(times) > 0])  # strictly increasing for the writers
         motion = HandMotion(times[keep], held.angles[keep], self._left_hand,
                             meta={"source": "emoglove live output", "device_url": self.device_url})
+        Path(path).parent.mkdir(parents=True, exist_ok=True)  # as a recording's folder is made
         save_motion(path, motion)
         return Path(path)
 
