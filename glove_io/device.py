@@ -7,6 +7,13 @@ URLs (the same in the CLI, the GUI and the library)::
     serial:///dev/ttyUSB0?baud=921600&protocol=binary|senso
     hid://VID:PID  or  hid://path/...                           64-byte HID input reports, binary protocol
     senso-tcp://127.0.0.1:53450                                 Senso Data Provider network protocol
+    serial:///dev/ttyUSB0?protocol=opengloves                   OpenGloves / LucidGloves (alpha encoding)
+    tcp://127.0.0.1:9000?protocol=opengloves|binary|senso       any of our protocols over a TCP link
+
+Options every URL takes (handled here, not by the scheme's factory unless it reads them itself):
+
+    hand=left|right     which hand the device is; overrides what the glove says (rh/lh accepted too)
+    profile=NAME        apply a calibration profile (``emoglove calibrate``; glove_io.calibration)
 
 Implementations live in ``glove_io.devices.<module>`` and are imported only when their scheme is
 used, so that a missing optional backend never breaks the others.
@@ -89,6 +96,11 @@ class Device(ABC):
         """True once a finite source (a replay) has delivered everything; live devices never finish."""
         return False
 
+    @property
+    def hand(self) -> str | None:
+        """"left" or "right" when the device knows (its URL, or the glove said so), else None."""
+        return None
+
     def __enter__(self) -> Device:
         self.open()
         return self
@@ -139,7 +151,24 @@ DEVICE_SCHEMES: dict[str, str] = {
     "serial": "glove_io.devices.stream:open_serial_device",
     "hid": "glove_io.devices.stream:open_hid_device",
     "senso-tcp": "glove_io.devices.stream:open_senso_tcp_device",
+    "tcp": "glove_io.devices.stream:open_tcp_device",
 }
+#: schemes whose factory reads ``hand`` itself (the glove's own hand filter or flag); others are wrapped
+HAND_NATIVE_SCHEMES = frozenset({"sim", "serial", "hid", "senso-tcp", "tcp"})
+#: options handled by :func:`make_device` for every scheme
+GENERIC_OPTIONS = ("hand", "profile")
+_HANDS = {"left": "left", "right": "right", "lh": "left", "rh": "right", "l": "left", "r": "right"}
+
+
+def parse_hand(url: DeviceURL) -> str | None:
+    """``?hand=`` as "left"/"right" (None when absent); BadURL naming the device otherwise."""
+    value = url.get("hand")
+    if value is None:
+        return None
+    hand = _HANDS.get(value.strip().lower())
+    if hand is None:
+        raise BadURL(f"{url.text}: option hand={value!r} must be left or right")
+    return hand
 
 
 def parse_device_url(text: str) -> DeviceURL:
@@ -155,12 +184,24 @@ def parse_device_url(text: str) -> DeviceURL:
 
 
 def make_device(text: str) -> Device:
-    """The device a URL names, not yet opened."""
+    """The device a URL names, not yet opened (wrapped for ``?hand=`` and ``?profile=``)."""
     url = parse_device_url(text)
+    hand = parse_hand(url)
+    own = {k: v for k, v in url.params.items()
+           if k not in GENERIC_OPTIONS or (k == "hand" and url.scheme in HAND_NATIVE_SCHEMES)}
     module_name, factory_name = DEVICE_SCHEMES[url.scheme].split(":")
     factory = getattr(importlib.import_module(module_name), factory_name)
-    device = factory(url)
+    device = factory(DeviceURL(url.scheme, url.netloc, url.path, own, text))
     device.url = text
+    if hand is not None and url.scheme not in HAND_NATIVE_SCHEMES:
+        from glove_io.devices.wrappers import HandSideDevice
+
+        device = HandSideDevice(device, hand)
+    profile = url.get("profile")
+    if profile is not None:
+        from glove_io.calibration import CalibratedDevice, load_profile
+
+        device = CalibratedDevice(device, load_profile(profile, device=text))
     return device
 
 

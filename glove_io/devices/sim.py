@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 
-from glove_io.device import Device, DeviceStats, DeviceURL, RateMeter
+from glove_io.device import Device, DeviceStats, DeviceURL, RateMeter, parse_hand
 from glove_io.errors import BadInput, BadURL
 from glove_io.frame import Frame
 from glove_io.synth.stream import SimulatedPerformer
@@ -94,6 +94,10 @@ class SimDevice(Device):
         return frames
 
     @property
+    def hand(self) -> str:
+        return "left" if self.left_hand else "right"
+
+    @property
     def frames_sent(self) -> int:
         return self._sent
 
@@ -124,9 +128,7 @@ def open_sim_device(url: DeviceURL) -> SimDevice:
     unknown = sorted(set(url.params) - set(OPTIONS))
     if unknown:
         raise BadURL(f"{url.text}: unknown option {unknown[0]!r}; expected: {', '.join(OPTIONS)}")
-    hand = (url.get("hand") or "right").lower()
-    if hand not in ("left", "right"):
-        raise BadURL(f"{url.text}: option hand={hand!r} must be left or right")
+    hand = parse_hand(url) or "right"
     batch = url.get_int("batch", 0)
     try:
         return SimDevice(

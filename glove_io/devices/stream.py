@@ -6,6 +6,11 @@ URLs (see :mod:`glove_io.device`)::
     hid://1234:abcd        vendor:product in hex, first match   (?report_id=1)
     hid:///dev/hidraw3     an hidapi device path (also hid://path/<hidapi path>, e.g. hid://path/1-2:1.0)
     senso-tcp://127.0.0.1:53450                              (default port 53450; ?hand=rh|lh)
+    serial:///dev/ttyUSB0?protocol=opengloves&max=4095      OpenGloves alpha lines (default 115200 baud)
+    tcp://127.0.0.1:9000?protocol=opengloves                 any protocol over a TCP link
+
+``?hand=left|right`` overrides the hand the glove reports (the binary flag, Senso's rh/lh, OpenGloves'
+``(ZH)``); on a Senso provider serving both gloves it also picks which glove's packets to take.
 
 ``open()`` failing at start raises :class:`~glove_io.errors.DeviceOpenError` naming the URL and the
 system's error. After that, :meth:`StreamDevice.read` never raises on a lost link: it closes the
@@ -19,16 +24,18 @@ import re
 import time
 from typing import Protocol
 
-from glove_io.device import Device, DeviceStats, DeviceURL, RateMeter
+from glove_io.device import Device, DeviceStats, DeviceURL, RateMeter, parse_hand
 from glove_io.errors import BadURL, DeviceOpenError, TransportLost
 from glove_io.frame import Frame
 from glove_io.protocols.binary import BinaryDecoder
+from glove_io.protocols.opengloves import DEFAULT_MAX_VALUE, OpenGlovesDecoder
 from glove_io.protocols.senso import DEFAULT_PORT as SENSO_DEFAULT_PORT
 from glove_io.protocols.senso import SensoDecoder
 from glove_io.transports.base import Transport
 
 BACKOFF_START_S = 0.1
 BACKOFF_CAP_S = 2.0
+OPENGLOVES_BAUD = 115200  # what LucidGloves firmware and the OpenGloves driver use
 
 
 class Decoder(Protocol):
@@ -44,8 +51,11 @@ class Decoder(Protocol):
 
 class StreamDevice(Device):
     def __init__(self, transport: Transport, decoder: Decoder, url: str = "",
-                 backoff_start_s: float = BACKOFF_START_S, backoff_cap_s: float = BACKOFF_CAP_S) -> None:
+                 backoff_start_s: float = BACKOFF_START_S, backoff_cap_s: float = BACKOFF_CAP_S,
+                 hand: str | None = None) -> None:
         self.transport = transport
+        self.hand_override = hand  # "left"/"right" from the URL: wins over what the glove says
+        self._glove_hand: str | None = None  # what the frames said last
         self.decoder = decoder
         self.url = url or transport.description
         self.backoff_start_s = backoff_start_s
@@ -77,9 +87,24 @@ class StreamDevice(Device):
             self._lost(str(exc))
             return []
         frames = self.decoder.feed(data) if data else []
+        if frames:
+            if self.hand_override is not None:
+                left = self.hand_override == "left"
+                for frame in frames:
+                    frame.left_hand = left
+            else:
+                self._glove_hand = "left" if frames[-1].left_hand else "right"
         self._frames += len(frames)
         self._meter.add(len(frames))
         return frames
+
+    @property
+    def hand(self) -> str | None:
+        """The URL's hand, else the one the glove's frames said (None before any frame)."""
+        if self.hand_override is not None:
+            return self.hand_override
+        glove = getattr(self.decoder, "glove_hand", None)  # a glove that announces its hand
+        return glove or self._glove_hand
 
     def write(self, data: bytes) -> bool:
         """Send bytes to the glove (e.g. a Senso vibration packet); False if the link is down."""
@@ -133,20 +158,26 @@ class StreamDevice(Device):
 
 # --- factories named in glove_io.device.DEVICE_SCHEMES ---------------------------------------------
 
-def _decoder_for(url: DeviceURL) -> Decoder:
-    protocol = url.get("protocol", "binary")
+PROTOCOLS = ("binary", "senso", "opengloves")
+
+
+def _decoder_for(url: DeviceURL, default: str = "binary") -> Decoder:
+    protocol = url.get("protocol", default)
     if protocol == "binary":
         return BinaryDecoder()
     if protocol == "senso":
-        return SensoDecoder(hand=_hand(url))
-    raise BadURL(f"{url.text}: protocol={protocol!r}; expected binary or senso")
+        return SensoDecoder(hand=_senso_hand(url))
+    if protocol == "opengloves":
+        top = url.get_int("max", DEFAULT_MAX_VALUE)
+        if not 1 <= top <= 1 << 30:
+            raise BadURL(f"{url.text}: max={top} must be a positive integer (the glove's full-scale value)")
+        return OpenGlovesDecoder(max_value=top, hand=parse_hand(url))
+    raise BadURL(f"{url.text}: protocol={protocol!r}; expected one of: {', '.join(PROTOCOLS)}")
 
 
-def _hand(url: DeviceURL) -> str | None:
-    hand = url.get("hand")
-    if hand not in (None, "rh", "lh"):
-        raise BadURL(f"{url.text}: hand={hand!r}; expected rh or lh")
-    return hand
+def _senso_hand(url: DeviceURL) -> str | None:
+    hand = parse_hand(url)
+    return None if hand is None else {"left": "lh", "right": "rh"}[hand]
 
 
 def open_serial_device(url: DeviceURL) -> StreamDevice:
@@ -155,10 +186,11 @@ def open_serial_device(url: DeviceURL) -> StreamDevice:
     port = url.target
     if not port:
         raise BadURL(f"{url.text}: no serial port named (e.g. serial:///dev/ttyUSB0)")
-    baud = url.get_int("baud", DEFAULT_BAUD)
+    protocol = url.get("protocol", "binary")
+    baud = url.get_int("baud", OPENGLOVES_BAUD if protocol == "opengloves" else DEFAULT_BAUD)
     if baud <= 0:
         raise BadURL(f"{url.text}: baud={baud} must be positive")
-    return StreamDevice(SerialTransport(port, baud), _decoder_for(url), url.text)
+    return StreamDevice(SerialTransport(port, baud), _decoder_for(url), url.text, hand=parse_hand(url))
 
 
 _VID_PID = re.compile(r"^([0-9a-fA-F]{1,4}):([0-9a-fA-F]{1,4})$")
@@ -179,18 +211,34 @@ def open_hid_device(url: DeviceURL) -> StreamDevice:
         raise BadURL(f"{url.text}: expected hid://VID:PID (hex) or hid:///path/to/device")
     if url.get("protocol", "binary") != "binary":
         raise BadURL(f"{url.text}: HID carries the binary protocol only")
-    return StreamDevice(transport, BinaryDecoder(), url.text)
+    return StreamDevice(transport, BinaryDecoder(), url.text, hand=parse_hand(url))
+
+
+def _host_port(url: DeviceURL, default_port: int | None) -> tuple[str, int]:
+    host, _, port_text = url.netloc.rpartition(":") if ":" in url.netloc else (url.netloc, "", "")
+    host = host.strip("[]") or "127.0.0.1"
+    if not port_text and default_port is None:
+        raise BadURL(f"{url.text}: no port; expected tcp://host:port?protocol=...")
+    try:
+        port = int(port_text) if port_text else int(default_port or 0)
+    except ValueError:
+        raise BadURL(f"{url.text}: port {port_text!r} is not a number") from None
+    if not 0 < port < 65536:
+        raise BadURL(f"{url.text}: port {port} out of range")
+    return host, port
 
 
 def open_senso_tcp_device(url: DeviceURL) -> StreamDevice:
     from glove_io.transports.tcp import TcpTransport
 
-    host, _, port_text = url.netloc.rpartition(":") if ":" in url.netloc else (url.netloc, "", "")
-    host = host.strip("[]") or "127.0.0.1"
-    try:
-        port = int(port_text) if port_text else SENSO_DEFAULT_PORT
-    except ValueError:
-        raise BadURL(f"{url.text}: port {port_text!r} is not a number") from None
-    if not 0 < port < 65536:
-        raise BadURL(f"{url.text}: port {port} out of range")
-    return StreamDevice(TcpTransport(host, port), SensoDecoder(hand=_hand(url)), url.text)
+    host, port = _host_port(url, SENSO_DEFAULT_PORT)
+    return StreamDevice(TcpTransport(host, port), SensoDecoder(hand=_senso_hand(url)), url.text,
+                        hand=parse_hand(url))
+
+
+def open_tcp_device(url: DeviceURL) -> StreamDevice:
+    """``tcp://host:port?protocol=binary|senso|opengloves``: a glove (or bridge) serving a TCP port."""
+    from glove_io.transports.tcp import TcpTransport
+
+    host, port = _host_port(url, None)
+    return StreamDevice(TcpTransport(host, port), _decoder_for(url), url.text, hand=parse_hand(url))
