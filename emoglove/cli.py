@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("evaluate", "evaluate a hand model (leave-one-action-out) against baselines"),
     "body": ("body", "full-body emotion transfer on BVH (transfer, train, evaluate)"),
     "serve": ("serve", "serve the simulated glove's byte stream on a pty or a loopback TCP port"),
+    "calibrate": ("calibrate", "calibrate a glove for one user (four held poses) and save a profile"),
 }
 
 

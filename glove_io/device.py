@@ -43,6 +43,9 @@ class DeviceStats:
     connected: bool = False
     last_error: str = ""
     detail: dict = field(default_factory=dict)  # decoder-specific counters (crc_errors, bad_json, ...)
+    #: per-sensor health where the glove reports it (glove_io.health): battery, stuck channels,
+    #: readings outside the calibrated range
+    health: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return asdict(self)

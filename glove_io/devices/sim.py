@@ -12,6 +12,16 @@ Options (all optional)::
   ``batch`` frames (default: ``rate x timeout``, at least 1) on every :meth:`~SimDevice.read`
   without waiting, for tests and benchmarks.
 
+A simulated *user's glove*, for calibration (``emoglove calibrate``) and sensor health:
+
+- ``offset=D&gain=G``: every channel reads ``gain_c x angle + offset_c``, with ``offset_c`` drawn in
+  +-D degrees and ``gain_c`` in 1 +- G (G < 1), per channel, from ``seed``: an uncalibrated glove;
+- ``stuck=CHANNEL`` (e.g. ``index_intermediate_x``): that channel reads one value all the time;
+- ``shaky=POSE``: the simulated user cannot hold that calibration pose still;
+- :meth:`SimDevice.prompt_pose` (called by the calibration when it asks for a pose): the simulated
+  user holds that pose (:data:`glove_io.calibration.CANONICAL_POSES`, 0.2 degree noise) until the next
+  prompt, or goes back to performing after ``prompt_pose(None)``. Real gloves have no such hook.
+
 Frames carry ``seq`` (0, 1, 2, ... unbounded; the binary encoder wraps it at 16 bits) and
 ``device_time_us = seq * 1e6 / rate`` (the simulated glove's own clock), and ``extras["sim"]``
 with the truth of the segment the frame belongs to (rest or gesture, action, emotion).
@@ -22,12 +32,17 @@ from __future__ import annotations
 import math
 import time
 
+import numpy as np
+
 from glove_io.device import Device, DeviceStats, DeviceURL, RateMeter, parse_hand
 from glove_io.errors import BadInput, BadURL
 from glove_io.frame import Frame
+from glove_io.skeleton import CHANNEL_NAMES, JOINT_LIMITS_DEG, N_CHANNELS, N_JOINTS
 from glove_io.synth.stream import SimulatedPerformer
 
-OPTIONS = ("action", "emotion", "rate", "seed", "performer", "hand", "realtime", "batch")
+_FLEXING = np.flatnonzero(JOINT_LIMITS_DEG[3:, 0, 1] > 0) + 3  # finger joints that flex (not tips)
+OPTIONS = ("action", "emotion", "rate", "seed", "performer", "hand", "realtime", "batch",
+           "offset", "gain", "stuck", "shaky")
 
 
 class SimDevice(Device):
@@ -35,9 +50,24 @@ class SimDevice(Device):
 
     def __init__(self, action: str | None = None, emotion: str = "neutral", rate: float = 120.0,
                  seed: int = 0, performer: int = 0, left_hand: bool = False, realtime: bool = True,
-                 batch: int | None = None) -> None:
+                 batch: int | None = None, offset_deg: float = 0.0, gain_spread: float = 0.0,
+                 stuck: str | None = None, shaky: str | None = None) -> None:
         if not 1.0 <= rate <= 2000.0:
             raise BadInput(f"sim: rate must be between 1 and 2000 Hz, got {rate:g}")
+        if not (0.0 <= offset_deg <= 180.0 and 0.0 <= gain_spread < 1.0):
+            raise BadInput(f"sim: offset must be 0..180 degrees and gain 0..1 (exclusive), "
+                           f"got {offset_deg:g} and {gain_spread:g}")
+        if stuck is not None and stuck not in CHANNEL_NAMES:
+            raise BadInput(f"sim: stuck={stuck!r} is not a channel (e.g. index_intermediate_x)")
+        user = np.random.default_rng([seed, 17])  # the user's glove: its own stream of numbers
+        self.user_offset = user.uniform(-offset_deg, offset_deg, N_CHANNELS)
+        self.user_gain = user.uniform(1.0 - gain_spread, 1.0 + gain_spread, N_CHANNELS)
+        self._uncalibrated = offset_deg > 0 or gain_spread > 0
+        self._stuck = CHANNEL_NAMES.index(stuck) if stuck is not None else None
+        self._stuck_value: float | None = None
+        self.shaky = shaky
+        self._pose: str | None = None  # the calibration pose being held
+        self._pose_rng = np.random.default_rng([seed, 23])
         self.rate = float(rate)
         self.left_hand = left_hand
         self.realtime = realtime
@@ -54,6 +84,14 @@ class SimDevice(Device):
 
     def set_action(self, name: str | None) -> None:
         self.performer.set_action(name)
+
+    def prompt_pose(self, name: str | None) -> None:
+        """The calibration asks for pose ``name``: the simulated user holds it (None: perform again)."""
+        from glove_io.calibration import CANONICAL_POSES
+
+        if name is not None and name not in CANONICAL_POSES:
+            raise ValueError(f"unknown pose {name!r}")
+        self._pose = name
 
     def open(self) -> None:
         if not self._open:
@@ -80,6 +118,7 @@ class SimDevice(Device):
             due = self.batch or max(1, int(round(self.rate * timeout)))
         angles, labels = self.performer.read(due)
         first = self._sent
+        angles = self._as_user_glove(np.asarray(angles, dtype=np.float64), first)
         self._sent += due
         host = time.monotonic()
         frames = []
@@ -92,6 +131,25 @@ class SimDevice(Device):
             ))
         self._meter.add(due)
         return frames
+
+    def _as_user_glove(self, angles: np.ndarray, first: int) -> np.ndarray:
+        if self._pose is not None:
+            from glove_io.calibration import CANONICAL_POSES
+
+            n = len(angles)
+            angles = CANONICAL_POSES[self._pose] + self._pose_rng.normal(0.0, 0.2, (n, N_JOINTS, 3))
+            if self._pose == self.shaky:  # finger flexion wobbling +-15 degrees at 2 Hz
+                t = (first + np.arange(n)) / self.rate
+                angles[:, _FLEXING, 0] += 15.0 * np.sin(2 * np.pi * 2.0 * t)[:, None]
+        if self._uncalibrated:
+            flat = angles.reshape(len(angles), N_CHANNELS) * self.user_gain + self.user_offset
+            angles = flat.reshape(angles.shape)
+        if self._stuck is not None:
+            flat = angles.reshape(len(angles), N_CHANNELS)
+            if self._stuck_value is None:
+                self._stuck_value = float(flat[0, self._stuck])
+            flat[:, self._stuck] = self._stuck_value
+        return angles
 
     @property
     def hand(self) -> str:
@@ -136,6 +194,8 @@ def open_sim_device(url: DeviceURL) -> SimDevice:
             rate=url.get_float("rate", 120.0), seed=url.get_int("seed", 0),
             performer=url.get_int("performer", 0), left_hand=hand == "left",
             realtime=_flag(url, "realtime", True), batch=batch if batch > 0 else None,
+            offset_deg=url.get_float("offset", 0.0), gain_spread=url.get_float("gain", 0.0),
+            stuck=url.get("stuck"), shaky=url.get("shaky"),
         )
     except BadURL:
         raise

@@ -24,9 +24,12 @@ import re
 import time
 from typing import Protocol
 
+import numpy as np
+
 from glove_io.device import Device, DeviceStats, DeviceURL, RateMeter, parse_hand
 from glove_io.errors import BadURL, DeviceOpenError, TransportLost
 from glove_io.frame import Frame
+from glove_io.health import SensorHealth
 from glove_io.protocols.binary import BinaryDecoder
 from glove_io.protocols.opengloves import DEFAULT_MAX_VALUE, OpenGlovesDecoder
 from glove_io.protocols.senso import DEFAULT_PORT as SENSO_DEFAULT_PORT
@@ -67,6 +70,7 @@ class StreamDevice(Device):
         self._reconnects = 0
         self._last_error = ""
         self._meter = RateMeter()
+        self.health = SensorHealth()
 
     def open(self) -> None:
         try:
@@ -94,6 +98,9 @@ class StreamDevice(Device):
                     frame.left_hand = left
             else:
                 self._glove_hand = "left" if frames[-1].left_hand else "right"
+            battery = frames[-1].extras.get("battery")
+            self.health.update(np.stack([f.angles for f in frames]), [f.host_time_s for f in frames],
+                               battery if isinstance(battery, (int, float)) else None)
         self._frames += len(frames)
         self._meter.add(len(frames))
         return frames
@@ -129,7 +136,7 @@ class StreamDevice(Device):
         errors = self.decoder.errors + detail.get("bad_report_length", 0)
         return DeviceStats(frames=self._frames, frames_per_s=self._meter.add(0), dropped=self.decoder.dropped,
                            errors=errors, reconnects=self._reconnects, connected=self.transport.is_open,
-                           last_error=self._last_error, detail=detail)
+                           last_error=self._last_error, detail=detail, health=self.health.report())
 
     def _lost(self, message: str) -> None:
         self._last_error = message

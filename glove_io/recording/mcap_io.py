@@ -70,6 +70,7 @@ class RecordingWriter:
         self._first_host_s: float | None = None
         self._last_host_s: float | None = None
         self._device_stats: dict | None = None
+        self._calibration_written = False
         self._closed = False
         self._epoch_ns = time.time_ns() if epoch_ns is None else int(epoch_ns)
         self._host_base_s = time.monotonic() if host_time_base_s is None else float(host_time_base_s)
@@ -113,6 +114,13 @@ class RecordingWriter:
             "left_hand": bool(frame.left_hand),
             "angles": _angles_list(frame.angles),
         }
+        raw = frame.extras.get("raw_angles")  # a calibrated device keeps the glove's own readings
+        if raw is not None:
+            payload["raw_angles"] = _angles_list(raw)
+            if not self._calibration_written and frame.extras.get("calibration") is not None:
+                self._writer.add_metadata(ms.CALIBRATION_METADATA,
+                                          ms.to_metadata_values({"profile": frame.extras["calibration"]}))
+                self._calibration_written = True
         self._add(ms.FRAMES_TOPIC, host, payload, int(frame.seq))
         self.frames_written += 1
 
@@ -442,7 +450,14 @@ def _frames_to_motion(path: Path, frames: list[dict], origin: float) -> HandMoti
         raise BadRecording(f"{path}: {ms.FRAMES_TOPIC} holds a frame with non-numeric fields "
                            f"({_short(exc)})") from None
     left = bool(frames[0].get("left_hand", False))
-    return HandMotion(_recording_times(dev, host) + origin, angles, left, seq, dev, {})
+    meta: dict = {}
+    if all("raw_angles" in f for f in frames):  # a calibrated device: the glove's own readings too
+        try:
+            meta["raw_angles"] = np.array([f["raw_angles"] for f in frames], dtype=np.float64).reshape(
+                -1, N_JOINTS, 3)
+        except (TypeError, ValueError):
+            pass  # the calibrated angles are what the session used; damaged raw ones are left out
+    return HandMotion(_recording_times(dev, host) + origin, angles, left, seq, dev, meta)
 
 
 def _transferred_by_gesture(path: Path, frames: list[dict], host0: float,

@@ -40,6 +40,7 @@ RECORDING_METADATA = "emoglove.recording"
 SKELETON_METADATA = "emoglove.skeleton"
 DEVICE_STATS_METADATA = "emoglove.device_stats"
 USER_METADATA = "emoglove.user"
+CALIBRATION_METADATA = "emoglove.calibration"  # {"profile": JSON of the calibration profile}
 
 AXIS_CONVENTION = (
     "right-handed, mm; global frame at the elbow: +Z along the forearm towards the fingertips, "
@@ -67,6 +68,8 @@ FRAME_SCHEMA = {
         "host_time_s": {"type": "number", "description": "host monotonic clock at decode, seconds"},
         "left_hand": {"type": "boolean"},
         "angles": _ANGLES,
+        "raw_angles": {**_ANGLES, "description": "the glove's own readings before its calibration "
+                       "profile (metadata emoglove.calibration); present only for a calibrated device"},
     },
     "required": ["seq", "device_time_us", "host_time_s", "left_hand", "angles"],
 }

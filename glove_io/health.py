@@ -1,0 +1,84 @@
+"""Per-sensor health, counted in :class:`glove_io.device.DeviceStats` ``health``.
+
+- ``battery``: the last level the glove reported (Senso packets), None when it reports none;
+- ``stuck``: channels (``glove_io.skeleton.CHANNEL_NAMES``) that had been moving and then held one
+  exact value for ``stuck_after_s`` while other channels kept moving (a sensor that froze or came
+  loose); channels that never moved (joints the glove does not measure) are never called stuck, and a
+  hand held still does not make every channel stuck;
+- ``out_of_range`` (with a calibration profile): per channel, frames whose reading lay beyond the
+  range seen while calibrating by more than ``margin`` (a sensor that slipped, or a profile from
+  another user or another power cycle), and ``out_of_range_frames``, frames with any such channel.
+  Only channels the calibration poses moved are checked.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from glove_io.skeleton import CHANNEL_NAMES, N_CHANNELS
+
+STUCK_AFTER_S = 2.0
+
+
+class SensorHealth:
+    def __init__(self, stuck_after_s: float = STUCK_AFTER_S,
+                 ranges: tuple[np.ndarray, np.ndarray] | None = None,
+                 min_calibrated_range: float = 5.0) -> None:
+        self.stuck_after_s = stuck_after_s
+        self._last: np.ndarray | None = None
+        self._last_change = np.full(N_CHANNELS, -np.inf)
+        self._live = np.zeros(N_CHANNELS, dtype=bool)  # has ever changed
+        self._now = -np.inf
+        self.battery: float | None = None
+        self._out_counts = np.zeros(N_CHANNELS, dtype=np.int64)
+        self.out_of_range_frames = 0
+        self._range = None
+        if ranges is not None:
+            lo, hi = (np.asarray(r, dtype=np.float64) for r in ranges)
+            span = hi - lo
+            margin = 0.15 * span + 2.0
+            self._checked = span >= min_calibrated_range
+            self._range = (lo - margin, hi + margin)
+
+    def update(self, values: np.ndarray, times: Sequence[float], battery: float | None = None) -> None:
+        """Readings (n, 81) at host times (n,)."""
+        values = np.asarray(values, dtype=np.float64).reshape(-1, N_CHANNELS)
+        if battery is not None:
+            self.battery = float(battery)
+        if not len(values):
+            return
+        times = np.asarray(times, dtype=np.float64)
+        before = values[:1] if self._last is None else self._last[None]
+        changed = values != np.concatenate([before, values[:-1]])  # (n, 81): differs from the frame before
+        any_change = changed.any(axis=0)
+        if any_change.any():
+            last_index = len(values) - 1 - np.argmax(changed[::-1], axis=0)
+            self._last_change = np.where(any_change, times[last_index], self._last_change)
+            self._live |= any_change
+        if self._last is None:
+            self._last_change[:] = times[0]
+        self._last = values[-1].copy()
+        self._now = float(times[-1])
+        if self._range is not None:
+            lo, hi = self._range
+            out = ((values < lo) | (values > hi)) & self._checked
+            self._out_counts += out.sum(axis=0)
+            self.out_of_range_frames += int(out.any(axis=1).sum())
+
+    def stuck(self) -> list[str]:
+        if self._last is None:
+            return []
+        newest = self._last_change[self._live].max() if self._live.any() else -np.inf
+        mask = self._live & (self._now - self._last_change >= self.stuck_after_s) & (
+            newest - self._last_change >= self.stuck_after_s)
+        return [CHANNEL_NAMES[c] for c in np.flatnonzero(mask)]
+
+    def report(self) -> dict:
+        return {
+            "battery": self.battery,
+            "stuck": self.stuck(),
+            "out_of_range": {CHANNEL_NAMES[c]: int(n) for c, n in enumerate(self._out_counts) if n},
+            "out_of_range_frames": self.out_of_range_frames,
+        }
