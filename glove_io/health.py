@@ -3,8 +3,9 @@
 - ``battery``: the last level the glove reported (Senso packets), None when it reports none;
 - ``stuck``: channels (``glove_io.skeleton.CHANNEL_NAMES``) that had been moving and then held one
   exact value for ``stuck_after_s`` while other channels kept moving (a sensor that froze or came
-  loose); channels that never moved (joints the glove does not measure) are never called stuck, and a
-  hand held still does not make every channel stuck;
+  loose); channels that never moved (joints the glove does not measure) are never called stuck, nor
+  is a channel resting exactly on a joint limit (``at_limit``: a clipped angle), and a hand held still
+  does not make every channel stuck;
 - ``out_of_range`` (with a calibration profile): per channel, frames whose reading lay beyond the
   range seen while calibrating by more than ``margin`` (a sensor that slipped, or a profile from
   another user or another power cycle), and ``out_of_range_frames``, frames with any such channel.
@@ -25,8 +26,10 @@ STUCK_AFTER_S = 2.0
 class SensorHealth:
     def __init__(self, stuck_after_s: float = STUCK_AFTER_S,
                  ranges: tuple[np.ndarray, np.ndarray] | None = None,
-                 min_calibrated_range: float = 5.0) -> None:
+                 min_calibrated_range: float = 5.0, at_limit: np.ndarray | None = None) -> None:
         self.stuck_after_s = stuck_after_s
+        #: (81, 2) values that are a joint limit rather than a sensor reading (None: raw readings)
+        self.at_limit = at_limit
         self._last: np.ndarray | None = None
         self._last_change = np.full(N_CHANNELS, -np.inf)
         self._live = np.zeros(N_CHANNELS, dtype=bool)  # has ever changed
@@ -73,6 +76,8 @@ class SensorHealth:
         newest = self._last_change[self._live].max() if self._live.any() else -np.inf
         mask = self._live & (self._now - self._last_change >= self.stuck_after_s) & (
             newest - self._last_change >= self.stuck_after_s)
+        if self.at_limit is not None:
+            mask &= ~np.isclose(self._last[:, None], self.at_limit, atol=0.005).any(axis=1)
         return [CHANNEL_NAMES[c] for c in np.flatnonzero(mask)]
 
     def report(self) -> dict:

@@ -34,6 +34,7 @@ from glove_io.protocols.binary import BinaryDecoder
 from glove_io.protocols.opengloves import DEFAULT_MAX_VALUE, OpenGlovesDecoder
 from glove_io.protocols.senso import DEFAULT_PORT as SENSO_DEFAULT_PORT
 from glove_io.protocols.senso import SensoDecoder
+from glove_io.skeleton import JOINT_LIMITS_DEG
 from glove_io.transports.base import Transport
 
 BACKOFF_START_S = 0.1
@@ -70,7 +71,7 @@ class StreamDevice(Device):
         self._reconnects = 0
         self._last_error = ""
         self._meter = RateMeter()
-        self.health = SensorHealth()
+        self.health = SensorHealth(at_limit=JOINT_LIMITS_DEG.reshape(-1, 2))
 
     def open(self) -> None:
         try:
