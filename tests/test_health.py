@@ -35,8 +35,8 @@ def _served_stats(frames, rate=300):
 @pytest.mark.parametrize("stuck", ["index_intermediate_x", None])
 def test_a_stuck_sensor_is_named_in_the_stats(stuck):
     url = "sim://?action=gripping&seed=2" + (f"&stuck={stuck}" if stuck else "")
-    frames = _sim_frames(url, 900)  # 3 s at 300 Hz on the wire
-    if stuck:  # the sensor worked, then froze: first second moving, the rest at one value
+    frames = _sim_frames(url, 1200)  # 4 s at 300 Hz on the wire
+    if stuck:  # the sensor worked, then froze: first second moving, then 3 s at one value
         from glove_io.skeleton import CHANNEL_NAMES
 
         c = CHANNEL_NAMES.index(stuck)
@@ -44,7 +44,7 @@ def test_a_stuck_sensor_is_named_in_the_stats(stuck):
         for f, m in zip(frames[:300], moving, strict=True):
             f.angles.reshape(-1)[c] = m.angles.reshape(-1)[c]
     n, stats = _served_stats(frames)
-    assert n == 900
+    assert n == 1200
     assert stats.health["stuck"] == ([stuck] if stuck else [])
 
 
