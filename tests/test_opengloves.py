@@ -295,3 +295,14 @@ def test_fuzzed_bytes_never_raise_and_every_frame_is_a_valid_pose(chunks):
             assert frame.angles.shape == (27, 3) and np.isfinite(frame.angles).all()
             assert within_limits(frame.angles).all()
     assert decoder.errors >= 0 and len(decoder._buf) <= decoder.max_line
+
+
+def test_after_a_reconnect_a_line_cut_at_a_key_boundary_is_not_taken_as_a_whole_one():
+    decoder = OpenGlovesDecoder()
+    full = glove_line([0.1] * 5, splay=[0.5] * 5)
+    assert len(decoder.feed(full * 3)) == 3
+    decoder.feed(full[:20])  # the link drops mid-line
+    decoder.reset()
+    tail = full[full.index(b"(AB)"):]  # the reconnected port starts mid-line, at a key
+    assert decoder.feed(tail) == [] and decoder.bad_lines == {"incomplete": 1}
+    assert len(decoder.feed(full)) == 1

@@ -224,8 +224,7 @@ class OpenGlovesDecoder:
     def reset(self) -> None:
         """Forget a partial line (after a reconnect)."""
         self._buf.clear()
-        self._discarding = False
-        self._keyset, self._smaller, self._smaller_count = frozenset(), None, 0
+        self._discarding = False  # the keys the glove sends are kept: it is the same glove
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
         data = bytes(data)
