@@ -122,8 +122,10 @@ class PtySink:
     too, so the path stays valid between readers.
     """
 
-    def __init__(self, corrupt: Corruptor | None = None) -> None:
+    def __init__(self, corrupt: Corruptor | None = None,
+                 encode: Callable[[Frame], bytes] = encode_frame) -> None:
         self.corrupt = corrupt
+        self.encode = encode  # the binary frame, or e.g. opengloves.encode_glove_line
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)  # binary: no line discipline translating bytes
         os.set_blocking(self._master, False)
@@ -134,7 +136,7 @@ class PtySink:
         self._stalled = False
 
     def send(self, frame: Frame) -> None:
-        data = encode_frame(frame)
+        data = self.encode(frame)
         pieces = self.corrupt(data, self.frames_sent) if self.corrupt else data
         for piece in [pieces] if isinstance(pieces, bytes) else pieces:
             self._write(piece)

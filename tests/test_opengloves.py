@@ -306,3 +306,46 @@ def test_after_a_reconnect_a_line_cut_at_a_key_boundary_is_not_taken_as_a_whole_
     tail = full[full.index(b"(AB)"):]  # the reconnected port starts mid-line, at a key
     assert decoder.feed(tail) == [] and decoder.bad_lines == {"incomplete": 1}
     assert len(decoder.feed(full)) == 1
+
+
+def test_the_simulated_glove_line_round_trips_through_the_curl_model():
+    from glove_io.frame import Frame
+    from glove_io.protocols.opengloves import encode_glove_line
+
+    rng = np.random.default_rng(5)
+    decoder = OpenGlovesDecoder()
+    for _ in range(20):
+        curls, splay = rng.uniform(0, 1, 5), rng.uniform(-1, 1, 5)
+        pose = pose_from_glove([[c] * 4 for c in curls], list(splay))
+        (frame,) = decoder.feed(encode_glove_line(Frame(pose)))
+        np.testing.assert_allclose(frame.angles, pose, atol=0.05)  # 1/4095 of the range
+
+
+def test_serve_speaks_opengloves_on_a_pty():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from tests.test_devices_cli import read_lines
+
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen([sys.executable, "-m", "emoglove", "serve", "--device",
+                             "sim://?action=gripping&rate=200", "--pty", "--protocol", "opengloves",
+                             "--duration", "20"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=root)
+    try:
+        (line,) = read_lines(proc, 1)
+        assert line.endswith("?protocol=opengloves)")
+        device = make_device(line.split("(")[1].rstrip(")"))
+        device.open()
+        frames = read_until(device, 300, timeout=15)
+        stats = device.stats()
+        device.close()
+        assert len(frames) >= 300 and stats.errors <= 1  # at most the line cut when the port opened
+        pip = np.array([f.angles[PIP[1], 0] for f in frames])
+        mcp = np.array([f.angles[JOINT_INDEX["index_proximal"], 0] for f in frames])
+        assert 5 < pip.mean() < 100  # the simulated hand's relaxed curl, spread by the curl model:
+        np.testing.assert_allclose(mcp, pip * 0.85, atol=0.05)
+    finally:
+        proc.terminate()
+        proc.wait(10)

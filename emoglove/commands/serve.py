@@ -1,6 +1,7 @@
 """Serve a device's frames as a glove would, so other programs (or `emoglove record`) can read them
 through the real serial and TCP paths: --pty makes a pseudo-terminal speaking the binary protocol
-(open it as serial:///dev/pts/N), --tcp PORT runs a Senso Data Provider on 127.0.0.1:PORT (open it as
+(open it as serial:///dev/pts/N; with --protocol opengloves it speaks OpenGloves alpha lines), --tcp
+PORT runs a Senso Data Provider on 127.0.0.1:PORT (open it as
 senso-tcp://127.0.0.1:PORT; PORT 0 picks a free one). The paths and URLs are printed first, one per
 line. Runs until Ctrl-C or --duration seconds.
 
@@ -18,6 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", required=True, metavar="URL",
                         help="frame source, e.g. sim://?action=crawling&emotion=neutral&rate=120")
     parser.add_argument("--pty", action="store_true", help="serve the binary protocol on a new pty")
+    parser.add_argument("--protocol", choices=("binary", "opengloves"), default="binary",
+                        help="what the pty speaks: our binary frame, or OpenGloves alpha lines")
     parser.add_argument("--tcp", type=int, metavar="PORT", help="serve Senso JSON on 127.0.0.1:PORT")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     parser.add_argument("--noise", action="store_true",
@@ -38,9 +41,16 @@ def run(args: argparse.Namespace) -> int:
     sinks = []
     try:
         if args.pty:
-            pty = PtySink(BinaryNoise(args.seed) if args.noise else None)
+            if args.protocol == "opengloves":
+                from glove_io.protocols.opengloves import encode_glove_line
+
+                if args.noise:
+                    raise BadInput("--noise is for the binary protocol and the Senso provider")
+                pty = PtySink(encode=encode_glove_line)
+            else:
+                pty = PtySink(BinaryNoise(args.seed) if args.noise else None)
             sinks.append(pty)
-            print(f"pty: {pty.path}  (serial://{pty.path}?protocol=binary)", flush=True)
+            print(f"pty: {pty.path}  (serial://{pty.path}?protocol={args.protocol})", flush=True)
         if args.tcp is not None:
             try:
                 senso = SensoTcpSink(args.tcp, corrupt=SensoNoise(args.seed) if args.noise else None)

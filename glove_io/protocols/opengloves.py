@@ -147,6 +147,23 @@ def pose_from_glove(curls: Sequence[Sequence[float]], splay: Sequence[float | No
     return angles
 
 
+def encode_glove_line(frame: Frame, max_value: int = DEFAULT_MAX_VALUE) -> bytes:
+    """A LucidGloves-style input line for ``frame`` (for the simulated glove on a pty): each finger's
+    curl is its total flexion over the fist's, splay its abduction over the range; lossy (one curl per
+    finger, as most gloves send)."""
+    a = np.asarray(frame.angles, dtype=np.float64)
+    parts, splays = [], []
+    for finger, letter in zip(FINGERS, FINGER_LETTERS, strict=True):
+        joints = [JOINT_INDEX[j] for j in JOINTS_OF_FINGER[finger]]
+        curl = float(a[joints, 0].sum()) / sum(FIST_FLEXION_DEG[finger])
+        parts.append(f"{letter}{round(min(max(curl, 0.0), 1.0) * max_value)}")
+        s = a[JOINT_INDEX[SPLAY_JOINT[finger]], 1] / SPLAY_RANGE_DEG[finger]
+        splays.append(f"({letter}B){round((min(max(float(s), -1.0), 1.0) + 1.0) / 2.0 * max_value)}")
+    if not all(math.isfinite(float(v)) for v in a.reshape(-1)):
+        raise ValueError("frame angles must be finite")
+    return ("".join(parts) + f"F{max_value // 2 + 1}G{max_value // 2 + 1}" + "".join(splays) + "\n").encode()
+
+
 def encode_force_feedback(values: Sequence[float]) -> bytes:
     """Force feedback for thumb..pinky, each 0 (free) .. 1 (held back): ``A<0..1000>...E<0..1000>\\n``."""
     if len(values) != 5:
