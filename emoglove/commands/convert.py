@@ -1,7 +1,9 @@
 """Convert a hand recording between MCAP, CSV and BVH, by file extension.
 
 A truncated MCAP (a killed recording) is converted up to its last complete chunk, with a warning
-saying how much was recovered; --strict refuses damaged input instead (exit 2).
+saying how much was recovered; --strict refuses damaged input instead (exit 2). A recording of two
+hands becomes one file per hand (both.mcap out.csv -> out.left.csv, out.right.csv), or the hand --hand
+names.
 Examples: emoglove convert take1.mcap take1.csv     emoglove convert take1.csv take1.bvh
 """
 
@@ -16,13 +18,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("output", metavar="OUT", help="the file to write: .mcap, .csv or .bvh")
     parser.add_argument("--strict", action="store_true",
                         help="refuse a truncated or damaged recording instead of recovering it")
+    parser.add_argument("--hand", choices=("left", "right"), default=None,
+                        help="from a two-hand recording, convert only this hand (to OUT itself)")
 
 
 def run(args: argparse.Namespace) -> int:
-    from glove_io.recording.io import convert_motion
+    from glove_io.recording.io import convert_hands
 
-    motion = convert_motion(args.input, args.output, strict=args.strict)
-    if motion.meta.get("truncated"):
-        print(f"emoglove convert: warning: {motion.meta['recovery']}", file=sys.stderr)
-    print(f"wrote {args.output}: {len(motion)} frames, {motion.duration:.3f} s")
+    written = convert_hands(args.input, args.output, strict=args.strict, hand=args.hand)
+    for path, motion in written.items():
+        if motion.meta.get("truncated"):
+            print(f"emoglove convert: warning: {motion.meta['recovery']}", file=sys.stderr)
+        side = f" ({motion.meta['hand']} hand)" if len(written) > 1 and motion.meta.get("hand") else ""
+        print(f"wrote {path}{side}: {len(motion)} frames, {motion.duration:.3f} s")
     return 0

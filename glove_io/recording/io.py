@@ -24,9 +24,10 @@ def _extension(path: Path) -> str:
     return ext
 
 
-def load_motion(path: str | os.PathLike, *, strict: bool = False) -> HandMotion:
+def load_motion(path: str | os.PathLike, *, strict: bool = False, hand: str | None = None) -> HandMotion:
     """The hand motion in a recording (MCAP: the raw frames; a truncated file is recovered and
-    ``meta["truncated"]``/``meta["recovery"]`` say so, unless ``strict``). Raises :class:`BadRecording`."""
+    ``meta["truncated"]``/``meta["recovery"]`` say so, unless ``strict``). Raises :class:`BadRecording`.
+    A two-hand MCAP needs ``hand`` ("left"/"right"; :func:`load_hands` reads both)."""
     path = Path(path)
     ext = _extension(path)
     if not path.is_file():
@@ -34,7 +35,15 @@ def load_motion(path: str | os.PathLike, *, strict: bool = False) -> HandMotion:
     if ext == ".mcap":
         from glove_io.recording.mcap_io import read_recording
 
-        motion = read_recording(path, strict=strict).motion
+        recording = read_recording(path, strict=strict)
+        if recording.hands:
+            if hand is None:
+                raise BadRecording(f"{path}: holds two hands ({', '.join(recording.hands)}); "
+                                   "choose one (--hand left|right)")
+            if hand not in recording.hands:
+                raise BadRecording(f"{path}: holds no {hand} hand (it holds {', '.join(recording.hands)})")
+            recording = recording.hands[hand]
+        motion = recording.motion
     elif ext == ".csv":
         from glove_io.recording.csv_io import read_csv
 
@@ -83,12 +92,62 @@ def _save_mcap(path: Path, motion: HandMotion) -> None:
                                      float(motion.times[i]), motion.left_hand))
 
 
-def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False) -> HandMotion:
-    """Convert between .mcap, .csv and .bvh by extension; returns the motion that was written."""
+def load_hands(path: str | os.PathLike, *, strict: bool = False) -> dict[str, HandMotion]:
+    """Every hand in a recording: {"left": ..., "right": ...} for a two-hand MCAP, else the one hand
+    under its side."""
+    path = Path(path)
+    if _extension(path) == ".mcap" and path.is_file():
+        from glove_io.recording.mcap_io import read_recording
+
+        recording = read_recording(path, strict=strict)  # read once, however many hands it holds
+        if recording.hands:
+            empty = [h for h, r in recording.hands.items() if len(r.motion) == 0]
+            if empty:
+                raise BadRecording(f"{path}: the {empty[0]} hand holds no frames")
+            return {hand: r.motion for hand, r in recording.hands.items()}
+        if len(recording.motion) == 0:
+            raise BadRecording(f"{path}: the recording holds no frames")
+        motion = recording.motion
+        return {"left" if motion.left_hand else "right": motion}
+    motion = load_motion(path, strict=strict)
+    return {"left" if motion.left_hand else "right": motion}
+
+
+def hand_output_path(dst: str | os.PathLike, hand: str) -> Path:
+    """``out.csv`` -> ``out.left.csv``: where one hand of a two-hand conversion goes."""
+    dst = Path(dst)
+    return dst.with_name(f"{dst.stem}.{hand}{dst.suffix}")
+
+
+def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False,
+                   hand: str | None = None) -> HandMotion:
+    """Convert between .mcap, .csv and .bvh by extension; returns the motion that was written.
+    For a two-hand MCAP give ``hand``, or use :func:`convert_hands`."""
     src, dst = Path(src), Path(dst)
     _extension(dst)  # fail before reading a large input
     if src.resolve() == dst.resolve():
         raise BadRecording(f"{dst}: the output would overwrite the input")
-    motion = load_motion(src, strict=strict)
+    motion = load_motion(src, strict=strict, hand=hand)
     save_motion(dst, motion)
     return motion
+
+
+def convert_hands(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False,
+                  hand: str | None = None) -> dict[Path, HandMotion]:
+    """Like :func:`convert_motion`, and a two-hand MCAP without ``hand`` becomes one file per hand
+    (``out.left.csv``, ``out.right.csv``). Returns {path written: motion}."""
+    src, dst = Path(src), Path(dst)
+    _extension(dst)
+    if hand is not None or src.suffix.lower() != ".mcap":
+        return {dst: convert_motion(src, dst, strict=strict, hand=hand)}
+    hands = load_hands(src, strict=strict)
+    if len(hands) == 1:
+        return {dst: convert_motion(src, dst, strict=strict)}
+    out = {}
+    for side, motion in hands.items():
+        target = hand_output_path(dst, side)
+        if target.resolve() == src.resolve():
+            raise BadRecording(f"{target}: the output would overwrite the input")
+        save_motion(target, motion)
+        out[target] = motion
+    return out

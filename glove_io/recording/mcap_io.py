@@ -59,8 +59,11 @@ class RecordingWriter:
         host_time_base_s: float | None = None,
         epoch_ns: int | None = None,
         clock: Callable[[], float] = time.monotonic,
+        hands: dict[str, str] | None = None,
     ) -> None:
         self.path = Path(path)
+        # two hands: hand -> device URL; every message goes to its hand's channels
+        self.hands = dict(hands) if hands else None
         self._clock = clock  # what the flush timer reads (a test can drive it)
         self.device_url = device_url
         self.flush_interval_s = flush_interval_s
@@ -82,11 +85,14 @@ class RecordingWriter:
         self._writer = Writer(self._file, chunk_size=4 << 20, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library=f"emoglove {ms.app_version()}")
         self._channels: dict[str, int] = {}
+        if self.hands is not None and not set(self.hands) <= set(ms.HANDS):
+            raise ValueError(f"hands {sorted(self.hands)}: expected {' and/or '.join(ms.HANDS)}")
         for topic, (schema_name, schema) in ms.SCHEMAS.items():
             schema_id = self._writer.register_schema(
                 schema_name, "jsonschema", json.dumps(schema).encode()
             )
-            self._channels[topic] = self._writer.register_channel(topic, "json", schema_id)
+            for name in ([ms.hand_topic(h, topic) for h in self.hands] if self.hands else [topic]):
+                self._channels[name] = self._writer.register_channel(name, "json", schema_id)
         # An explicit epoch (a converted file) has no wall-clock start to report.
         started = "" if epoch_ns is not None else _dt.datetime.fromtimestamp(
             self._epoch_ns / 1e9, _dt.UTC).isoformat()
@@ -96,6 +102,8 @@ class RecordingWriter:
         self._writer.add_metadata(ms.SKELETON_METADATA, ms.skeleton_metadata())
         if meta:
             self._writer.add_metadata(ms.USER_METADATA, ms.to_metadata_values(meta))
+        if self.hands:
+            self._writer.add_metadata(ms.HANDS_METADATA, {h: str(u) for h, u in self.hands.items()})
         self._pending = 0
         self._last_flush = clock()
         self._sync()
@@ -121,7 +129,7 @@ class RecordingWriter:
                 self._writer.add_metadata(ms.CALIBRATION_METADATA,
                                           ms.to_metadata_values({"profile": frame.extras["calibration"]}))
                 self._calibration_written = True
-        self._add(ms.FRAMES_TOPIC, host, payload, int(frame.seq))
+        self._add(self._topic(ms.FRAMES_TOPIC, frame.left_hand), host, payload, int(frame.seq))
         self.frames_written += 1
 
     def write_segment(self, segment: dict) -> None:
@@ -129,7 +137,10 @@ class RecordingWriter:
         missing = [k for k in ("index", "start_s", "end_s") if k not in segment]
         if missing:
             raise ValueError(f"segment without {', '.join(missing)}: {segment!r}")
-        self._add(ms.SEGMENTS_TOPIC, float(segment["end_s"]), segment, int(segment["index"]))
+        if self.hands and segment.get("hand") not in self.hands:
+            raise ValueError(f"a two-hand recording needs each segment's hand: {segment!r}")
+        topic = self._topic(ms.SEGMENTS_TOPIC, segment.get("hand") == "left")
+        self._add(topic, float(segment["end_s"]), segment, int(segment["index"]))
         self.segments_written += 1
 
     def write_transferred(self, frame: Frame, gesture_index: int, emotion: str, strength: float) -> None:
@@ -143,7 +154,8 @@ class RecordingWriter:
             "left_hand": bool(frame.left_hand),
             "angles": _angles_list(frame.angles),
         }
-        self._add(ms.TRANSFERRED_TOPIC, float(frame.host_time_s), payload, int(frame.seq))
+        self._add(self._topic(ms.TRANSFERRED_TOPIC, frame.left_hand), float(frame.host_time_s), payload,
+                  int(frame.seq))
         self.transferred_written += 1
 
     def set_device_stats(self, stats: dict) -> None:
@@ -186,6 +198,15 @@ class RecordingWriter:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    def _topic(self, topic: str, left_hand: bool) -> str:
+        if self.hands is None:
+            return topic
+        hand = "left" if left_hand else "right"
+        if hand not in self.hands:
+            raise ValueError(f"{self.path}: a {hand}-hand message, but the recording holds "
+                             f"{', '.join(self.hands)}")
+        return ms.hand_topic(hand, topic)
+
     def _add(self, topic: str, host_time_s: float, payload: dict, sequence: int) -> None:
         if self._closed:
             raise ValueError(f"{self.path}: recording already closed")
@@ -226,6 +247,9 @@ class Recording:
     device_url: str = ""
     device_stats: dict = field(default_factory=dict)
     app_version: str = ""
+    #: a two-hand recording: "left"/"right" -> that hand's recording (``motion`` etc. above are the
+    #: right hand's); empty for a one-hand file
+    hands: dict[str, Recording] = field(default_factory=dict)
 
     @property
     def truncated(self) -> bool:
@@ -280,11 +304,16 @@ class _Scan:
     frames: list[dict] = field(default_factory=list)
     segments: list[dict] = field(default_factory=list)
     transferred: list[dict] = field(default_factory=list)
+    per_hand: dict[str, dict[str, list[dict]]] = field(default_factory=dict)  # hand -> topic -> messages
     chunks: int = 0
     footer: bool = False
 
     def to_recording(self, path: Path) -> Recording:
         topics = {c.topic: c for c in self.channels.values()}
+        hand_frames = [ms.HAND_TOPICS[t][0] for t in topics if ms.HAND_TOPICS.get(t, ("", ""))[1]
+                       == ms.FRAMES_TOPIC]
+        if ms.FRAMES_TOPIC not in topics and hand_frames:
+            return self._two_hands(path, [h for h in ms.HANDS if h in hand_frames])
         frames_channel = topics.get(ms.FRAMES_TOPIC)
         if frames_channel is None:
             if not self.recovery.complete:
@@ -303,19 +332,42 @@ class _Scan:
             raise BadRecording(f"{path}: {self.recovery.fault}; no complete chunk of frames before it, "
                                "nothing to recover")
         rec_meta = self.metadata.get(ms.RECORDING_METADATA, {})
+        return self._recording(path, self.frames, self.segments, self.transferred,
+                               rec_meta.get("device_url", ""))
+
+    def _two_hands(self, path: Path, hands: list[str]) -> Recording:
+        got_frames = any(self.per_hand.get(h, {}).get(ms.FRAMES_TOPIC) for h in hands)
+        if not got_frames and not self.recovery.complete:
+            raise BadRecording(f"{path}: {self.recovery.fault}; no complete chunk of frames before it, "
+                               "nothing to recover")
+        urls = self.metadata.get(ms.HANDS_METADATA, {})
+        by_hand = {}
+        for hand in hands:
+            lists = self.per_hand.get(hand, {})
+            by_hand[hand] = self._recording(path, lists.get(ms.FRAMES_TOPIC, []),
+                                            lists.get(ms.SEGMENTS_TOPIC, []),
+                                            lists.get(ms.TRANSFERRED_TOPIC, []), urls.get(hand, ""))
+            by_hand[hand].motion.meta["hand"] = hand
+        main = by_hand.get("right") or by_hand[hands[0]]
+        main.hands = by_hand
+        return main
+
+    def _recording(self, path: Path, frames: list[dict], segments: list[dict], transferred: list[dict],
+                   device_url: str) -> Recording:
+        rec_meta = self.metadata.get(ms.RECORDING_METADATA, {})
         origin = float(rec_meta.get("time_origin_s", "0") or 0.0)
-        motion = _frames_to_motion(path, self.frames, origin)
-        motion.meta.update({"source": str(path), "device_url": rec_meta.get("device_url", "")})
+        motion = _frames_to_motion(path, frames, origin)
+        motion.meta.update({"source": str(path), "device_url": device_url})
         motion.meta.update(_decode_values(self.metadata.get(ms.USER_METADATA, {})))
-        host0 = self.frames[0]["host_time_s"] if self.frames else 0.0
+        host0 = frames[0]["host_time_s"] if frames else 0.0
         recording = Recording(
             path=path,
             motion=motion,
-            segments=self.segments,
-            transferred=_transferred_by_gesture(path, self.transferred, host0, origin),
+            segments=segments,
+            transferred=_transferred_by_gesture(path, transferred, host0, origin),
             metadata=self.metadata,
             recovery=self.recovery,
-            device_url=rec_meta.get("device_url", ""),
+            device_url=device_url,
             device_stats=_decode_values(self.metadata.get(ms.DEVICE_STATS_METADATA, {})),
             app_version=rec_meta.get("app_version", ""),
         )
@@ -372,7 +424,7 @@ def _take(path: Path, scan: _Scan, record: object, offset: int) -> None:
         scan.footer = True
     elif isinstance(record, Message):
         channel = scan.channels.get(record.channel_id)
-        if channel is None or channel.topic not in ms.TOPICS:
+        if channel is None or (channel.topic not in ms.TOPICS and channel.topic not in ms.HAND_TOPICS):
             return  # a foreign topic in our file: ignored
         try:
             payload = json.loads(record.data)
@@ -382,9 +434,15 @@ def _take(path: Path, scan: _Scan, record: object, offset: int) -> None:
         if not isinstance(payload, dict):
             raise BadRecording(f"{path}: a {channel.topic} message in the chunk at byte {offset} is not "
                                "a JSON object")
-        if channel.topic == ms.FRAMES_TOPIC:
+        hand, topic = ms.HAND_TOPICS.get(channel.topic, ("", channel.topic))
+        if hand:  # a two-hand recording
+            lists = scan.per_hand.setdefault(hand, {})
+            checked = payload if topic == ms.SEGMENTS_TOPIC else _checked_frame(path, payload, offset,
+                                                                                 channel.topic)
+            lists.setdefault(topic, []).append(checked)
+        elif topic == ms.FRAMES_TOPIC:
             scan.frames.append(_checked_frame(path, payload, offset, channel.topic))
-        elif channel.topic == ms.SEGMENTS_TOPIC:
+        elif topic == ms.SEGMENTS_TOPIC:
             scan.segments.append(payload)
         else:
             scan.transferred.append(_checked_frame(path, payload, offset, channel.topic))

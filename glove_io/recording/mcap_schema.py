@@ -109,6 +109,20 @@ SCHEMAS = {
     TRANSFERRED_TOPIC: (TRANSFERRED_SCHEMA_NAME, TRANSFERRED_SCHEMA),
 }
 
+# A recording of two hands has the same three channels once per hand, /hand/left/frames ...
+# /hand/right/transferred, in place of the single-hand ones (a one-hand file is unchanged).
+HANDS = ("left", "right")
+HANDS_METADATA = "emoglove.hands"  # hand -> device URL
+
+
+def hand_topic(hand: str, topic: str) -> str:
+    """The per-hand topic of one of :data:`TOPICS`: ``/hand/frames`` -> ``/hand/left/frames``."""
+    return topic.replace("/hand/", f"/hand/{hand}/", 1)
+
+
+#: per-hand topic -> (hand, the single-hand topic it stands for)
+HAND_TOPICS: dict[str, tuple[str, str]] = {hand_topic(h, t): (h, t) for h in HANDS for t in TOPICS}
+
 
 def app_version() -> str:
     try:
