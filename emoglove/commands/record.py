@@ -14,8 +14,9 @@ import threading
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--device", required=True, metavar="URL",
-                        help="device URL, e.g. sim://, replay://take.mcap?speed=1, serial:///dev/ttyUSB0")
+    parser.add_argument("--device", required=True, metavar="URL", action="append",
+                        help="device URL, e.g. sim://, replay://take.mcap?speed=1, serial:///dev/ttyUSB0; "
+                             "twice for two hands (add ?hand=left|right where the gloves do not say)")
     parser.add_argument("--out", required=True, metavar="FILE.mcap", help="the recording to write")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="stop after S seconds (default: until Ctrl-C)")
@@ -30,6 +31,9 @@ def run(args: argparse.Namespace) -> int:
         raise BadInput(f"{args.out}: recordings are MCAP files; expected a name ending in .mcap")
     if args.duration is not None and args.duration <= 0:
         raise BadInput(f"--duration must be positive, got {args.duration:g}")
+    if len(args.device) > 1:
+        return _record_two_hands(args)
+    args.device = args.device[0]
     device = open_device(args.device)  # DeviceOpenError -> exit 2 naming the device
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -46,6 +50,32 @@ def run(args: argparse.Namespace) -> int:
             signal.signal(sig, handler)
     print(_summary(final), flush=True)
     return 0
+
+
+def _record_two_hands(args: argparse.Namespace) -> int:
+    from glove_io.devices.hands import open_hand_devices
+    from glove_io.recording.two_hands import record_hands
+
+    devices = open_hand_devices(args.device)  # BadInput: two devices claiming one hand, exit 2
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    until = "Ctrl-C to stop" if args.duration is None else f"for {args.duration:g} s"
+    hands = ", ".join(f"{d.hand} {d.url}" for d in devices)
+    print(f"recording {hands} to {args.out} ({until})", file=sys.stderr, flush=True)
+    try:
+        final = record_hands(devices, args.out, duration_s=args.duration, stop=stop)
+    finally:
+        for device in devices:
+            device.close()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    print(f"wrote {final.path} ({final.file_bytes / 1e6:.2f} MB), two hands ({final.stopped_by})")
+    for hand, n in final.frames.items():
+        s = final.stats[hand]
+        print(f"  {hand}: {n} frames, dropped {s.dropped}, errors {s.errors}, reconnects {s.reconnects}")
+    for error in final.errors:
+        print(f"emoglove record: error: {error}", file=sys.stderr)
+    return 1 if final.errors else 0
 
 
 def _status(p) -> str:

@@ -1,0 +1,100 @@
+"""Two hands in one recording: `emoglove record --device L --device R` (subprocess, simulated left and
+right gloves performing different actions), per-hand MCAP topics, `convert` to one CSV per hand,
+refusal of two devices claiming one hand; one-hand files keep their channels exactly."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from glove_io.device import open_device
+from glove_io.errors import BadRecording
+from glove_io.recording import load_motion, read_csv, read_recording
+from glove_io.recording.io import load_hands
+
+ROOT = Path(__file__).resolve().parents[1]
+LEFT = "sim://?hand=left&action=gripping&seed=0"
+RIGHT = "sim://?action=pointing&seed=1&performer=2"
+
+
+def _emoglove(*argv, timeout=120):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "emoglove", *argv], capture_output=True, text=True,
+                          env=env, timeout=timeout, cwd=ROOT)
+
+
+def _truth(url, n):
+    with open_device(url + f"&realtime=0&batch={n}") as sim:
+        return np.stack([f.angles for f in sim.read()])
+
+
+@pytest.fixture(scope="module")
+def both(tmp_path_factory):
+    out = tmp_path_factory.mktemp("hands") / "both.mcap"
+    result = _emoglove("record", "--device", LEFT, "--device", RIGHT, "--out", str(out), "--duration", "2.5")
+    assert result.returncode == 0, result.stderr
+    assert "left:" in result.stdout and "right:" in result.stdout
+    return out
+
+
+def test_each_hand_records_its_own_motion_on_its_own_topics(both):
+    with open(both, "rb") as fh:
+        topics = {c.topic for c in make_reader(fh).get_summary().channels.values()}
+    kinds = ("frames", "segments", "transferred")
+    assert topics == {f"/hand/{h}/{k}" for h in ("left", "right") for k in kinds}
+    rec = read_recording(both, strict=True)
+    assert set(rec.hands) == {"left", "right"}
+    for hand, url in (("left", LEFT), ("right", RIGHT)):
+        motion = rec.hands[hand].motion
+        assert len(motion) > 150 and motion.left_hand == (hand == "left")
+        assert rec.hands[hand].device_url == url
+        truth = _truth(url, len(motion))  # the simulator is deterministic frame by frame
+        np.testing.assert_allclose(motion.angles, truth, atol=1e-3)
+    # the two hands really differ (gripping vs pointing, other performer)
+    n = min(len(rec.hands["left"].motion), len(rec.hands["right"].motion))
+    assert np.abs(rec.hands["left"].motion.angles[:n] - rec.hands["right"].motion.angles[:n]).max() > 5
+
+
+def test_convert_writes_one_file_per_hand_or_the_hand_asked_for(both, tmp_path):
+    result = _emoglove("convert", str(both), str(tmp_path / "out.csv"))
+    assert result.returncode == 0, result.stderr
+    hands = load_hands(both)
+    for hand in ("left", "right"):
+        csv = read_csv(tmp_path / f"out.{hand}.csv")
+        np.testing.assert_allclose(csv.angles, hands[hand].angles, atol=1e-3)
+    assert not (tmp_path / "out.csv").exists()
+    result = _emoglove("convert", str(both), str(tmp_path / "only.bvh"), "--hand", "left")
+    assert result.returncode == 0, result.stderr
+    assert len(load_motion(tmp_path / "only.bvh")) == len(hands["left"])
+
+
+def test_a_two_hand_file_asks_which_hand_where_one_is_needed(both):
+    with pytest.raises(BadRecording, match="holds two hands"):
+        load_motion(both)
+    assert load_motion(both, hand="right").left_hand is False
+
+
+def test_two_devices_claiming_one_hand_are_refused_in_one_line(tmp_path):
+    out = tmp_path / "x.mcap"
+    result = _emoglove("record", "--device", "sim://", "--device", "sim://?seed=4", "--out", str(out),
+                       "--duration", "1")
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "emoglove record: error: sim:// and sim://?seed=4 both claim the right hand; "
+        "add ?hand=left to one of them"]
+    assert not out.exists()
+
+
+def test_a_one_hand_recording_keeps_its_channels(tmp_path):
+    out = tmp_path / "one.mcap"
+    result = _emoglove("record", "--device", "sim://?realtime=0&batch=50", "--out", str(out),
+                       "--duration", "0.3")
+    assert result.returncode == 0, result.stderr
+    with open(out, "rb") as fh:
+        topics = {c.topic for c in make_reader(fh).get_summary().channels.values()}
+    assert topics == {"/hand/frames", "/hand/segments", "/hand/transferred"}
+    assert read_recording(out).hands == {}
