@@ -150,3 +150,79 @@ def run_live(device_url: str, emotion: str, strength: float = 1.0, out: str | Pa
                f"p99 {result.latency_ms_p99:.2f} ms, {result.frames_lost} frames lost"
                + (f", recorded to {path}" if path else ""))
     return result
+
+
+def run_live_hands(device_urls: list[str], emotion: str, strength: float = 1.0,
+                   out: str | Path | None = None, duration_s: float | None = None,
+                   model_path: str | Path | None = None, transfer=None,
+                   report: Callable[[str], None] | None = print,
+                   interval_s: float = 1.0) -> dict[str, LiveRunResult]:
+    """Two gloves, one per hand: a live session per hand (sharing one warmed model), each segmenting
+    and transferring its own hand; with ``out``, one two-hand MCAP. Each session records its hand to
+    ``out.<hand>.part.mcap`` and the two are merged into ``out`` at the end (a killed run leaves the two
+    parts, each a readable one-hand recording)."""
+    from glove_io.devices.hands import open_hand_devices
+    from glove_io.recording.two_hands import merge_hand_recordings
+    from realtime.session import LiveSession
+    from realtime.transfer import EmotionTransfer
+
+    devices = open_hand_devices(device_urls)  # BadInput when both claim one hand
+    hands = [d.hand for d in devices]
+    for device in devices:
+        device.close()
+    urls = [_with_hand(url, hand) for url, hand in zip(device_urls, hands, strict=True)]
+    transfer = transfer or EmotionTransfer(model_path)
+    sessions = {hand: LiveSession(url, model_path, emotion, strength, transfer=transfer)
+                for hand, url in zip(hands, urls, strict=True)}
+    parts = {hand: Path(out).with_name(f"{Path(out).stem}.{hand}.part.mcap") for hand in hands} if out else {}
+    t0 = time.monotonic()
+    next_report = t0 + interval_s
+    for session in sessions.values():
+        session.start()
+    try:
+        for hand, session in sessions.items():
+            if out is not None:
+                session.start_recording(parts[hand])
+        while True:
+            now = time.monotonic()
+            snaps = {hand: s.snapshot(traces=False) for hand, s in sessions.items()}
+            if duration_s is not None and now - t0 >= duration_s:
+                break
+            if all(snap.status == "finished" for snap in snaps.values()):
+                break
+            if report is not None and now >= next_report:
+                for hand, snap in snaps.items():
+                    report(f"{hand:>5}: " + stats_line(now - t0, snap))
+                next_report += interval_s
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for session in sessions.values():
+            if out is not None:
+                session.stop_recording()
+            session.stop()
+    elapsed = time.monotonic() - t0
+    results = {}
+    for hand, session in sessions.items():
+        snap = session.snapshot(traces=False)
+        p = snap.pipeline
+        results[hand] = LiveRunResult(elapsed, p.frames_in if p else 0, snap.gestures,
+                                      p.latency_ms_p50 if p else 0.0, p.latency_ms_p99 if p else 0.0,
+                                      p.frames_lost if p else 0, str(out) if out else None, snap.status)
+    if out is not None:
+        merge_hand_recordings(parts, out)
+        for part in parts.values():
+            part.unlink()
+    if report is not None:
+        for hand, r in results.items():
+            report(f"done {hand}: {elapsed:.1f} s, {r.frames} frames, {len(r.gestures)} gestures, "
+                   f"{r.frames_lost} frames lost" + (f", recorded to {out}" if out else ""))
+    return results
+
+
+def _with_hand(url: str, hand: str) -> str:
+    """``url`` with ``hand=`` set, so the session's own device opens as the hand found here."""
+    base, _, query = url.partition("?")
+    params = [p for p in query.split("&") if p and not p.startswith("hand=")]
+    return f"{base}?{'&'.join([*params, f'hand={hand}'])}"

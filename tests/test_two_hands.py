@@ -98,3 +98,26 @@ def test_a_one_hand_recording_keeps_its_channels(tmp_path):
         topics = {c.topic for c in make_reader(fh).get_summary().channels.values()}
     assert topics == {"/hand/frames", "/hand/segments", "/hand/transferred"}
     assert read_recording(out).hands == {}
+
+
+def test_run_with_two_devices_records_and_transfers_each_hand(tmp_path):
+    out = tmp_path / "both.mcap"
+    right = "sim://?action=pointing&seed=2"
+    result = _emoglove("run", "--device", "sim://?hand=left", "--device", right, "--to", "angry",
+                       "--duration", "6", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "done left:" in result.stdout and "done right:" in result.stdout
+    assert not list(tmp_path.glob("*.part.mcap"))  # merged and cleaned up
+    rec = read_recording(out, strict=True)
+    assert set(rec.hands) == {"left", "right"}
+    for hand, url in (("left", "sim://?hand=left"), ("right", right)):
+        motion = rec.hands[hand].motion
+        assert motion.left_hand == (hand == "left") and len(motion) > 300
+        truth = _truth(url, int(motion.seq[-1]) + 1)
+        np.testing.assert_allclose(motion.angles, truth[motion.seq], atol=1e-3)  # its own glove's frames
+        for index, clip in rec.hands[hand].transferred.items():
+            assert clip.left_hand == (hand == "left") and len(clip) > 0, index
+    assert sum(len(rec.hands[h].transferred) for h in rec.hands) >= 1  # gestures were transferred
+    result = _emoglove("convert", str(out), str(tmp_path / "out.csv"))
+    assert result.returncode == 0, result.stderr
+    assert {p.name for p in tmp_path.glob("out.*.csv")} == {"out.left.csv", "out.right.csv"}

@@ -11,8 +11,9 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--device", required=True, metavar="URL",
-                        help="device URL, e.g. sim://, serial:///dev/ttyUSB0, replay://take.mcap?speed=1")
+    parser.add_argument("--device", required=True, metavar="URL", action="append",
+                        help="device URL, e.g. sim://, serial:///dev/ttyUSB0, replay://take.mcap?speed=1; "
+                             "twice for two hands (each hand segmented and transferred on its own)")
     parser.add_argument("--to", required=True, metavar="EMOTION", dest="emotion",
                         help="angry, happy, neutral, sad or fearful")
     parser.add_argument("--strength", type=float, default=1.0, metavar="F", help="emotion strength 0..1")
@@ -33,6 +34,12 @@ def run(args: argparse.Namespace) -> int:
         raise BadInput(f"--duration must be positive, got {args.duration}")
     if args.out is not None and not str(args.out).lower().endswith(".mcap"):
         raise BadInput(f"{args.out}: --out must be an .mcap file")
-    run_live(args.device, args.emotion, args.strength, args.out, args.duration, args.model,
+    if len(args.device) > 1:
+        from realtime.headless import run_live_hands
+
+        run_live_hands(args.device, args.emotion, args.strength, args.out, args.duration, args.model,
+                       report=lambda line: print(line, flush=True))
+        return 0
+    run_live(args.device[0], args.emotion, args.strength, args.out, args.duration, args.model,
              report=lambda line: print(line, flush=True))
     return 0

@@ -115,3 +115,83 @@ def record_hands(devices: Sequence[Device], out: str | os.PathLike, *, duration_
     final = snapshot(stopped_by or "error")
     final.file_bytes = path.stat().st_size
     return final
+
+
+def merge_hand_recordings(parts: dict[str, str | os.PathLike], out: str | os.PathLike) -> Path:
+    """One two-hand MCAP from one-hand recordings (``{"left": a.mcap, "right": b.mcap}``): every message
+    is copied byte for byte with its log time onto its hand's topics; metadata from the first part,
+    device stats per hand. A damaged part is refused (BadRecording) and nothing is written."""
+    import json
+
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    from glove_io.errors import BadRecording
+    from glove_io.recording import mcap_schema as ms
+    from glove_io.recording.mcap_io import read_recording
+
+    for hand, part in parts.items():
+        if hand not in ms.HANDS:
+            raise ValueError(f"hand {hand!r}: expected left or right")
+        if read_recording(part).truncated:  # check before writing anything
+            raise BadRecording(f"{part}: damaged; its hand cannot be merged (the file is kept as it is)")
+    out = Path(out)
+    tmp = out.with_name(out.name + ".merging")
+    with open(tmp, "wb") as fh:
+        writer = Writer(fh, chunk_size=4 << 20, compression=CompressionType.ZSTD)
+        writer.start(profile="", library=f"emoglove {ms.app_version()}")
+        schemas: dict[str, int] = {}
+        channels: dict[str, int] = {}
+        metadata_done = False
+        stats: dict[str, object] = {}
+        urls: dict[str, str] = {}
+        for hand, part in parts.items():
+            with open(part, "rb") as src:
+                reader = make_reader(src)
+                for record in reader.iter_metadata():
+                    if record.name == ms.DEVICE_STATS_METADATA:
+                        stats[hand] = {k: _json_or_text(v) for k, v in record.metadata.items()}
+                    elif record.name == ms.RECORDING_METADATA:
+                        urls[hand] = record.metadata.get("device_url", "")
+                        if not metadata_done:
+                            writer.add_metadata(record.name, dict(record.metadata))
+                    elif not metadata_done:
+                        writer.add_metadata(record.name, dict(record.metadata))
+                metadata_done = True
+                for schema, channel, message in reader.iter_messages():
+                    if channel.topic not in ms.TOPICS:
+                        continue
+                    if schema.name not in schemas:
+                        schemas[schema.name] = writer.register_schema(schema.name, schema.encoding,
+                                                                      schema.data)
+                    topic = ms.hand_topic(hand, channel.topic)
+                    if topic not in channels:
+                        channels[topic] = writer.register_channel(topic, channel.message_encoding,
+                                                                  schemas[schema.name])
+                    writer.add_message(channels[topic], message.log_time, message.data, message.publish_time,
+                                       message.sequence)
+        for hand in parts:  # a hand with no messages still gets its channels
+            for topic in ms.TOPICS:
+                name = ms.hand_topic(hand, topic)
+                if name not in channels:
+                    schema_name, schema = ms.SCHEMAS[topic]
+                    if schema_name not in schemas:
+                        schemas[schema_name] = writer.register_schema(schema_name, "jsonschema",
+                                                                      json.dumps(schema).encode())
+                    channels[name] = writer.register_channel(name, "json", schemas[schema_name])
+        writer.add_metadata(ms.HANDS_METADATA, urls)
+        writer.add_metadata(ms.DEVICE_STATS_METADATA, ms.to_metadata_values(stats))
+        writer.finish()
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, out)
+    return out
+
+
+def _json_or_text(value: str) -> object:
+    import json
+
+    try:
+        return json.loads(value)
+    except ValueError:
+        return value
