@@ -157,7 +157,7 @@ DEVICE_SCHEMES: dict[str, str] = {
     "tcp": "glove_io.devices.stream:open_tcp_device",
 }
 #: schemes whose factory reads ``hand`` itself (the glove's own hand filter or flag); others are wrapped
-HAND_NATIVE_SCHEMES = frozenset({"sim", "serial", "hid", "senso-tcp", "tcp"})
+HAND_NATIVE_SCHEMES = frozenset({"sim", "serial", "hid", "senso-tcp", "tcp", "replay"})
 #: options handled by :func:`make_device` for every scheme
 GENERIC_OPTIONS = ("hand", "profile")
 _HANDS = {"left": "left", "right": "right", "lh": "left", "rh": "right", "l": "left", "r": "right"}

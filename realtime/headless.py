@@ -62,13 +62,29 @@ def replay_motion(motion: HandMotion, transfer, emotion: str = "angry", strength
     return ReplayResult(path, motion, gestures, pipe.stats(), wall, pipe.segmenter.config)
 
 
+def replay_hands(path: str | Path, transfer=None, emotion: str = "angry", strength: float = 1.0,
+                 segmenter: SegmenterConfig | None = None, model_path: str | Path | None = None,
+                 block: int = REPLAY_BLOCK) -> dict[str, ReplayResult]:
+    """Every hand of a recording replayed on its own ({"right": ...} or {"left": ..., "right": ...})."""
+    from glove_io.recording.io import load_hands
+
+    hands = load_hands(path)
+    if transfer is None:
+        from realtime.transfer import EmotionTransfer
+
+        transfer = EmotionTransfer(model_path, threads=LIVE_MODEL_THREADS)
+    return {hand: replay_motion(motion, transfer, emotion, strength, segmenter, block, str(path))
+            for hand, motion in hands.items()}
+
+
 def replay_recording(path: str | Path, transfer=None, emotion: str = "angry", strength: float = 1.0,
                      segmenter: SegmenterConfig | None = None, model_path: str | Path | None = None,
-                     block: int = REPLAY_BLOCK) -> ReplayResult:
-    """Replay a recording (.mcap/.csv/.bvh) through the pipeline as fast as possible."""
+                     block: int = REPLAY_BLOCK, hand: str | None = None) -> ReplayResult:
+    """Replay a recording (.mcap/.csv/.bvh) through the pipeline as fast as possible (``hand``: which
+    hand of a two-hand recording)."""
     from glove_io.recording import load_motion
 
-    motion = load_motion(path)
+    motion = load_motion(path, hand=hand)
     if transfer is None:
         from realtime.transfer import EmotionTransfer
 

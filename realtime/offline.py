@@ -101,13 +101,26 @@ def _blend_ends(t: np.ndarray, a: np.ndarray, start_pose: np.ndarray, end_pose: 
 
 def transfer_file(in_path: str | Path, out_path: str | Path, emotion: str, strength: float = 1.0,
                   transfer=None) -> HandMotion:
-    """Load a recording (.mcap/.csv/.bvh), transfer it, save it by ``out_path``'s extension."""
-    from glove_io.recording import load_motion, save_motion
+    """Load a recording (.mcap/.csv/.bvh), transfer it, save it by ``out_path``'s extension. Each hand
+    of a two-hand recording is transferred on its own (written as ``save_hands`` does; the right hand's
+    motion is returned)."""
+    from glove_io.recording import save_motion
+    from glove_io.recording.io import load_hands, save_hands
 
     _check_strength(strength)
-    motion = load_motion(in_path)
-    out = transfer_motion(motion, emotion, strength, transfer)
-    out.meta = {k: v for k, v in out.meta.items() if k not in ("path",)}
+    hands = load_hands(in_path)  # a two-hand recording: each hand transferred on its own
+    if transfer is None and len(hands) > 1:
+        from realtime.transfer import EmotionTransfer
+
+        transfer = EmotionTransfer()  # one warmed model for both hands
+    outs = {}
+    for hand, motion in hands.items():
+        out = transfer_motion(motion, emotion, strength, transfer)
+        out.meta = {k: v for k, v in out.meta.items() if k not in ("path",)}
+        outs[hand] = out
+    if len(outs) > 1:
+        save_hands(out_path, outs)
+        return outs["right"]
     save_motion(out_path, out)
     return out
 

@@ -12,7 +12,7 @@ import pytest
 from mcap.reader import make_reader
 
 from glove_io.device import open_device
-from glove_io.errors import BadRecording
+from glove_io.errors import BadInput, BadRecording
 from glove_io.recording import load_motion, read_csv, read_recording
 from glove_io.recording.io import load_hands
 
@@ -121,3 +121,30 @@ def test_run_with_two_devices_records_and_transfers_each_hand(tmp_path):
     result = _emoglove("convert", str(out), str(tmp_path / "out.csv"))
     assert result.returncode == 0, result.stderr
     assert {p.name for p in tmp_path.glob("out.*.csv")} == {"out.left.csv", "out.right.csv"}
+
+
+def test_transfer_and_replay_take_each_hand_on_its_own(both, tmp_path):
+    out = tmp_path / "both_angry.mcap"
+    result = _emoglove("transfer", str(both), "--to", "angry", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    rec = read_recording(out)
+    assert set(rec.hands) == {"left", "right"}
+    source = load_hands(both)
+    for hand in ("left", "right"):
+        got = rec.hands[hand].motion
+        assert got.left_hand == (hand == "left") and len(got) > 0
+        assert not np.allclose(got.angles[: len(source[hand])].mean(0), 0)
+    result = _emoglove("replay", str(both), "--json")
+    assert result.returncode == 0, result.stderr
+    import json
+
+    hands = json.loads(result.stdout)["hands"]
+    assert set(hands) == {"left", "right"}
+    assert hands["left"]["frames"] == len(source["left"]) and hands["right"]["frames"] == len(source["right"])
+    # a replay:// device picks one hand with ?hand=
+    with open_device(f"replay://{both}?speed=0&hand=left") as device:
+        frames = device.read(0.0)
+        assert device.hand == "left" and all(f.left_hand for f in frames)
+        np.testing.assert_allclose(frames[0].angles, source["left"].angles[0])
+    with pytest.raises(BadInput, match=r"holds two hands .*\?hand= on a replay"):
+        open_device(f"replay://{both}?speed=0")

@@ -23,6 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", metavar="M.onnx", default=None,
                         help="model file (default: the shipped one)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    parser.add_argument("--hand", choices=("left", "right"), default=None,
+                        help="which hand of a two-hand recording (default: each on its own, at speed 0)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -39,23 +41,42 @@ def run(args: argparse.Namespace) -> int:
     if not Path(args.file).is_file():
         raise BadInput(f"{args.file}: no such file")
     if args.speed > 0:
-        result = run_live(f"replay://{Path(args.file).resolve()}?speed={args.speed:g}", args.emotion,
+        hand = f"&hand={args.hand}" if args.hand else ""
+        result = run_live(f"replay://{Path(args.file).resolve()}?speed={args.speed:g}{hand}", args.emotion,
                           args.strength, model_path=args.model,
                           report=None if args.json else (lambda line: print(line, flush=True)))
         if args.json:
             print(json.dumps({"file": args.file, "frames": result.frames, "gestures": len(result.gestures),
                               "latency_ms_p99": result.latency_ms_p99, "frames_lost": result.frames_lost}))
         return 0
-    result = replay_recording(args.file, emotion=args.emotion, strength=args.strength, model_path=args.model)
+    if args.hand is None:
+        from realtime.headless import replay_hands
+
+        results = replay_hands(args.file, emotion=args.emotion, strength=args.strength, model_path=args.model)
+        if len(results) > 1:  # a two-hand recording: each hand segmented and transferred on its own
+            if args.json:
+                print(json.dumps({"hands": {h: r.summary() for h, r in results.items()}}))
+                return 0
+            for hand, r in results.items():
+                _print_summary(f"{args.file} ({hand} hand)", r.summary())
+            return 0
+        (result,) = results.values()
+    else:
+        result = replay_recording(args.file, emotion=args.emotion, strength=args.strength,
+                                  model_path=args.model, hand=args.hand)
     summary = result.summary()
     if args.json:
         print(json.dumps(summary))
         return 0
+    _print_summary(args.file, summary)
+    return 0
+
+
+def _print_summary(name: str, summary: dict) -> None:
     for g in summary["gesture_list"]:
         print(f"gesture {g['index']}: {g['start_s']:8.3f} - {g['end_s']:8.3f} s ({g['reason']}) -> "
               f"{g['emotion']} {g['output_duration_s']:.2f} s, transfer {g['latency_ms']:.2f} ms")
-    print(f"{args.file}: {summary['frames']} frames, {summary['duration_s']:.1f} s, "
+    print(f"{name}: {summary['frames']} frames, {summary['duration_s']:.1f} s, "
           f"{summary['gestures']} gestures, {summary['realtime_factor']:.0f}x real time, "
           f"gesture-end-to-output latency p50 {summary['latency_ms_p50']:.2f} ms "
           f"p99 {summary['latency_ms_p99']:.2f} ms")
-    return 0

@@ -13,13 +13,15 @@ import time
 
 import numpy as np
 
-from glove_io.device import Device, DeviceStats, DeviceURL, RateMeter
+from glove_io.device import Device, DeviceStats, DeviceURL, RateMeter, parse_hand
 from glove_io.errors import BadInput, BadURL, DeviceOpenError
 from glove_io.frame import Frame
 from glove_io.motion import HandMotion
 
 
 class ReplayDevice(Device):
+    hand_choice: str | None = None  # ?hand=: which hand of a two-hand recording
+
     def __init__(self, path: str, speed: float = 1.0, batch: int = 256, url: str = "") -> None:
         if speed < 0:
             raise BadURL(f"{url or path}: speed must be >= 0 (0 = as fast as possible), got {speed}")
@@ -40,7 +42,7 @@ class ReplayDevice(Device):
         from glove_io.recording.io import load_motion
 
         try:
-            self.motion = load_motion(self.path)
+            self.motion = load_motion(self.path, hand=self.hand_choice)
         except BadInput as exc:
             raise DeviceOpenError(f"{self.url}: cannot open the recording: {exc}") from None
         rel = self.motion.times - self.motion.times[0]
@@ -87,8 +89,14 @@ class ReplayDevice(Device):
             device_time_us=(int(m.device_time_us[i]) if m.device_time_us is not None
                             else int(round((m.times[i] - m.times[0]) * 1e6))),
             host_time_s=self._start_s + float(self._offsets_s[i]),
-            left_hand=m.left_hand,
+            left_hand=m.left_hand if self.hand_choice is None else self.hand_choice == "left",
         )
+
+    @property
+    def hand(self) -> str | None:
+        if self.hand_choice is not None:
+            return self.hand_choice
+        return None if self.motion is None else ("left" if self.motion.left_hand else "right")
 
     def close(self) -> None:
         self._stats.connected = False
@@ -116,4 +124,6 @@ def open_replay_device(url: DeviceURL) -> ReplayDevice:
     """Factory for ``DEVICE_SCHEMES['replay']``; the file is read at ``open()``."""
     if not url.target:
         raise BadURL(f"{url.text}: no file; expected replay://path/to/file.mcap?speed=1")
-    return ReplayDevice(url.target, url.get_float("speed", 1.0), url.get_int("batch", 256), url.text)
+    device = ReplayDevice(url.target, url.get_float("speed", 1.0), url.get_int("batch", 256), url.text)
+    device.hand_choice = parse_hand(url)  # which hand of a two-hand file; overrides a one-hand file's
+    return device

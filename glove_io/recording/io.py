@@ -39,7 +39,7 @@ def load_motion(path: str | os.PathLike, *, strict: bool = False, hand: str | No
         if recording.hands:
             if hand is None:
                 raise BadRecording(f"{path}: holds two hands ({', '.join(recording.hands)}); "
-                                   "choose one (--hand left|right)")
+                                   "choose one (--hand left|right, or ?hand= on a replay:// URL)")
             if hand not in recording.hands:
                 raise BadRecording(f"{path}: holds no {hand} hand (it holds {', '.join(recording.hands)})")
             recording = recording.hands[hand]
@@ -73,23 +73,48 @@ def save_motion(path: str | os.PathLike, motion: HandMotion) -> None:
         write_hand_bvh(path, motion)
 
 
-def _save_mcap(path: Path, motion: HandMotion) -> None:
+def _save_mcap(path: Path, motion: HandMotion, hands: dict[str, HandMotion] | None = None) -> None:
     """Times go to ``device_time_us`` (whole microseconds from the first frame, unless the motion
-    keeps its device clock) and ``host_time_s``; log times are the motion's own seconds."""
+    keeps its device clock) and ``host_time_s``; log times are the motion's own seconds. With
+    ``hands``, a two-hand recording ("left"/"right" -> motion; ``motion`` gives the metadata)."""
     from glove_io.recording.mcap_io import RecordingWriter
 
-    n = len(motion)
-    t0 = float(motion.times[0]) if n else 0.0
-    device_us = (motion.device_time_us if motion.device_time_us is not None
-                 else np.round((motion.times - t0) * 1e6).astype(np.int64))
-    seq = motion.seq if motion.seq is not None else np.arange(n)
-    meta = {k: v for k, v in motion.meta.items() if k not in _READ_ONLY_META}
+    motions = list(hands.values()) if hands else [motion]
+    starts = [float(m.times[0]) for m in motions if len(m)]
+    t0 = min(starts) if starts else 0.0
+    meta = {k: v for k, v in motion.meta.items() if k not in _READ_ONLY_META and k != "hand"}
     device_url = str(motion.meta.get("device_url", ""))
+    urls = {h: str(m.meta.get("device_url", "")) for h, m in hands.items()} if hands else None
     with RecordingWriter(path, device_url, meta, time_origin_s=t0, host_time_base_s=0.0,
-                         epoch_ns=0, flush_interval_s=float("inf")) as writer:
-        for i in range(n):
-            writer.write_frame(Frame(motion.angles[i], int(seq[i]), int(device_us[i]),
-                                     float(motion.times[i]), motion.left_hand))
+                         epoch_ns=0, flush_interval_s=float("inf"), hands=urls) as writer:
+        for hand, m in (hands or {"": motion}).items():
+            n = len(m)
+            first = float(m.times[0]) if n else 0.0
+            device_us = (m.device_time_us if m.device_time_us is not None
+                         else np.round((m.times - first) * 1e6).astype(np.int64))
+            seq = m.seq if m.seq is not None else np.arange(n)
+            left = m.left_hand if not hand else hand == "left"
+            for i in range(n):
+                writer.write_frame(Frame(m.angles[i], int(seq[i]), int(device_us[i]), float(m.times[i]),
+                                         left))
+
+
+def save_hands(path: str | os.PathLike, hands: dict[str, HandMotion]) -> list[Path]:
+    """Write motions of two hands: one two-hand ``.mcap``, or ``out.left.csv``/``out.right.csv`` (and
+    ``.bvh``). One hand is written as :func:`save_motion` does. Returns the files written."""
+    path = Path(path)
+    ext = _extension(path)
+    if len(hands) == 1:
+        save_motion(path, next(iter(hands.values())))
+        return [path]
+    if ext == ".mcap":
+        _save_mcap(path, next(iter(hands.values())), hands)
+        return [path]
+    written = []
+    for hand, motion in hands.items():
+        written.append(hand_output_path(path, hand))
+        save_motion(written[-1], motion)
+    return written
 
 
 def load_hands(path: str | os.PathLike, *, strict: bool = False) -> dict[str, HandMotion]:
