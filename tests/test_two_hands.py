@@ -148,3 +148,13 @@ def test_transfer_and_replay_take_each_hand_on_its_own(both, tmp_path):
         np.testing.assert_allclose(frames[0].angles, source["left"].angles[0])
     with pytest.raises(BadInput, match=r"holds two hands .*\?hand= on a replay"):
         open_device(f"replay://{both}?speed=0")
+
+
+def test_asking_a_one_hand_recording_for_the_other_hand_is_refused(tmp_path):
+    out = tmp_path / "right.mcap"
+    result = _emoglove("record", "--device", "sim://?realtime=0&batch=50", "--out", str(out),
+                       "--duration", "0.3")
+    assert result.returncode == 0, result.stderr
+    result = _emoglove("convert", str(out), str(tmp_path / "l.csv"), "--hand", "left")
+    assert result.returncode == 2 and "holds only the right hand, not the left" in result.stderr
+    assert _emoglove("convert", str(out), str(tmp_path / "r.csv"), "--hand", "right").returncode == 0

@@ -39,10 +39,16 @@ class ReplayDevice(Device):
         self._stats = DeviceStats()
 
     def open(self) -> None:
-        from glove_io.recording.io import load_motion
+        from glove_io.recording.io import load_hands, load_motion
 
         try:
-            self.motion = load_motion(self.path, hand=self.hand_choice)
+            hands = load_hands(self.path)
+            if len(hands) > 1 and self.hand_choice in hands:  # ?hand= picks one of a two-hand recording
+                self.motion = hands[self.hand_choice]
+            elif len(hands) > 1:
+                self.motion = load_motion(self.path)  # raises: says which hands it holds, how to pick
+            else:  # and overrides the side of a one-hand one
+                (self.motion,) = hands.values()
         except BadInput as exc:
             raise DeviceOpenError(f"{self.url}: cannot open the recording: {exc}") from None
         rel = self.motion.times - self.motion.times[0]

@@ -43,6 +43,10 @@ def load_motion(path: str | os.PathLike, *, strict: bool = False, hand: str | No
             if hand not in recording.hands:
                 raise BadRecording(f"{path}: holds no {hand} hand (it holds {', '.join(recording.hands)})")
             recording = recording.hands[hand]
+        elif hand is not None and len(recording.motion) and hand != (
+                "left" if recording.motion.left_hand else "right"):
+            side = "left" if recording.motion.left_hand else "right"
+            raise BadRecording(f"{path}: holds only the {side} hand, not the {hand}")
         motion = recording.motion
     elif ext == ".csv":
         from glove_io.recording.csv_io import read_csv
