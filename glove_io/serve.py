@@ -116,6 +116,38 @@ class SensoNoise:
         return [data]
 
 
+class OpenGlovesNoise:
+    """Garbage lines, lines cut short (the rest lost, as on a dropped byte run) and lines split across
+    writes (OpenGloves alpha stream). Each garbage and each cut line is one bad line the decoder counts
+    (``garbage_lines + cut_lines``); a split line is not damage and decodes whole."""
+
+    def __init__(self, seed: int = 0, garbage_every: int = 17, cut_every: int = 23,
+                 split_every: int = 3) -> None:
+        self._rng = np.random.default_rng(seed)
+        self.garbage_every, self.cut_every, self.split_every = garbage_every, cut_every, split_every
+        self.garbage_lines = 0
+        self.cut_lines = 0
+
+    def __call__(self, data: bytes, index: int) -> list[bytes]:
+        prefix = b""
+        if self.garbage_every and index % self.garbage_every == self.garbage_every // 2:
+            junk = self._rng.integers(0, 256, int(self._rng.integers(4, 30)), dtype=np.uint8).tobytes()
+            prefix += junk.replace(b"\n", b"!").replace(b"\r", b"!") + b"\n"
+            self.garbage_lines += 1
+        if self.cut_every and index % self.cut_every == self.cut_every - 1:
+            # the line's middle is lost: its start runs into its last key, one key short
+            line = data.rstrip(b"\r\n")
+            c, e = line.find(b"C"), line.find(b"E")
+            if 0 < c < e:
+                data = line[:c] + line[e:] + b"\n"  # C and D lost
+                self.cut_lines += 1
+        data = prefix + data
+        if self.split_every and index % self.split_every == 0 and len(data) > 2:
+            cut = int(self._rng.integers(1, len(data) - 1))
+            return [data[:cut], data[cut:]]
+        return [data]
+
+
 # --- sinks -------------------------------------------------------------------------------------
 
 class PtySink:
@@ -126,8 +158,10 @@ class PtySink:
     too, so the path stays valid between readers.
     """
 
-    def __init__(self, corrupt: Corruptor | None = None) -> None:
+    def __init__(self, corrupt: Corruptor | None = None,
+                 encode: Callable[[Frame], bytes] = encode_frame) -> None:
         self.corrupt = corrupt
+        self.encode = encode  # the binary frame, or e.g. opengloves.encode_glove_line
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)  # binary: no line discipline translating bytes
         os.set_blocking(self._master, False)
@@ -138,7 +172,7 @@ class PtySink:
         self._stalled = False
 
     def send(self, frame: Frame) -> None:
-        data = encode_frame(frame)
+        data = self.encode(frame)
         pieces = self.corrupt(data, self.frames_sent) if self.corrupt else data
         for piece in [pieces] if isinstance(pieces, bytes) else pieces:
             self._write(piece)

@@ -110,8 +110,9 @@ def played_output(live: HandMotion, clips, blend_s: float = 0.15) -> HandMotion:
     return HandMotion(live.times, angles, live.left_hand, live.seq, live.device_time_us, meta)
 
 
-def convert_transferred(src, dst, *, strict: bool = False) -> HandMotion:
-    """Write the output hand of the session recorded in ``src`` (.mcap) to ``dst`` (.mcap/.csv/.bvh)."""
+def convert_transferred(src, dst, *, strict: bool = False, hand: str | None = None) -> HandMotion:
+    """Write the output hand of the session recorded in ``src`` (.mcap) to ``dst`` (.mcap/.csv/.bvh);
+    ``hand``: which hand of a two-hand recording (needed there)."""
     from pathlib import Path
 
     from glove_io.errors import BadRecording
@@ -128,7 +129,12 @@ def convert_transferred(src, dst, *, strict: bool = False) -> HandMotion:
         raise BadRecording(f"{dst}: the output would overwrite the input")
     if not src.is_file():
         raise BadRecording(f"{src}: no such file")
-    recording = read_recording(src, strict=strict)
+    if hand is None:
+        from glove_io.recording.io import recording_hands
+
+        if len(recording_hands(src)) > 1:
+            raise BadRecording(f"{src}: holds two hands; choose one (--hand left|right)")
+    recording = read_recording(src, strict=strict, hand=hand, all_hands=False)
     if not recording.transferred:
         raise BadRecording(f"{src}: no transferred output in this recording (no gesture was transferred)")
     motion = played_output(recording.motion, recording.transferred.values())

@@ -4,7 +4,8 @@ OUT is never IN, an existing OUT is replaced only with --overwrite, and missing 
 A truncated MCAP (a killed recording) is converted up to its last complete chunk, with a warning
 saying how much was recovered; --strict refuses damaged input instead (exit 2). --topic transferred
 writes a recorded session's output hand instead of the glove's frames: each transferred gesture played
-over the live hand where it played, as the GUI showed it.
+over the live hand where it played, as the GUI showed it. A recording of two hands becomes one file per
+hand (both.mcap out.csv -> out.left.csv, out.right.csv), or the hand --hand names.
 Examples: emoglove convert take1.mcap take1.csv     emoglove convert take1.csv take1.bvh
           emoglove convert session.mcap angry.bvh --topic transferred
 """
@@ -24,20 +25,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="refuse a truncated or damaged recording instead of recovering it")
     parser.add_argument("--topic", choices=("frames", "transferred"), default="frames",
                         help="frames: the glove's input (default); transferred: a session's output hand")
+    parser.add_argument("--hand", choices=("left", "right"), default=None,
+                        help="from a two-hand recording, convert only this hand (to OUT itself)")
     add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
-    from glove_io.recording.io import MOTION_EXTENSIONS, convert_motion
+    from glove_io.recording.io import MOTION_EXTENSIONS, convert_motion, hand_output_path, recording_hands
 
-    out = output_file(args.output, inputs=[args.input], overwrite=args.overwrite, suffixes=MOTION_EXTENSIONS)
-    if args.topic == "transferred":
-        from realtime.playback import convert_transferred
-
-        motion = convert_transferred(args.input, out, strict=args.strict)
+    hands = recording_hands(args.input) if args.hand is None else []
+    if len(hands) > 1:  # one file per hand, each under the output policy
+        targets = {h: output_file(hand_output_path(args.output, h), inputs=[args.input],
+                                  overwrite=args.overwrite, suffixes=MOTION_EXTENSIONS) for h in hands}
     else:
-        motion = convert_motion(args.input, out, strict=args.strict)
-    if motion.meta.get("truncated"):
-        print(f"emoglove convert: warning: {motion.meta['recovery']}", file=sys.stderr)
-    print(f"wrote {out}: {len(motion)} frames, {motion.duration:.3f} s")
+        targets = {args.hand: output_file(args.output, inputs=[args.input], overwrite=args.overwrite,
+                                          suffixes=MOTION_EXTENSIONS)}
+    for hand, out in targets.items():
+        if args.topic == "transferred":
+            from realtime.playback import convert_transferred
+
+            motion = convert_transferred(args.input, out, strict=args.strict, hand=hand)
+        else:
+            motion = convert_motion(args.input, out, strict=args.strict, hand=hand)
+        if motion.meta.get("truncated"):
+            print(f"emoglove convert: warning: {motion.meta['recovery']}", file=sys.stderr)
+        side = f" ({hand} hand)" if len(targets) > 1 else ""
+        print(f"wrote {out}{side}: {len(motion)} frames, {motion.duration:.3f} s")
     return 0

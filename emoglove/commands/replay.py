@@ -24,6 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", metavar="M.onnx", default=None,
                         help="model file (default: the shipped one)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    parser.add_argument("--hand", choices=("left", "right"), default=None,
+                        help="which hand of a two-hand recording (default: each on its own, at speed 0)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -41,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
     if not Path(args.file).is_file():
         raise BadInput(f"{args.file}: no such file")
     if args.speed > 0:
-        result = run_live(f"replay://{Path(args.file).resolve()}?speed={args.speed:g}", args.emotion,
+        hand = f"&hand={args.hand}" if args.hand else ""
+        result = run_live(f"replay://{Path(args.file).resolve()}?speed={args.speed:g}{hand}", args.emotion,
                           args.strength, model_path=args.model,
                           report=None if args.json else (lambda line: print(line, flush=True)))
         if args.json:
@@ -51,11 +54,30 @@ def run(args: argparse.Namespace) -> int:
                 "latency_ms_p50": result.latency_ms_p50, "latency_ms_p99": result.latency_ms_p99,
                 "frames_lost": result.frames_lost}))
         return 0
-    result = replay_recording(args.file, emotion=args.emotion, strength=args.strength, model_path=args.model)
+    if args.hand is None:
+        from realtime.headless import replay_hands
+
+        results = replay_hands(args.file, emotion=args.emotion, strength=args.strength, model_path=args.model)
+        if len(results) > 1:  # a two-hand recording: each hand segmented and transferred on its own
+            if args.json:
+                print(json.dumps({"hands": {h: r.summary() for h, r in results.items()}}))
+                return 0
+            for hand, r in results.items():
+                _print_summary(f"{args.file} ({hand} hand)", r.summary())
+            return 0
+        (result,) = results.values()
+    else:
+        result = replay_recording(args.file, emotion=args.emotion, strength=args.strength,
+                                  model_path=args.model, hand=args.hand)
     summary = result.summary()
     if args.json:
         print(json.dumps(summary))
         return 0
+    _print_summary(args.file, summary)
+    return 0
+
+
+def _print_summary(name: str, summary: dict) -> None:
     for g in summary["gesture_list"]:
         print(gesture_line(g))
     if summary["latency_ms_p50"] is None:
@@ -63,11 +85,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         latency = (f"gesture-end-to-output latency p50 {summary['latency_ms_p50']:.2f} ms "
                    f"p99 {summary['latency_ms_p99']:.2f} ms")
-    print(f"{args.file}: {summary['frames']} frames, {summary['duration_s']:.1f} s, "
+    print(f"{name}: {summary['frames']} frames, {summary['duration_s']:.1f} s, "
           f"{summary['gestures']} gestures ({summary['transferred']} transferred, "
           f"{summary['transfer_errors']} transfer errors), {summary['realtime_factor']:.0f}x real time, "
           f"{latency}")
-    return 0
 
 
 def gesture_line(g: dict) -> str:

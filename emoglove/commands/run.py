@@ -18,8 +18,9 @@ from emoglove.paths import add_overwrite_argument, device_inputs, output_file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--device", required=True, metavar="URL",
-                        help="device URL, e.g. sim://, serial:///dev/ttyUSB0, replay://take.mcap?speed=1")
+    parser.add_argument("--device", required=True, metavar="URL", action="append",
+                        help="device URL, e.g. sim://, serial:///dev/ttyUSB0, replay://take.mcap?speed=1; "
+                             "twice for two hands (each hand segmented and transferred on its own)")
     parser.add_argument("--to", required=True, metavar="EMOTION", dest="emotion",
                         help="angry, happy, neutral, sad or fearful")
     parser.add_argument("--strength", type=float, default=1.0, metavar="F", help="emotion strength 0..1")
@@ -42,17 +43,31 @@ def run(args: argparse.Namespace) -> int:
     args.strength = check_strength(args.strength)
     if args.duration is not None and args.duration <= 0:
         raise BadInput(f"--duration must be positive, got {args.duration}")
+    if len(args.device) > 2:
+        raise BadInput(f"{len(args.device)} devices named; a session takes at most two (one per hand)")
+    if len(args.device) > 1 and args.stream:
+        raise BadInput("--stream takes one hand; stream a two-hand session one --device at a time")
     if args.out is not None:
-        args.out = str(output_file(args.out, inputs=device_inputs(args.device), overwrite=args.overwrite,
-                                   suffixes=(".mcap",)))
+        inputs = [p for url in args.device for p in device_inputs(url)]
+        args.out = str(output_file(args.out, inputs=inputs, overwrite=args.overwrite, suffixes=(".mcap",)))
     import sys
+
+    if len(args.device) > 1:
+        from realtime.headless import run_live_hands
+
+        results = run_live_hands(args.device, args.emotion, args.strength, args.out, args.duration,
+                                 args.model, report=lambda line: print(line, flush=True))
+        errors = {r.recording_error for r in results.values() if r.recording_error}
+        for error in errors:
+            print(f"emoglove run: error: recording failed: {error}", file=sys.stderr)
+        return 1 if errors else 0
 
     from realtime.outputs import open_hub
 
     outputs = open_hub(args.stream)  # a target that cannot be opened: exit 2 before anything starts
     streams = outputs.outputs
     try:
-        result = run_live(args.device, args.emotion, args.strength, args.out, args.duration, args.model,
+        result = run_live(args.device[0], args.emotion, args.strength, args.out, args.duration, args.model,
                           report=lambda line: print(line, flush=True), outputs=outputs)
     finally:
         outputs.close()

@@ -13,16 +13,18 @@ import time
 
 import numpy as np
 
-from glove_io.device import Device, DeviceStats, DeviceURL, RateMeter
+from glove_io.device import Device, DeviceStats, DeviceURL, RateMeter, parse_hand
 from glove_io.errors import BadInput, BadURL, DeviceOpenError
 from glove_io.frame import Frame
 from glove_io.motion import HandMotion
 
 #: the options a replay:// URL takes (any other is refused, as sim:// does)
-OPTIONS = ("speed", "batch")
+OPTIONS = ("speed", "batch", "hand")
 
 
 class ReplayDevice(Device):
+    hand_choice: str | None = None  # ?hand=: which hand of a two-hand recording
+
     def __init__(self, path: str, speed: float = 1.0, batch: int = 256, url: str = "") -> None:
         if speed < 0:
             raise BadURL(f"{url or path}: speed must be >= 0 (0 = as fast as possible), got {speed}")
@@ -40,10 +42,13 @@ class ReplayDevice(Device):
         self._stats = DeviceStats()
 
     def open(self) -> None:
-        from glove_io.recording.io import load_motion
+        from glove_io.recording.io import load_motion, recording_hands
 
         try:
-            self.motion = load_motion(self.path)
+            # ?hand= picks one hand of a two-hand recording (without it, load_motion says how to pick);
+            # on a one-hand recording it overrides the recorded side
+            two_hands = len(recording_hands(self.path)) > 1
+            self.motion = load_motion(self.path, hand=self.hand_choice if two_hands else None)
         except BadInput as exc:
             raise DeviceOpenError(f"{self.url}: cannot open the recording: {exc}") from None
         rel = self.motion.times - self.motion.times[0]
@@ -90,8 +95,14 @@ class ReplayDevice(Device):
             device_time_us=(int(m.device_time_us[i]) if m.device_time_us is not None
                             else int(round((m.times[i] - m.times[0]) * 1e6))),
             host_time_s=self._start_s + float(self._offsets_s[i]),
-            left_hand=m.left_hand,
+            left_hand=m.left_hand if self.hand_choice is None else self.hand_choice == "left",
         )
+
+    @property
+    def hand(self) -> str | None:
+        if self.hand_choice is not None:
+            return self.hand_choice
+        return None if self.motion is None else ("left" if self.motion.left_hand else "right")
 
     def close(self) -> None:
         self._stats.connected = False
@@ -122,4 +133,6 @@ def open_replay_device(url: DeviceURL) -> ReplayDevice:
     unknown = sorted(set(url.params) - set(OPTIONS))
     if unknown:
         raise BadURL(f"{url.text}: unknown option {unknown[0]!r}; expected: {', '.join(OPTIONS)}")
-    return ReplayDevice(url.target, url.get_float("speed", 1.0), url.get_int("batch", 256), url.text)
+    device = ReplayDevice(url.target, url.get_float("speed", 1.0), url.get_int("batch", 256), url.text)
+    device.hand_choice = parse_hand(url)  # which hand of a two-hand file; overrides a one-hand file's
+    return device

@@ -18,7 +18,7 @@ log = logging.getLogger(__name__)
 
 MOTION_EXTENSIONS: tuple[str, ...] = (".mcap", ".csv", ".bvh")
 # meta keys that describe where a motion was read from, not the motion itself
-_READ_ONLY_META = ("source", "truncated", "recovery", "device_url", "time_repairs")
+_READ_ONLY_META = ("source", "truncated", "recovery", "device_url", "time_repairs", "hand", "raw_angles")
 
 
 def _extension(path: Path) -> str:
@@ -29,9 +29,11 @@ def _extension(path: Path) -> str:
     return ext
 
 
-def load_motion(path: str | os.PathLike, *, strict: bool = False) -> HandMotion:
+def load_motion(path: str | os.PathLike, *, strict: bool = False, hand: str | None = None) -> HandMotion:
     """The hand motion in a recording (MCAP: the raw frames; a truncated file is recovered and
-    ``meta["truncated"]``/``meta["recovery"]`` say so, unless ``strict``). Raises :class:`BadRecording`."""
+    ``meta["truncated"]``/``meta["recovery"]`` say so, unless ``strict``). Raises :class:`BadRecording`.
+    A two-hand MCAP needs ``hand`` ("left"/"right"; :func:`load_hands` reads both); asking a one-hand
+    file for the other hand is refused."""
     path = Path(path)
     ext = _extension(path)
     if not path.is_file():
@@ -39,7 +41,9 @@ def load_motion(path: str | os.PathLike, *, strict: bool = False) -> HandMotion:
     if ext == ".mcap":
         from glove_io.recording.mcap_io import read_recording
 
-        motion = read_recording(path, strict=strict).motion
+        if hand is None:
+            _refuse_two_hands(path)
+        motion = read_recording(path, strict=strict, hand=hand, all_hands=False).motion
     elif ext == ".csv":
         from glove_io.recording.csv_io import read_csv
 
@@ -50,7 +54,32 @@ def load_motion(path: str | os.PathLike, *, strict: bool = False) -> HandMotion:
         motion = read_hand_bvh(path)
     if len(motion) == 0:
         raise BadRecording(f"{path}: the recording holds no frames")
+    if hand is not None and ext != ".mcap":  # the MCAP reader checks the side itself
+        _check_side(path, motion.left_hand, hand)
     return motion
+
+
+def recording_hands(path: str | os.PathLike) -> list[str]:
+    """The hands a two-hand MCAP recording holds (["left", "right"]); [] for any other file."""
+    path = Path(path)
+    if path.suffix.lower() != ".mcap" or not path.is_file():
+        return []
+    from glove_io.recording.mcap_io import peek_hands
+
+    return list(peek_hands(path))
+
+
+def _refuse_two_hands(path: Path) -> None:
+    hands = recording_hands(path)
+    if len(hands) > 1:
+        raise BadRecording(f"{path}: holds two hands ({', '.join(hands)}); "
+                           "choose one (--hand left|right, or ?hand= on a replay:// URL)")
+
+
+def _check_side(path: Path, left_hand: bool, hand: str) -> None:
+    side = "left" if left_hand else "right"
+    if hand != side:
+        raise BadRecording(f"{path}: holds only the {side} hand, not the {hand}")
 
 
 @dataclass
@@ -84,11 +113,14 @@ class MotionSource:
     grow with the file); CSV and BVH are read whole, then handed on in chunks. ``meta`` is
     :func:`load_motion`'s, complete once :meth:`chunks` is exhausted; ``left_hand`` once it started."""
 
-    def __init__(self, path: str | os.PathLike, *, strict: bool = False, chunk_frames: int = 4096) -> None:
+    def __init__(self, path: str | os.PathLike, *, strict: bool = False, chunk_frames: int = 4096,
+                 hand: str | None = None) -> None:
         self.path = Path(path)
         ext = _extension(self.path)
         if not self.path.is_file():
             raise BadRecording(f"{self.path}: no such file")
+        if ext == ".mcap" and hand is None:
+            _refuse_two_hands(self.path)
         self.chunk_frames = chunk_frames
         self.left_hand = False
         self.frames = 0
@@ -98,7 +130,7 @@ class MotionSource:
         if ext == ".mcap":
             from glove_io.recording.mcap_io import RecordingReader
 
-            self._reader = RecordingReader(self.path, strict=strict, chunk_frames=chunk_frames)
+            self._reader = RecordingReader(self.path, strict=strict, chunk_frames=chunk_frames, hand=hand)
         elif ext == ".csv":
             from glove_io.recording.csv_io import read_csv
 
@@ -107,6 +139,8 @@ class MotionSource:
             from glove_io.recording.hand_bvh import read_hand_bvh
 
             self._motion = read_hand_bvh(self.path)
+        if self._motion is not None and hand is not None and len(self._motion):
+            _check_side(self.path, self._motion.left_hand, hand)
 
     @property
     def meta(self) -> dict:
@@ -144,34 +178,53 @@ class MotionSink:
     """Writes a motion chunk by chunk, by extension: MCAP (raw frames channel, a chunk every 0.25 s of
     the recording, so a half-copied file is read up to its last chunk) and CSV as the frames come;
     BVH (a uniform grid, its frame count in the header) when closed. ``meta`` (MCAP user metadata)
-    is written at the start and again, complete, at :meth:`close`; :meth:`abort` removes the file."""
+    is written at the start and again, complete, at :meth:`close`; :meth:`abort` removes the file.
+    ``hands`` (hand -> device URL, MCAP only) makes a two-hand recording: each :meth:`write` names its
+    ``hand``, one hand after the other or interleaved."""
 
-    def __init__(self, path: str | os.PathLike, meta: dict | None = None, left_hand: bool = False) -> None:
+    def __init__(self, path: str | os.PathLike, meta: dict | None = None, left_hand: bool = False,
+                 hands: dict[str, str] | None = None) -> None:
         self.path = Path(path)
         self.ext = _extension(self.path)
+        if hands and self.ext != ".mcap":
+            raise BadRecording(f"{self.path}: two hands go in one .mcap file, or one file per hand")
+        self.hands = dict(hands) if hands else None
         self.meta = dict(meta or {})
         self.left_hand = left_hand
         self.frames = 0
+        self._hand_frames: dict[str, int] = {}  # per hand ("" for one): frames, first time
+        self._hand_first: dict[str, float] = {}
+        self._last_hand: str | None = None
         self.first_time: float | None = None
         self.last_time: float | None = None
         self._writer = None
         self._parts: list[MotionChunk] = []  # BVH only
 
     def write(self, times: np.ndarray, angles: np.ndarray, seq: np.ndarray | None = None,
-              device_time_us: np.ndarray | None = None) -> None:
+              device_time_us: np.ndarray | None = None, hand: str | None = None) -> None:
         n = len(times)
         if n == 0:
             return
+        if (hand is not None) != bool(self.hands) or (hand is not None and hand not in self.hands):
+            held = ", ".join(self.hands) if self.hands else "one hand"
+            raise ValueError(f"{self.path}: frames of hand {hand!r}; the file holds {held}")
         times = np.asarray(times, dtype=np.float64)
         if self.first_time is None:
             self.first_time = float(times[0])
             self._open()
         if self.ext == ".mcap":
-            if device_time_us is None:  # whole microseconds from the first frame
-                device_time_us = np.round((times - self.first_time) * 1e6).astype(np.int64)
+            done = self._hand_frames.get(hand or "", 0)
+            first = self._hand_first.setdefault(hand or "", float(times[0]))
+            if device_time_us is None:  # whole microseconds from the (hand's) first frame
+                device_time_us = np.round((times - first) * 1e6).astype(np.int64)
             if seq is None:
-                seq = np.arange(self.frames, self.frames + n)
-            self._writer.write_frames(seq, device_time_us, times, angles, self.left_hand)
+                seq = np.arange(done, done + n)
+            if hand != self._last_hand and self._last_hand is not None:
+                self._writer.flush()  # the other hand's times start over: its chunk timer too
+            self._last_hand = hand
+            self._hand_frames[hand or ""] = done + n
+            self._writer.write_frames(seq, device_time_us, times, angles,
+                                      self.left_hand if hand is None else hand == "left")
         elif self.ext == ".csv":
             self._writer.write(times, angles)
         else:
@@ -186,7 +239,7 @@ class MotionSink:
             meta = {k: v for k, v in self.meta.items() if k not in _READ_ONLY_META}
             self._writer = RecordingWriter(self.path, str(self.meta.get("device_url", "")), meta,
                                            time_origin_s=self.first_time, host_time_base_s=0.0, epoch_ns=0,
-                                           flush_interval_s=0.25, recording_clock=True)
+                                           flush_interval_s=0.25, recording_clock=True, hands=self.hands)
         elif self.ext == ".csv":
             from glove_io.recording.csv_io import CsvWriter
 
@@ -236,10 +289,12 @@ def save_motion(path: str | os.PathLike, motion: HandMotion, block: int = 4096) 
     sink.close()
 
 
-def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False) -> MotionSummary:
+def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False,
+                   hand: str | None = None) -> MotionSummary:
     """Convert between .mcap, .csv and .bvh by extension, chunk by chunk (an MCAP input streams:
     memory does not grow with its length); returns what was written (``meta`` as
-    :func:`load_motion` gives it, so ``meta["truncated"]`` marks a recovered input).
+    :func:`load_motion` gives it, so ``meta["truncated"]`` marks a recovered input). A two-hand MCAP
+    needs ``hand`` (or :func:`convert_hands`).
 
     Whether ``dst`` may be written (not an existing file) is the caller's policy (the CLI's is
     ``emoglove.paths``); the one thing refused here is writing over the input itself."""
@@ -247,7 +302,7 @@ def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bo
     _extension(dst)  # fail before reading a large input
     if src.resolve() == dst.resolve():
         raise BadRecording(f"{dst}: the output would overwrite the input")
-    with MotionSource(src, strict=strict) as source:
+    with MotionSource(src, strict=strict, hand=hand) as source:
         sink = MotionSink(dst)
         try:
             for chunk in source.chunks():
@@ -260,3 +315,68 @@ def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bo
             raise
     summary.meta = source.meta
     return summary
+
+
+def hand_output_path(dst: str | os.PathLike, hand: str) -> Path:
+    """``out.csv`` -> ``out.left.csv``: where one hand of a two-hand conversion goes."""
+    dst = Path(dst)
+    return dst.with_name(f"{dst.stem}.{hand}{dst.suffix}")
+
+
+def convert_hands(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False,
+                  hand: str | None = None) -> dict[Path, MotionSummary]:
+    """Like :func:`convert_motion`, and a two-hand MCAP without ``hand`` becomes one file per hand
+    (``out.left.csv``, ``out.right.csv``), each streamed. Returns {path written: summary}."""
+    src, dst = Path(src), Path(dst)
+    _extension(dst)
+    hands = recording_hands(src) if hand is None else []
+    if len(hands) < 2:
+        return {dst: convert_motion(src, dst, strict=strict, hand=hand)}
+    out: dict[Path, MotionSummary] = {}
+    for side in hands:
+        target = hand_output_path(dst, side)
+        out[target] = convert_motion(src, target, strict=strict, hand=side)
+    return out
+
+
+def load_hands(path: str | os.PathLike, *, strict: bool = False) -> dict[str, HandMotion]:
+    """Every hand in a recording: {"left": ..., "right": ...} for a two-hand MCAP, else the one hand
+    under its side."""
+    hands = recording_hands(path)
+    if len(hands) < 2:
+        motion = load_motion(path, strict=strict, hand=hands[0] if hands else None)
+        return {"left" if motion.left_hand else "right": motion}
+    return {h: load_motion(path, strict=strict, hand=h) for h in hands}
+
+
+def save_hands(path: str | os.PathLike, hands: dict[str, HandMotion], block: int = 4096) -> list[Path]:
+    """Write motions of two hands: one two-hand ``.mcap`` (per-hand topics), or
+    ``out.left.csv``/``out.right.csv`` (and ``.bvh``). One hand is written as :func:`save_motion` does.
+    Returns the files written."""
+    path = Path(path)
+    ext = _extension(path)
+    if len(hands) == 1:
+        save_motion(path, next(iter(hands.values())))
+        return [path]
+    if ext != ".mcap":
+        written = []
+        for hand, motion in hands.items():
+            written.append(hand_output_path(path, hand))
+            save_motion(written[-1], motion)
+        return written
+    if any(len(m) == 0 for m in hands.values()):
+        raise BadRecording(f"{path}: nothing to write (a hand without frames)")
+    first = next(iter(hands.values()))
+    urls = {h: str(m.meta.get("device_url", "")) for h, m in hands.items()}
+    sink = MotionSink(path, first.meta, hands=urls)
+    try:
+        for hand, m in hands.items():
+            for a in range(0, len(m), block):
+                b = min(a + block, len(m))
+                sink.write(m.times[a:b], m.angles[a:b], None if m.seq is None else m.seq[a:b],
+                           None if m.device_time_us is None else m.device_time_us[a:b], hand=hand)
+        sink.close()
+    except BaseException:
+        sink.abort()
+        raise
+    return [path]

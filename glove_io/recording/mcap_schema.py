@@ -40,6 +40,7 @@ RECORDING_METADATA = "emoglove.recording"
 SKELETON_METADATA = "emoglove.skeleton"
 DEVICE_STATS_METADATA = "emoglove.device_stats"
 USER_METADATA = "emoglove.user"
+CALIBRATION_METADATA = "emoglove.calibration"  # {"profile": JSON of the calibration profile}
 
 AXIS_CONVENTION = (
     "right-handed, mm; global frame at the elbow: +Z along the forearm towards the fingertips, "
@@ -68,6 +69,8 @@ FRAME_SCHEMA = {
         "left_hand": {"type": "boolean"},
         "angles": _ANGLES,
         "extras": {"type": "object", "description": "what the device sent besides the pose (battery, ...)"},
+        "raw_angles": {**_ANGLES, "description": "the glove's own readings before its calibration "
+                       "profile (metadata emoglove.calibration); present only for a calibrated device"},
     },
     "required": ["seq", "device_time_us", "host_time_s", "left_hand", "angles"],
 }
@@ -106,6 +109,20 @@ SCHEMAS = {
     SEGMENTS_TOPIC: (SEGMENT_SCHEMA_NAME, SEGMENT_SCHEMA),
     TRANSFERRED_TOPIC: (TRANSFERRED_SCHEMA_NAME, TRANSFERRED_SCHEMA),
 }
+
+# A recording of two hands has the same three channels once per hand, /hand/left/frames ...
+# /hand/right/transferred, in place of the single-hand ones (a one-hand file is unchanged).
+HANDS = ("left", "right")
+HANDS_METADATA = "emoglove.hands"  # hand -> device URL
+
+
+def hand_topic(hand: str, topic: str) -> str:
+    """The per-hand topic of one of :data:`TOPICS`: ``/hand/frames`` -> ``/hand/left/frames``."""
+    return topic.replace("/hand/", f"/hand/{hand}/", 1)
+
+
+#: per-hand topic -> (hand, the single-hand topic it stands for)
+HAND_TOPICS: dict[str, tuple[str, str]] = {hand_topic(h, t): (h, t) for h in HANDS for t in TOPICS}
 
 
 def app_version() -> str:

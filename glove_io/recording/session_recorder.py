@@ -76,13 +76,18 @@ class RecorderStatus:
 class SessionRecorder:
     """Raw frames, segments and transferred frames to one MCAP file, written on a thread of its own
     (see the module docstring). ``start()`` opens the file (BadInput if it cannot be written), the
-    ``write_*`` methods may be called from any thread, ``stop()`` drains and closes."""
+    ``write_*`` methods may be called from any thread, ``stop()`` drains and closes.
+
+    ``hands`` (hand -> device URL) records two hands, each on its own topics: frames and transferred
+    frames go by their ``left_hand``, segments by their ``hand`` (two sessions, or two device readers,
+    share one recorder)."""
 
     def __init__(self, path: str | os.PathLike, device_url: str = "", meta: dict | None = None, *,
                  flush_interval_s: float = 0.25, max_pending_frames: int = 60_000, block: bool = False,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, hands: dict[str, str] | None = None) -> None:
         self.path = Path(path)
         self.device_url = device_url
+        self.hands = dict(hands) if hands else None
         self.meta = dict(meta or {})
         self.flush_interval_s = flush_interval_s
         self.max_pending_frames = max_pending_frames
@@ -107,7 +112,8 @@ class SessionRecorder:
         if self._thread is not None:
             return self
         self._writer = RecordingWriter(self.path, self.device_url, self.meta,
-                                       flush_interval_s=self.flush_interval_s, clock=self._clock)
+                                       flush_interval_s=self.flush_interval_s, clock=self._clock,
+                                       hands=self.hands)
         self._started = time.monotonic()
         self._thread = threading.Thread(target=self._run, name="emoglove-recorder", daemon=True)
         self._thread.start()
