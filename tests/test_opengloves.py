@@ -23,6 +23,7 @@ from glove_io.errors import BadURL
 from glove_io.protocols.opengloves import (
     OpenGlovesDecoder,
     encode_force_feedback,
+    encode_glove_line,
     encode_haptic,
     pose_from_glove,
 )
@@ -310,7 +311,6 @@ def test_after_a_reconnect_a_line_cut_at_a_key_boundary_is_not_taken_as_a_whole_
 
 def test_the_simulated_glove_line_round_trips_through_the_curl_model():
     from glove_io.frame import Frame
-    from glove_io.protocols.opengloves import encode_glove_line
 
     rng = np.random.default_rng(5)
     decoder = OpenGlovesDecoder()
@@ -349,3 +349,21 @@ def test_serve_speaks_opengloves_on_a_pty():
     finally:
         proc.terminate()
         proc.wait(10)
+
+
+def test_served_noise_is_counted_line_for_line_and_split_lines_decode_whole():
+    """What `serve --protocol opengloves --noise` sends: every garbage and every cut line is one bad
+    line, a line split across writes is one good frame."""
+    from glove_io.serve import OpenGlovesNoise
+
+    with make_device("sim://?action=gripping&realtime=0&batch=400") as sim:
+        frames = sim.read()
+    noise = OpenGlovesNoise(seed=3)
+    decoder = OpenGlovesDecoder()
+    got = []
+    for i, frame in enumerate(frames):
+        for piece in noise(encode_glove_line(frame), i):
+            got += decoder.feed(piece)
+    assert noise.garbage_lines >= 20 and noise.cut_lines >= 15
+    assert decoder.errors == noise.garbage_lines + noise.cut_lines
+    assert len(got) == len(frames) - noise.cut_lines
