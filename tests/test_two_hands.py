@@ -158,3 +158,86 @@ def test_asking_a_one_hand_recording_for_the_other_hand_is_refused(tmp_path):
     result = _emoglove("convert", str(out), str(tmp_path / "l.csv"), "--hand", "left")
     assert result.returncode == 2 and "holds only the right hand, not the left" in result.stderr
     assert _emoglove("convert", str(out), str(tmp_path / "r.csv"), "--hand", "right").returncode == 0
+
+
+def test_sigterm_of_a_two_hand_run_drains_both_hands_into_one_readable_file(tmp_path):
+    """SIGTERM mid-session takes the drain path: both devices close, both pipelines close their open
+    gesture into the shared recording, then the file gets its summary and footer."""
+    import signal
+    import time
+
+    out = tmp_path / "both.mcap"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-m", "emoglove", "run", "--device", "sim://?hand=left",
+                             "--device", "sim://?action=pointing&seed=3", "--to", "angry", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:  # the stats lines start once both devices stream into the file
+            if line.lstrip().startswith("right:") and "recorded" in line:
+                break
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stderr
+    assert "done left:" in stdout and "done right:" in stdout
+    rec = read_recording(out, strict=True)  # complete: summary and footer written
+    assert set(rec.hands) == {"left", "right"}
+    for hand in ("left", "right"):
+        motion = rec.hands[hand].motion
+        assert len(motion) > 100 and motion.left_hand == (hand == "left")
+        assert all(s["hand"] == hand for s in rec.hands[hand].segments)
+
+
+def test_run_streams_one_hand_only(tmp_path):
+    result = _emoglove("run", "--device", "sim://?hand=left", "--device", "sim://", "--to", "angry",
+                       "--duration", "1", "--stream", "lsl://")
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "emoglove run: error: --stream takes one hand; stream a two-hand session one --device at a time"]
+
+
+def test_a_two_hand_file_streams_through_transfer_and_convert_one_hand_at_a_time(both, tmp_path):
+    from glove_io.recording.io import MotionSource, convert_hands
+    from realtime.offline import transfer_file
+
+    source = load_hands(both)
+    with MotionSource(both, hand="left", chunk_frames=64) as reader:
+        chunks = list(reader.chunks())
+    assert len(chunks) > 2 and reader.left_hand
+    np.testing.assert_allclose(np.concatenate([c.angles for c in chunks]), source["left"].angles)
+    written = convert_hands(both, tmp_path / "c.bvh")
+    assert sorted(p.name for p in written) == ["c.left.bvh", "c.right.bvh"]
+
+    summary = transfer_file(both, tmp_path / "t.csv", "angry")  # the shipped model, shared by both hands
+    for hand in ("left", "right"):
+        got = read_csv(tmp_path / f"t.{hand}.csv")
+        assert got.left_hand == (hand == "left")
+        assert abs(got.duration - source[hand].duration) < 0.5
+    assert {s["hand"] for s in summary.meta["segments"]} <= {"left", "right"}
+
+
+def test_calibrated_frames_keep_raw_angles_once(tmp_path):
+    """raw_angles has a field of its own and the profile a metadata record; neither is repeated in
+    the frame's extras, which keep the rest (battery)."""
+    import json
+
+    from glove_io.frame import Frame
+    from glove_io.recording import RecordingWriter
+
+    path = tmp_path / "cal.mcap"
+    with RecordingWriter(path, "sim://") as writer:
+        for i in range(3):
+            writer.write_frame(Frame(np.ones((27, 3)), i, i * 1000, 1.0 + i / 100, False,
+                                     extras={"raw_angles": np.full((27, 3), 2.0), "calibration": '{"v": 1}',
+                                             "battery": 0.5}))
+    with open(path, "rb") as fh:
+        payloads = [json.loads(m.data) for _, c, m in make_reader(fh).iter_messages()
+                    if c.topic == "/hand/frames"]
+    assert [p["extras"] for p in payloads] == [{"battery": 0.5}] * 3
+    rec = read_recording(path)
+    np.testing.assert_allclose(rec.motion.meta["raw_angles"], 2.0)
+    assert rec.metadata["emoglove.calibration"] == {"profile": '{"v": 1}'}
