@@ -35,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from glove_io.errors import BadInput
     from glove_io.labels import check_emotion, check_strength
     from glove_io.recording import MOTION_EXTENSIONS
+    from glove_io.recording.io import hand_output_path, recording_hands
     from realtime.offline import motion_files, transfer_file, transfer_folder
     from realtime.transfer import EmotionTransfer
 
@@ -49,6 +50,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         target = output_file(args.out, inputs=[source], overwrite=args.overwrite, suffixes=MOTION_EXTENSIONS,
                              default_name=source.name)
+        hands = recording_hands(source)
+        if len(hands) > 1 and target.suffix.lower() != ".mcap":  # one file per hand, each under the policy
+            for hand in hands:
+                output_file(hand_output_path(target, hand), inputs=[source], overwrite=args.overwrite,
+                            suffixes=MOTION_EXTENSIONS)
     model = EmotionTransfer(args.model)
     if source.is_dir():
         skipped = sorted(p.name for p in source.iterdir() if p.is_dir())
@@ -67,6 +73,12 @@ def run(args: argparse.Namespace) -> int:
         return 0
     out = transfer_file(source, target, args.emotion, args.strength, model)
     gestures = out.meta.get("segments", [])
+    if len(hands) > 1:  # each hand on its own
+        files = [target] if target.suffix.lower() == ".mcap" else [hand_output_path(target, h) for h in hands]
+        counts = ", ".join(f"{h} {sum(g.get('hand') == h for g in gestures)}" for h in hands)
+        print(f"{', '.join(map(str, files))}: {len(gestures)} gesture(s) ({counts}) re-performed as "
+              f"{args.emotion} (strength {args.strength:g}), {out.duration:.2f} s")
+        return 0
     print(f"{target}: {len(gestures)} gesture(s) re-performed as {args.emotion} "
           f"(strength {args.strength:g}), {out.duration:.2f} s")
     return 0
