@@ -327,8 +327,9 @@ def run_live_hands(device_urls: list[str], emotion: str, strength: float = 1.0,
                     session.wait_finished(timeout=10.0)
                 break
             if report is not None and now >= next_report:
-                for hand, snap in snaps.items():
-                    report(f"{hand:>5}: " + stats_line(now - t0, snap))
+                for hand, snap in snaps.items():  # the recording is shared: its count is both hands'
+                    report(f"{hand:>5}: " + stats_line(now - t0, snap).replace("| recorded ",
+                                                                              "| both hands recorded "))
                 next_report += interval_s
             time.sleep(0.05)
     except KeyboardInterrupt:  # off the main thread (no handler installed): the same path
