@@ -278,19 +278,26 @@ def run_live_hands(device_urls: list[str], emotion: str, strength: float = 1.0,
 
     transfer = transfer or EmotionTransfer(model_path, threads=LIVE_MODEL_THREADS)
     first = LiveSession(device_urls[0], model_path, emotion, strength, transfer=transfer)
-    first.prepare()  # the model first: BadModel before any file or device is opened
-    devices = open_hand_devices(device_urls)  # BadInput when both claim one hand
-    hands = [d.hand for d in devices]
-    for device in devices:
-        device.close()
-    urls = {hand: _with_hand(url, hand) for url, hand in zip(device_urls, hands, strict=True)}
-    sessions = {hand: first if i == 0 else LiveSession(urls[hand], model_path, emotion, strength,
-                                                        transfer=transfer)
-                for i, hand in enumerate(hands)}
-    for session in sessions.values():
-        session.prepare()
     signalled: list[str] = []
-    previous = _catch_stop_signals(signalled)
+    previous = _catch_stop_signals(signalled)  # from here on a stop signal takes the drain path
+    sessions: dict[str, LiveSession] = {}
+    try:
+        first.prepare()  # the model first: BadModel before any file or device is opened
+        devices = open_hand_devices(device_urls)  # BadInput when both claim one hand
+        hands = [d.hand for d in devices]
+        for device in devices:
+            device.close()
+        urls = {hand: _with_hand(url, hand) for url, hand in zip(device_urls, hands, strict=True)}
+        sessions = {hand: first if i == 0 else LiveSession(urls[hand], model_path, emotion, strength,
+                                                            transfer=transfer)
+                    for i, hand in enumerate(hands)}
+        for session in sessions.values():
+            session.prepare()
+    except BaseException:
+        for session in {id(s): s for s in [first, *sessions.values()]}.values():
+            session.stop()  # the pipeline threads started by prepare()
+        _restore_signals(previous)
+        raise
     recorder = None
     t0 = time.monotonic()
     stopped_by = ""
