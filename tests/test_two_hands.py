@@ -160,13 +160,10 @@ def test_asking_a_one_hand_recording_for_the_other_hand_is_refused(tmp_path):
     assert _emoglove("convert", str(out), str(tmp_path / "r.csv"), "--hand", "right").returncode == 0
 
 
-def test_sigterm_of_a_two_hand_run_drains_both_hands_into_one_readable_file(tmp_path):
-    """SIGTERM mid-session takes the drain path: both devices close, both pipelines close their open
-    gesture into the shared recording, then the file gets its summary and footer."""
-    import signal
+def _two_hand_run_stopped_by(sig, out):
+    """``run`` with two simulated gloves recording to ``out``, sent ``sig`` a second into streaming."""
     import time
 
-    out = tmp_path / "both.mcap"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "emoglove", "run", "--device", "sim://?hand=left",
                              "--device", "sim://?action=pointing&seed=3", "--to", "angry", "--out", str(out)],
@@ -177,12 +174,34 @@ def test_sigterm_of_a_two_hand_run_drains_both_hands_into_one_readable_file(tmp_
             if line.lstrip().startswith("right:") and "recorded" in line:
                 break
         time.sleep(1.0)
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(sig)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 0, stderr
+    return proc.returncode, stdout, stderr
+
+
+def test_sigkill_of_a_two_hand_run_leaves_both_hands_readable(tmp_path):
+    import signal
+
+    out = tmp_path / "both.mcap"
+    code, _, _ = _two_hand_run_stopped_by(signal.SIGKILL, out)
+    assert code == -signal.SIGKILL
+    rec = read_recording(out)  # no footer: recovered up to the last chunk on disk
+    assert rec.truncated and set(rec.hands) == {"left", "right"}
+    for hand in ("left", "right"):
+        assert len(rec.hands[hand].motion) > 50 and rec.hands[hand].motion.left_hand == (hand == "left")
+
+
+def test_sigterm_of_a_two_hand_run_drains_both_hands_into_one_readable_file(tmp_path):
+    """SIGTERM mid-session takes the drain path: both devices close, both pipelines close their open
+    gesture into the shared recording, then the file gets its summary and footer."""
+    import signal
+
+    out = tmp_path / "both.mcap"
+    code, stdout, stderr = _two_hand_run_stopped_by(signal.SIGTERM, out)
+    assert code == 0, stderr
     assert "done left:" in stdout and "done right:" in stdout
     rec = read_recording(out, strict=True)  # complete: summary and footer written
     assert set(rec.hands) == {"left", "right"}
