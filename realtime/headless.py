@@ -79,13 +79,29 @@ def replay_motion(motion: HandMotion, transfer, emotion: str = "angry", strength
     return ReplayResult(path, motion, gestures, pipe.stats(), wall, pipe.segmenter.config)
 
 
+def replay_hands(path: str | Path, transfer=None, emotion: str = "angry", strength: float = 1.0,
+                 segmenter: SegmenterConfig | None = None, model_path: str | Path | None = None,
+                 block: int = REPLAY_BLOCK) -> dict[str, ReplayResult]:
+    """Every hand of a recording replayed on its own ({"right": ...} or {"left": ..., "right": ...})."""
+    from glove_io.recording.io import load_hands
+
+    hands = load_hands(path)
+    if transfer is None:
+        from realtime.transfer import EmotionTransfer
+
+        transfer = EmotionTransfer(model_path, threads=LIVE_MODEL_THREADS)
+    return {hand: replay_motion(motion, transfer, emotion, strength, segmenter, block, str(path))
+            for hand, motion in hands.items()}
+
+
 def replay_recording(path: str | Path, transfer=None, emotion: str = "angry", strength: float = 1.0,
                      segmenter: SegmenterConfig | None = None, model_path: str | Path | None = None,
-                     block: int = REPLAY_BLOCK) -> ReplayResult:
-    """Replay a recording (.mcap/.csv/.bvh) through the pipeline as fast as possible."""
+                     block: int = REPLAY_BLOCK, hand: str | None = None) -> ReplayResult:
+    """Replay a recording (.mcap/.csv/.bvh) through the pipeline as fast as possible (``hand``: which
+    hand of a two-hand recording)."""
     from glove_io.recording import load_motion
 
-    motion = load_motion(path)
+    motion = load_motion(path, hand=hand)
     if transfer is None:
         from realtime.transfer import EmotionTransfer
 
@@ -243,3 +259,125 @@ def _catch_stop_signals(signalled: list[str]) -> dict:
 def _restore_signals(previous: dict) -> None:
     for sig, handler in previous.items():
         signal.signal(sig, handler)
+def run_live_hands(device_urls: list[str], emotion: str, strength: float = 1.0,
+                   out: str | Path | None = None, duration_s: float | None = None,
+                   model_path: str | Path | None = None, transfer=None,
+                   report: Callable[[str], None] | None = print, interval_s: float = 1.0,
+                   stop: Callable[[], bool] | None = None) -> dict[str, LiveRunResult]:
+    """Two gloves, one per hand: a live session per hand (sharing one warmed model), each segmenting
+    and transferring its own hand; with ``out``, both record into one two-hand MCAP through one
+    :class:`~glove_io.recording.session_recorder.SessionRecorder` (per-hand topics).
+
+    Ends as :func:`run_live` does (duration, both devices finished, ``stop()``, SIGINT/SIGTERM/SIGHUP),
+    by the same path: the devices are closed, each pipeline drains into the recording (its open gesture
+    closed, transferred and recorded), then the recording is closed with its summary and footer."""
+    from glove_io.devices.hands import open_hand_devices
+    from glove_io.recording.session_recorder import SessionRecorder
+    from realtime.session import LiveSession
+    from realtime.transfer import EmotionTransfer
+
+    transfer = transfer or EmotionTransfer(model_path, threads=LIVE_MODEL_THREADS)
+    first = LiveSession(device_urls[0], model_path, emotion, strength, transfer=transfer)
+    signalled: list[str] = []
+    previous = _catch_stop_signals(signalled)  # from here on a stop signal takes the drain path
+    sessions: dict[str, LiveSession] = {}
+    try:
+        first.prepare()  # the model first: BadModel before any file or device is opened
+        devices = open_hand_devices(device_urls)  # BadInput when both claim one hand
+        hands = [d.hand for d in devices]
+        for device in devices:
+            device.close()
+        urls = {hand: _with_hand(url, hand) for url, hand in zip(device_urls, hands, strict=True)}
+        sessions = {hand: first if i == 0 else LiveSession(urls[hand], model_path, emotion, strength,
+                                                            transfer=transfer)
+                    for i, hand in enumerate(hands)}
+        for session in sessions.values():
+            session.prepare()
+    except BaseException:
+        for session in {id(s): s for s in [first, *sessions.values()]}.values():
+            session.stop()  # the pipeline threads started by prepare()
+        _restore_signals(previous)
+        raise
+    recorder = None
+    t0 = time.monotonic()
+    stopped_by = ""
+    try:
+        if out is not None:  # before the devices, so their first frames are in the file
+            meta = {"emotion": emotion, "strength": float(strength), "segmenter": SegmenterConfig().as_dict()}
+            recorder = SessionRecorder(out, " | ".join(urls.values()), meta, hands=urls).start()
+            for session in sessions.values():
+                session.start_recording(out, recorder=recorder)
+        try:
+            for hand, session in sessions.items():
+                session.connect(urls[hand])
+        except DeviceOpenError:
+            if recorder is not None:
+                for session in sessions.values():
+                    session.finish_recording()
+                recorder.stop()
+                Path(out).unlink(missing_ok=True)  # nothing was recorded; leave no empty take behind
+                recorder = None
+            raise
+        next_report = t0 + interval_s
+        while True:
+            now = time.monotonic()
+            snaps = {hand: s.snapshot(traces=False) for hand, s in sessions.items()}
+            if signalled:
+                stopped_by = signalled[0]
+                break
+            if duration_s is not None and now - t0 >= duration_s:
+                stopped_by = "duration"
+                break
+            if all(snap.status == "finished" for snap in snaps.values()) or (stop is not None and stop()):
+                stopped_by = "stop" if stop is not None and stop() else "finished"
+                for session in sessions.values():
+                    session.wait_finished(timeout=10.0)
+                break
+            if report is not None and now >= next_report:
+                for hand, snap in snaps.items():  # the recording is shared: its count is both hands'
+                    report(f"{hand:>5}: " + stats_line(now - t0, snap).replace("| recorded ",
+                                                                              "| both hands recorded "))
+                next_report += interval_s
+            time.sleep(0.05)
+    except KeyboardInterrupt:  # off the main thread (no handler installed): the same path
+        stopped_by = "SIGINT"
+    finally:
+        log.info("stopping (%s)", stopped_by or "error")
+        for session in sessions.values():
+            session.stop()  # device closed, pipeline drained into the shared recording
+        status = None
+        if recorder is not None:
+            status = recorder.stop({hand: s.last_device_stats for hand, s in sessions.items()})
+        _restore_signals(previous)
+    elapsed = time.monotonic() - t0
+    results = {}
+    for hand, session in sessions.items():
+        snap = session.snapshot(traces=False)
+        p = snap.pipeline
+        any_gesture = bool(p and p.gestures_transferred + p.transfer_errors)
+        results[hand] = LiveRunResult(
+            elapsed, p.frames_in if p else 0, snap.gestures,
+            p.latency_ms_p50 if any_gesture else None, p.latency_ms_p99 if any_gesture else None,
+            p.frames_lost if p else 0, str(out) if out is not None else None, snap.status,
+            gestures_total=p.gestures if p else 0, transferred=p.gestures_transferred if p else 0,
+            transfer_errors=p.transfer_errors if p else 0,
+            frames_recorded=status.frames_written if status else 0,
+            recording_error=status.error if status else "", stopped_by=stopped_by,
+            extra={"hand": hand, "frames_dropped_by_recorder": status.frames_dropped if status else 0})
+    if report is not None:
+        for hand, r in results.items():
+            line = r.summary_line().replace("done:", f"done {hand}:", 1)
+            report(line.split(", recorded ")[0] if r.recording else line)
+        if status is not None:
+            report(f"recorded {status.frames_written} frames of both hands to {out}"
+                   + (f" ({status.frames_dropped} dropped: the disk did not keep up)"
+                      if status.frames_dropped else "")
+                   + (f"; recording error: {status.error}" if status.error else ""))
+    return results
+
+
+def _with_hand(url: str, hand: str) -> str:
+    """``url`` with ``hand=`` set, so the session's own device opens as the hand found here."""
+    base, _, query = url.partition("?")
+    params = [p for p in query.split("&") if p and not p.startswith("hand=")]
+    return f"{base}?{'&'.join([*params, f'hand={hand}'])}"

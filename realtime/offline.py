@@ -163,25 +163,77 @@ def transfer_file(in_path: str | Path, out_path: str | Path, emotion: str, stren
     """Transfer a recording (.mcap/.csv/.bvh) into ``out_path`` (by its extension), chunk by chunk: an
     MCAP input is read and an MCAP or CSV output written as the transfer goes, so memory does not grow
     with the file. A job that fails half-way removes its output. Returns what was written (``meta``
-    with the gestures' ``segments``)."""
-    from glove_io.recording.io import MotionSink, MotionSource
+    with the gestures' ``segments``).
+
+    Each hand of a two-hand recording is transferred on its own: into one two-hand ``.mcap``, or one
+    file per hand (``out.left.csv``, ``out.right.csv``); ``meta["segments"]`` then lists both hands'
+    gestures, each span naming its ``hand``."""
+    from glove_io.recording.io import MotionSink, recording_hands
 
     _check_strength(strength)
-    stream = TransferStream(emotion, strength, transfer)
-    with MotionSource(in_path) as reader:
+    hands = recording_hands(in_path)
+    if len(hands) < 2:
         sink = MotionSink(out_path)
         try:
-            for chunk in reader.chunks():
-                if sink.frames == 0:
-                    sink.meta, sink.left_hand = _kept_meta(reader.meta), reader.left_hand
-                for t, a in stream.push(chunk.times, chunk.angles):
-                    sink.write(t, a)
-            for t, a in stream.finish():
-                sink.write(t, a)
-            return sink.close(_output_meta(_kept_meta(reader.meta), stream, source))
+            stream = _transfer_into(sink, in_path, None, emotion, strength, transfer)
+            return sink.close(_output_meta(_kept_meta(sink.meta), stream, source))
         except BaseException:
             sink.abort()
             raise
+    if transfer is None:
+        from realtime.transfer import EmotionTransfer
+
+        transfer = EmotionTransfer()  # one warmed model for both hands
+    return _transfer_hands(in_path, Path(out_path), hands, emotion, strength, transfer, source)
+
+
+def _transfer_into(sink, in_path: str | Path, hand: str | None, emotion: str, strength: float,
+                   transfer) -> TransferStream:
+    """One hand of ``in_path`` transferred into ``sink`` as it is read (``hand`` of a two-hand file)."""
+    from glove_io.recording.io import MotionSource
+
+    stream = TransferStream(emotion, strength, transfer)
+    shared = bool(sink.hands)  # a two-hand sink: every write names its hand
+    with MotionSource(in_path, hand=hand) as reader:
+        for chunk in reader.chunks():
+            if sink.frames == 0:
+                sink.meta, sink.left_hand = _kept_meta(reader.meta), reader.left_hand
+            for t, a in stream.push(chunk.times, chunk.angles):
+                sink.write(t, a, hand=hand if shared else None)
+        for t, a in stream.finish():
+            sink.write(t, a, hand=hand if shared else None)
+    return stream
+
+
+def _transfer_hands(in_path: str | Path, out_path: Path, hands: list[str], emotion: str, strength: float,
+                    transfer, source: str) -> MotionSummary:
+    from glove_io.recording.io import MotionSink, MotionSummary, hand_output_path
+    from glove_io.recording.mcap_io import peek_hands
+
+    one_file = out_path.suffix.lower() == ".mcap"
+    urls = peek_hands(in_path)
+    sinks = ({h: MotionSink(out_path, hands={x: urls.get(x, "") for x in hands}) for h in hands[:1]}
+             if one_file else {h: MotionSink(hand_output_path(out_path, h)) for h in hands})
+    spans: list[dict] = []
+    streams: dict[str, TransferStream] = {}
+    try:
+        for hand in hands:
+            sink = sinks[hands[0]] if one_file else sinks[hand]
+            streams[hand] = _transfer_into(sink, in_path, hand, emotion, strength, transfer)
+            spans += [{**span, "hand": hand} for span in streams[hand].spans]
+        summaries = []
+        for hand, sink in sinks.items():
+            meta = _output_meta(_kept_meta(sink.meta), streams[hand], source)
+            meta.pop("hand", None)
+            if one_file:
+                meta["segments"] = spans
+            summaries.append(sink.close(meta))
+    except BaseException:
+        for sink in sinks.values():
+            sink.abort()
+        raise
+    meta = {**summaries[-1].meta, "segments": spans}
+    return MotionSummary(sum(s.frames for s in summaries), max(s.duration for s in summaries), meta)
 
 
 def _kept_meta(meta: dict) -> dict:

@@ -111,6 +111,7 @@ class LiveSession:
         self._summaries: list[dict] = []
         self._rec_lock = threading.Lock()  # starting/stopping a recording
         self._recorder: SessionRecorder | None = None  # cleared on the pipeline thread at stop
+        self._owns_recorder = True  # False for a recorder shared with the other hand's session
         self._last_recording: RecorderStatus | None = None
         self._observers: list[PipelineObserver] = []
         self._last_device_stats: dict | None = None  # the device's stats when it was disconnected
@@ -266,16 +267,24 @@ class LiveSession:
 
     # -- recording ----------------------------------------------------------------------------------
 
-    def start_recording(self, path: str | Path, **recorder_options) -> None:
+    def start_recording(self, path: str | Path, *, recorder: SessionRecorder | None = None,
+                        **recorder_options) -> None:
         """Record the device's frames as delivered, the gesture segments and the transferred output to
         an MCAP file (:class:`SessionRecorder`; BadInput if the file cannot be written). May be called
-        before :meth:`start`, so a session's first frame is in the file."""
+        before :meth:`start`, so a session's first frame is in the file.
+
+        ``recorder``: a started recorder this session shares with another (one per hand, the recorder
+        made with ``hands``); the session feeds it and drains into it, its owner stops it."""
         failed = self._recorder
         if failed is not None and failed.error:  # a recording that stopped on a write error: close it first
             self.finish_recording()
         with self._rec_lock:
             if self._recorder is not None:
                 raise BadInput(f"{path}: already recording to {self._recorder.path}")
+            if recorder is not None:
+                self._recorder, self._owns_recorder = recorder, False
+                return
+            self._owns_recorder = True
             meta = {"emotion": self._emotion, "strength": self._strength,
                     "segmenter": (self._segmenter_config or SegmenterConfig()).as_dict()}
             device = self.device
@@ -311,6 +320,8 @@ class LiveSession:
                 except Exception:
                     log.exception("draining the pipeline before closing %s failed", recorder.path)
             self._recorder = None
+            if not self._owns_recorder:  # a shared recorder: drained into, closed by its owner
+                return recorder.status()
             device = self.device
             stats = self._last_device_stats
             if device is not None:
@@ -321,6 +332,11 @@ class LiveSession:
             status = recorder.stop(stats)
             self._last_recording = status
             return status
+
+    @property
+    def last_device_stats(self) -> dict | None:
+        """The device's stats when it was last disconnected (None before)."""
+        return self._last_device_stats
 
     @property
     def recording_elapsed_s(self) -> float:
@@ -463,10 +479,12 @@ class LiveSession:
             return
         to_host = result.closed_host_s - result.closed_at_s  # input clock -> host clock
         seg = result.segment
-        recorder.write_segment({**seg.as_dict(), "start_s": seg.start_s + to_host,
-                                "end_s": seg.end_s + to_host, "emotion": result.emotion,
-                                "strength": result.strength, "latency_ms": result.latency_ms,
-                                "error": result.error})
+        segment = {**seg.as_dict(), "start_s": seg.start_s + to_host, "end_s": seg.end_s + to_host,
+                   "emotion": result.emotion, "strength": result.strength, "latency_ms": result.latency_ms,
+                   "error": result.error}
+        if recorder.hands:  # a two-hand recording files each segment under its hand
+            segment["hand"] = "left" if self._left_hand else "right"
+        recorder.write_segment(segment)
         out = result.output
         if out is None or result.play_start_s is None:
             return

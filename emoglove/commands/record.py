@@ -16,11 +16,13 @@ import threading
 
 from emoglove.paths import add_overwrite_argument, device_inputs, output_file
 from glove_io.argtypes import positive_float
+from glove_io.errors import BadInput
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--device", required=True, metavar="URL",
-                        help="device URL, e.g. sim://, replay://take.mcap?speed=1, serial:///dev/ttyUSB0")
+    parser.add_argument("--device", required=True, metavar="URL", action="append",
+                        help="device URL, e.g. sim://, replay://take.mcap?speed=1, serial:///dev/ttyUSB0; "
+                             "twice for two hands (add ?hand=left|right where the gloves do not say)")
     parser.add_argument("--out", required=True, metavar="FILE.mcap", help="the recording to write")
     parser.add_argument("--duration", type=positive_float, default=None, metavar="S",
                         help="stop after S seconds (default: until Ctrl-C)")
@@ -31,12 +33,16 @@ def run(args: argparse.Namespace) -> int:
     from glove_io.device import open_device
     from glove_io.recording.recorder import RecordProgress, record_device
 
-    args.out = str(output_file(args.out, inputs=device_inputs(args.device), overwrite=args.overwrite,
-                               suffixes=(".mcap",)))
+    if len(args.device) > 2:
+        raise BadInput(f"{len(args.device)} devices named; a recording takes at most two (one per hand)")
+    inputs = [p for url in args.device for p in device_inputs(url)]
+    args.out = str(output_file(args.out, inputs=inputs, overwrite=args.overwrite, suffixes=(".mcap",)))
+    if len(args.device) > 1:
+        return _record_two_hands(args)
+    args.device = args.device[0]
     device = open_device(args.device)  # DeviceOpenError -> exit 2 naming the device
     stop = threading.Event()
-    signals = [getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in signals}
+    previous = _catch_stop_signals(stop)
     show = _LiveLine() if sys.stderr.isatty() else _PlainLines()
     until = "Ctrl-C to stop" if args.duration is None else f"for {args.duration:g} s"
     print(f"recording {args.device} to {args.out} ({until})", file=sys.stderr, flush=True)
@@ -53,6 +59,40 @@ def run(args: argparse.Namespace) -> int:
         print(f"emoglove record: error: {final.error}", file=sys.stderr)
         return 1
     return 0
+
+
+def _record_two_hands(args: argparse.Namespace) -> int:
+    from glove_io.devices.hands import open_hand_devices
+    from glove_io.recording.two_hands import record_hands
+
+    devices = open_hand_devices(args.device)  # BadInput: two devices claiming one hand, exit 2
+    stop = threading.Event()
+    previous = _catch_stop_signals(stop)
+    until = "Ctrl-C to stop" if args.duration is None else f"for {args.duration:g} s"
+    hands = ", ".join(f"{d.hand} {d.url}" for d in devices)
+    print(f"recording {hands} to {args.out} ({until})", file=sys.stderr, flush=True)
+    try:
+        final = record_hands(devices, args.out, duration_s=args.duration, stop=stop)
+    finally:
+        for device in devices:
+            device.close()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    print(f"wrote {final.path} ({final.file_bytes / 1e6:.2f} MB), two hands ({final.stopped_by})"
+          + (f"; {final.frames_dropped} frames not recorded (the disk did not keep up)"
+             if final.frames_dropped else ""))
+    for hand, n in final.frames.items():
+        s = final.stats[hand]
+        print(f"  {hand}: {n} frames, dropped {s.dropped}, errors {s.errors}, reconnects {s.reconnects}")
+    for error in final.errors:
+        print(f"emoglove record: error: {error}", file=sys.stderr)
+    return 1 if final.errors else 0
+
+
+def _catch_stop_signals(stop: threading.Event) -> dict:
+    """SIGINT, SIGTERM and SIGHUP stop the recording cleanly; returns the previous handlers."""
+    signals = [getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    return {sig: signal.signal(sig, lambda *_: stop.set()) for sig in signals}
 
 
 def _status(p) -> str:

@@ -67,8 +67,11 @@ class RecordingWriter:
         epoch_ns: int | None = None,
         clock: Callable[[], float] = time.monotonic,
         recording_clock: bool = False,
+        hands: dict[str, str] | None = None,
     ) -> None:
         self.path = Path(path)
+        # two hands: hand -> device URL; every message goes to its hand's channels
+        self.hands = dict(hands) if hands else None
         # what the flush timer reads (a test can drive it); an offline writer (``recording_clock``) ends
         # a chunk every flush_interval_s of the recording's own time and fsyncs only at close
         self._clock = (lambda: self._last_host_s or 0.0) if recording_clock else clock
@@ -82,6 +85,7 @@ class RecordingWriter:
         self._first_host_s: float | None = None
         self._last_host_s: float | None = None
         self._device_stats: dict | None = None
+        self._calibration_written = False
         self._closed = False
         self._epoch_ns = time.time_ns() if epoch_ns is None else int(epoch_ns)
         self._host_base_s = time.monotonic() if host_time_base_s is None else float(host_time_base_s)
@@ -93,11 +97,14 @@ class RecordingWriter:
         self._writer = Writer(self._file, chunk_size=4 << 20, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library=f"emoglove {ms.app_version()}")
         self._channels: dict[str, int] = {}
+        if self.hands is not None and not set(self.hands) <= set(ms.HANDS):
+            raise ValueError(f"hands {sorted(self.hands)}: expected {' and/or '.join(ms.HANDS)}")
         for topic, (schema_name, schema) in ms.SCHEMAS.items():
             schema_id = self._writer.register_schema(
                 schema_name, "jsonschema", json.dumps(schema).encode()
             )
-            self._channels[topic] = self._writer.register_channel(topic, "json", schema_id)
+            for name in ([ms.hand_topic(h, topic) for h in self.hands] if self.hands else [topic]):
+                self._channels[name] = self._writer.register_channel(name, "json", schema_id)
         # An explicit epoch (a converted file) has no wall-clock start to report.
         started = "" if epoch_ns is not None else _dt.datetime.fromtimestamp(
             self._epoch_ns / 1e9, _dt.UTC).isoformat()
@@ -107,6 +114,8 @@ class RecordingWriter:
         self._writer.add_metadata(ms.SKELETON_METADATA, ms.skeleton_metadata())
         if meta:
             self._writer.add_metadata(ms.USER_METADATA, ms.to_metadata_values(meta))
+        if self.hands:
+            self._writer.add_metadata(ms.HANDS_METADATA, {h: str(u) for h, u in self.hands.items()})
         self._pending = 0
         self._last_flush = self._clock()
         self._sync()
@@ -125,9 +134,19 @@ class RecordingWriter:
             "left_hand": bool(frame.left_hand),
             "angles": _angles_list(frame.angles),
         }
-        if frame.extras:  # what the device sent besides the pose (battery, gestures, ...)
-            payload["extras"] = frame.extras
-        self._add(ms.FRAMES_TOPIC, host, payload, int(frame.seq))
+        extras = frame.extras
+        raw = extras.get("raw_angles")  # a calibrated device keeps the glove's own readings
+        if raw is not None:
+            payload["raw_angles"] = _angles_list(raw)
+            if not self._calibration_written and extras.get("calibration") is not None:
+                self._writer.add_metadata(ms.CALIBRATION_METADATA,
+                                          ms.to_metadata_values({"profile": extras["calibration"]}))
+                self._calibration_written = True
+        if extras:  # what the device sent besides the pose (battery, gestures, ...)
+            rest = {k: v for k, v in extras.items() if k not in _FRAME_FIELDS}
+            if rest:
+                payload["extras"] = rest
+        self._add(self._topic(ms.FRAMES_TOPIC, frame.left_hand), host, payload, int(frame.seq))
         self.frames_written += 1
 
     def write_segment(self, segment: dict) -> None:
@@ -135,7 +154,10 @@ class RecordingWriter:
         missing = [k for k in ("index", "start_s", "end_s") if k not in segment]
         if missing:
             raise ValueError(f"segment without {', '.join(missing)}: {segment!r}")
-        self._add(ms.SEGMENTS_TOPIC, float(segment["end_s"]), segment, int(segment["index"]))
+        if self.hands and segment.get("hand") not in self.hands:
+            raise ValueError(f"a two-hand recording needs each segment's hand: {segment!r}")
+        topic = self._topic(ms.SEGMENTS_TOPIC, segment.get("hand") == "left")
+        self._add(topic, float(segment["end_s"]), segment, int(segment["index"]))
         self.segments_written += 1
 
     def write_transferred(self, frame: Frame, gesture_index: int, emotion: str, strength: float) -> None:
@@ -149,7 +171,8 @@ class RecordingWriter:
             "left_hand": bool(frame.left_hand),
             "angles": _angles_list(frame.angles),
         }
-        self._add(ms.TRANSFERRED_TOPIC, float(frame.host_time_s), payload, int(frame.seq))
+        self._add(self._topic(ms.TRANSFERRED_TOPIC, frame.left_hand), float(frame.host_time_s), payload,
+                  int(frame.seq))
         self.transferred_written += 1
 
     def write_frames(self, seq: np.ndarray, device_time_us: np.ndarray, host_time_s: np.ndarray,
@@ -162,7 +185,7 @@ class RecordingWriter:
         flat = np.asarray(angles, dtype=np.float64).reshape(n, N_CHANNELS)
         rows = format_rows([(flat, 4)], end=b"\n").split(b"\n")
         left = b"true" if left_hand else b"false"
-        channel = self._channels[ms.FRAMES_TOPIC]
+        channel = self._channels[self._topic(ms.FRAMES_TOPIC, left_hand)]
         for i, (sq, dev, host) in enumerate(zip(np.asarray(seq).tolist(), np.asarray(device_time_us).tolist(),
                                                 np.asarray(host_time_s, dtype=np.float64).tolist(),
                                                 strict=True)):
@@ -225,6 +248,15 @@ class RecordingWriter:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    def _topic(self, topic: str, left_hand: bool) -> str:
+        if self.hands is None:
+            return topic
+        hand = "left" if left_hand else "right"
+        if hand not in self.hands:
+            raise ValueError(f"{self.path}: a {hand}-hand message, but the recording holds "
+                             f"{', '.join(self.hands)}")
+        return ms.hand_topic(hand, topic)
+
     def _add(self, topic: str, host_time_s: float, payload: dict, sequence: int) -> None:
         data = json.dumps(payload, separators=(",", ":"), default=ms.jsonable).encode()
         self._add_bytes(self._channels[topic], host_time_s, data, sequence)
@@ -240,6 +272,10 @@ class RecordingWriter:
     def _sync(self) -> None:
         self._file.flush()
         os.fsync(self._file.fileno())
+
+
+#: extras a frame's payload carries in fields of their own (raw_angles) or as metadata (calibration)
+_FRAME_FIELDS = frozenset({"raw_angles", "calibration"})
 
 
 def _angles_list(angles: np.ndarray) -> list[float]:
@@ -268,6 +304,9 @@ class Recording:
     device_url: str = ""
     device_stats: dict = field(default_factory=dict)
     app_version: str = ""
+    #: a two-hand recording: "left"/"right" -> that hand's recording (``motion`` etc. above are the
+    #: right hand's); empty for a one-hand file
+    hands: dict[str, Recording] = field(default_factory=dict)
 
     @property
     def truncated(self) -> bool:
@@ -306,6 +345,7 @@ class FrameChunk:
     device_time_us: np.ndarray
     host_time_s: np.ndarray
     left_hand: bool
+    raw_angles: np.ndarray | None = None  # (n, 27, 3): a calibrated device's own readings, when all have them
 
     def __len__(self) -> int:
         return len(self.times)
@@ -319,12 +359,21 @@ class RecordingReader:
     ``recovery`` says how much was readable, and ``segments``, ``transferred`` (payload dicts) and
     ``metadata`` hold the rest of the file. Raises :class:`BadRecording` as :func:`read_recording` does
     (``strict``: at the end, for a damaged file; a caller writing as it reads removes its output).
+
+    A two-hand recording (per-hand topics) is read one hand at a time: ``hand`` ("left"/"right") picks
+    it, else the right hand (or the only one present) is read; ``hands`` lists the hands the file
+    holds. Asking a one-hand file for the other hand raises :class:`BadRecording`.
     """
 
     def __init__(self, path: str | os.PathLike, *, strict: bool = False,
-                 chunk_frames: int = CHUNK_FRAMES) -> None:
+                 chunk_frames: int = CHUNK_FRAMES, hand: str | None = None) -> None:
         self.path = Path(path)
         self.strict = strict
+        if hand is not None and hand not in ms.HANDS:
+            raise ValueError(f"hand {hand!r}: expected {' or '.join(ms.HANDS)}")
+        self.hand = hand  # asked for; after the channels are read, the hand being read (two-hand files)
+        self.hands: list[str] = []  # the hands of a two-hand file, in ms.HANDS order
+        self._hand_frames: dict[str, int] = {}  # hand -> its frames channel id
         self.chunk_frames = int(chunk_frames)
         try:
             self.file_bytes = self.path.stat().st_size
@@ -359,6 +408,8 @@ class RecordingReader:
 
     @property
     def device_url(self) -> str:
+        if self.hands and self.hand:
+            return self.metadata.get(ms.HANDS_METADATA, {}).get(self.hand, "")
         return self.recording_metadata.get("device_url", "")
 
     @property
@@ -377,6 +428,8 @@ class RecordingReader:
         for a recovered file, ``truncated``/``recovery``; ``time_repairs`` when stamps were repaired."""
         meta = {"source": str(self.path), "device_url": self.device_url}
         meta.update(_decode_values(self.metadata.get(ms.USER_METADATA, {})))
+        if self.hands and self.hand:
+            meta["hand"] = self.hand
         if self.timebase is not None and self.timebase.repaired:
             meta["time_repairs"] = self.timebase.repaired
         if self._done and self.truncated:
@@ -403,6 +456,8 @@ class RecordingReader:
             if isinstance(record, Message):
                 record = (record.channel_id, record.data)
             if type(record) is tuple:  # a message: (channel id, data)
+                if self._frames_channel is None and self._hand_frames:
+                    self._pick_hand()
                 if record[0] == self._frames_channel:
                     pending.append(record[1])
                     offsets.append(offset)
@@ -415,8 +470,20 @@ class RecordingReader:
                 self._take(record, offset)
         if pending:
             yield self._decode(pending, offsets)
+        if self._frames_channel is None and self._hand_frames:
+            self._pick_hand()
         self._done = True
         self._check_end()
+
+    def _pick_hand(self) -> None:
+        """A two-hand file: every channel is registered before the first message; read the hand asked
+        for, else the right one (or the only one)."""
+        self.hands = [h for h in ms.HANDS if h in self._hand_frames]
+        if self.hand is None:
+            self.hand = "right" if "right" in self.hands else self.hands[0]
+        if self.hand not in self._hand_frames:
+            raise BadRecording(f"{self.path}: holds no {self.hand} hand (it holds {', '.join(self.hands)})")
+        self._frames_channel = self._hand_frames[self.hand]
 
     def _records(self) -> Iterator[tuple[object, int]]:
         f = self._file
@@ -457,14 +524,18 @@ class RecordingReader:
             self.schemas[record.id] = record
         elif isinstance(record, Channel):
             self.channels[record.id] = record
-            if record.topic == ms.FRAMES_TOPIC:
+            hand, topic = ms.HAND_TOPICS.get(record.topic, ("", record.topic))
+            if topic == ms.FRAMES_TOPIC:
                 schema = self.schemas.get(record.schema_id)
                 if (record.message_encoding != "json" or schema is None
                         or schema.name != ms.FRAME_SCHEMA_NAME):
                     got = f"encoding {record.message_encoding!r}, schema {schema.name if schema else None!r}"
-                    raise BadRecording(f"{self.path}: not an emoglove recording: {ms.FRAMES_TOPIC} has "
+                    raise BadRecording(f"{self.path}: not an emoglove recording: {record.topic} has "
                                        f"{got}; expected json messages with schema {ms.FRAME_SCHEMA_NAME}")
-                self._frames_channel = record.id
+                if hand:
+                    self._hand_frames[hand] = record.id
+                else:
+                    self._frames_channel = record.id
         elif isinstance(record, Metadata):
             self.metadata[record.name] = dict(record.metadata)
         elif isinstance(record, Footer):
@@ -472,12 +543,15 @@ class RecordingReader:
 
     def _take_message(self, channel_id: int, data: bytes, offset: int) -> None:
         channel = self.channels.get(channel_id)
-        if channel is None or channel.topic not in ms.TOPICS:
-            return  # a foreign topic in our file: ignored
+        if channel is None:
+            return
+        hand, topic = ms.HAND_TOPICS.get(channel.topic, ("", channel.topic))
+        if topic not in ms.TOPICS or (hand and hand != self.hand):
+            return  # a foreign topic in our file, or the other hand's: ignored
         payload = _json_object(self.path, data, channel.topic, offset)
-        if channel.topic == ms.SEGMENTS_TOPIC:
+        if topic == ms.SEGMENTS_TOPIC:
             self.segments.append(payload)
-        elif channel.topic == ms.TRANSFERRED_TOPIC:
+        elif topic == ms.TRANSFERRED_TOPIC:
             self.transferred.append(_checked_frame(self.path, payload, offset, channel.topic))
 
     def _decode(self, payloads: list[bytes], offsets: list[int]) -> FrameChunk:
@@ -487,6 +561,7 @@ class RecordingReader:
         host = np.empty(n, dtype=np.float64)
         angles = np.empty((n, N_CHANNELS), dtype=np.float64)
         texts, fast = [], []
+        raw: list = []  # the slow path's raw_angles, one per frame (None where absent)
         left = None
         for i, data in enumerate(payloads):
             m = _FRAME_JSON.fullmatch(data)
@@ -507,6 +582,7 @@ class RecordingReader:
                 raise BadRecording(f"{self.path}: a {ms.FRAMES_TOPIC} message in the chunk at byte "
                                    f"{offsets[i]} has non-numeric fields ({_short(exc)})") from None
             angles[i] = frame["angles"]
+            raw.append(frame.get("raw_angles"))
             if left is None:
                 left = bool(frame.get("left_hand", False))
         if fast:
@@ -521,6 +597,9 @@ class RecordingReader:
                                    f"{offsets[fast[0]]} has non-numeric angles")
             angles[fast] = values.reshape(len(fast), N_CHANNELS)
         if self.timebase is None:
+            side = "left" if left else "right"
+            if self.hand is not None and not self.hands and self.hand != side:
+                raise BadRecording(f"{self.path}: holds only the {side} hand, not the {self.hand}")
             self.left_hand = bool(left)
             self.first_host_s = float(host[0])
             self.timebase = TimeBase(origin_s=self.time_origin_s,
@@ -530,11 +609,12 @@ class RecordingReader:
             self._first_time = float(times[0])
         self._last_time = float(times[-1])
         self.frames_read += n
-        return FrameChunk(times, angles.reshape(n, N_JOINTS, 3), seq, dev, host, self.left_hand)
+        return FrameChunk(times, angles.reshape(n, N_JOINTS, 3), seq, dev, host, self.left_hand,
+                          _raw_angles(raw, n))
 
     def _check_end(self) -> None:
         topics = {c.topic for c in self.channels.values()}
-        if ms.FRAMES_TOPIC not in topics:
+        if self._frames_channel is None:
             if not self.recovery.complete:
                 raise BadRecording(f"{self.path}: {self.recovery.fault}; no complete chunk of frames "
                                    "before it, nothing to recover")
@@ -555,6 +635,17 @@ class RecordingReader:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _raw_angles(raw: list, n: int) -> np.ndarray | None:
+    """A calibrated device's own readings for a whole chunk (every frame has them), else None; damaged
+    ones are left out (the calibrated angles are what the session used)."""
+    if len(raw) != n or any(r is None for r in raw):
+        return None
+    try:
+        return np.array(raw, dtype=np.float64).reshape(n, N_JOINTS, 3)
+    except (TypeError, ValueError):
+        return None
 
 
 _RECORD_HEAD = struct.Struct("<BQ")
@@ -597,14 +688,38 @@ def _host_stamped(device_url: str) -> bool:
     return url.startswith("senso") or "protocol=senso" in url
 
 
-def read_recording(path: str | os.PathLike, *, strict: bool = False) -> Recording:
+def read_recording(path: str | os.PathLike, *, strict: bool = False, hand: str | None = None,
+                   all_hands: bool = True) -> Recording:
     """Read an emoglove MCAP recording, recovering a truncated one up to its last complete chunk.
 
     The whole recording in memory (:class:`RecordingReader` streams it). Raises :class:`BadRecording`
     for a file that is not MCAP, an MCAP file that is not an emoglove recording, a damaged file with no
-    frames left to recover, or (``strict``) any damaged file.
+    frames left to recover, or (``strict``) any damaged file. A two-hand file gives the ``hand`` asked
+    for (else the right one) with ``hands`` holding each hand's recording (unless not ``all_hands``),
+    every hand read on its own.
     """
-    with RecordingReader(path, strict=strict) as reader:
+    recording, hands = _read_one(path, strict, hand)
+    if hands and all_hands:
+        recording.hands = {h: recording if h == recording.motion.meta.get("hand")
+                           else _read_one(path, strict, h)[0] for h in hands}
+    return recording
+
+
+def peek_hands(path: str | os.PathLike) -> dict[str, str]:
+    """The hands of a two-hand recording, hand -> device URL (its channels and metadata, read up to the
+    first message); {} for a one-hand file. Raises :class:`BadRecording` as :class:`RecordingReader`
+    does for what is not MCAP."""
+    with RecordingReader(path) as reader:
+        for record, offset in reader._records():
+            if isinstance(record, (tuple, Message)):
+                break
+            reader._take(record, offset)
+        urls = reader.metadata.get(ms.HANDS_METADATA, {})
+        return {h: urls.get(h, "") for h in ms.HANDS if h in reader._hand_frames}
+
+
+def _read_one(path: str | os.PathLike, strict: bool, hand: str | None) -> tuple[Recording, list[str]]:
+    with RecordingReader(path, strict=strict, hand=hand) as reader:
         chunks = list(reader.chunks())
         path = reader.path
         if chunks:
@@ -612,6 +727,8 @@ def read_recording(path: str | os.PathLike, *, strict: bool = False) -> Recordin
                                 np.concatenate([c.angles for c in chunks]), reader.left_hand,
                                 np.concatenate([c.seq for c in chunks]),
                                 np.concatenate([c.device_time_us for c in chunks]), {})
+            if all(c.raw_angles is not None for c in chunks):  # a calibrated device's own readings
+                motion.meta["raw_angles"] = np.concatenate([c.raw_angles for c in chunks])
         else:
             motion = HandMotion(np.zeros(0), np.zeros((0, N_JOINTS, 3)))
         del chunks
@@ -627,7 +744,7 @@ def read_recording(path: str | os.PathLike, *, strict: bool = False) -> Recordin
             device_url=reader.device_url,
             device_stats=_decode_values(reader.metadata.get(ms.DEVICE_STATS_METADATA, {})),
             app_version=reader.recording_metadata.get("app_version", ""),
-        )
+        ), list(reader.hands)
 
 
 def _json_object(path: Path, data: bytes, topic: str, offset: int) -> dict:
