@@ -219,6 +219,29 @@ def _split_like(a: np.ndarray, f: int, g: int, mask: np.ndarray, parity: float) 
     a[f, mask, 0], a[f, mask, 2] = ref[:, 0] + r / 2.0, ref[:, 2] + k * r / 2.0
 
 
+def _canonical(a: np.ndarray) -> np.ndarray:
+    """One triple per rotation: middle angle in [-90, 90], outer angles in [-180, 180)."""
+    a = _wrap(a)
+    beyond = np.abs(a[..., 1]) > 90.0
+    a[beyond] = _wrap(_other_branch(a[beyond]))
+    return a
+
+
+def _next_frame(given: np.ndarray, prev: np.ndarray, parity: float) -> np.ndarray:
+    """:func:`continuous_euler` of one frame (N, 3) after ``prev`` (N, 3), without the sequence machinery."""
+    a = _canonical(given.copy())
+    locked = np.abs(a[:, 1]) > 90.0 - GIMBAL_LOCK_TOLERANCE_DEG
+    if locked.any():
+        pair = np.stack([_canonical(prev.copy()), a])
+        _split_like(pair, 1, 0, locked, parity)
+        a = pair[1]
+    candidates = np.stack([a, _other_branch(a)])
+    candidates = candidates + 360.0 * np.round((prev - candidates) / 360.0)
+    pick = _distance2(candidates[1], prev) < _distance2(candidates[0], prev)
+    out = np.where(pick[:, None], candidates[1], candidates[0])
+    return np.where(np.abs(out - given) < 1e-9, given, out)
+
+
 def continuous_euler(angles_deg: np.ndarray, order: str, previous: np.ndarray | None = None) -> np.ndarray:
     """Euler triples along time (axis 0), each replaced by the equivalent triple nearest the one before.
 
@@ -245,13 +268,11 @@ def continuous_euler(angles_deg: np.ndarray, order: str, previous: np.ndarray | 
     given = a.reshape(len(a), -1, 3)
     prev = given[0] if previous is None else np.broadcast_to(
         np.asarray(previous, np.float64), shape[1:]).reshape(-1, 3)
-    a = np.concatenate([prev[None], given])  # the reference goes first, as frame -1
-    # one canonical triple per rotation: middle in [-90, 90], outer angles in [-180, 180)
-    a = _wrap(a)
-    beyond = np.abs(a[..., 1]) > 90.0
-    a[beyond] = _wrap(_other_branch(a[beyond]))
-    # gimbal lock: split the outer angles nearest the frame before (frames in order: that one is settled)
     parity = 1.0 if ("XYZ".index(order[1]) - "XYZ".index(order[0])) % 3 == 1 else -1.0
+    if len(given) == 1:  # one frame: kept as it is, or (a stream's next frame) the same choice, directly
+        return a if previous is None else _next_frame(given[0], prev, parity).reshape(shape)
+    a = _canonical(np.concatenate([prev[None], given]))  # the reference goes first, as frame -1
+    # gimbal lock: split the outer angles nearest the frame before (frames in order: that one is settled)
     locked = np.abs(a[..., 1]) > 90.0 - GIMBAL_LOCK_TOLERANCE_DEG
     locked[0] = False
     if previous is None:  # nothing before a locked start: split it like the first frame after the lock

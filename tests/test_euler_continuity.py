@@ -232,3 +232,17 @@ def test_transfer_of_that_take_has_no_jumps(smplx_file, tmp_path, emotion):
     assert jumps <= 45.0, f"{emotion}: {jumps:.1f} deg between output frames"
     ratio = result.duration / source.duration  # synthetic truth: angry 0.62x, sad 1.43x
     assert (ratio > 1.2) if emotion == "sad" else (0.45 < ratio < 0.8), f"{emotion}: duration x{ratio:.2f}"
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.sampled_from(ORDERS), st.integers(0, 10_000))
+def test_a_stream_frame_by_frame_gives_the_sequence_result(order, seed):
+    """A decoder converts one packet at a time (``previous`` = its last output): same angles as a file."""
+    truth = _path(seed, 120)
+    truth[60, 1] = 90.0  # one frame exactly in gimbal lock
+    raw = bvh.matrix_to_euler(bvh.euler_to_matrix(truth, order), order)
+    whole = continuous_euler(raw, order)
+    stream = [whole[0]]
+    for f in range(1, len(raw)):
+        stream.append(continuous_euler(raw[f:f + 1], order, previous=stream[-1])[0])
+    np.testing.assert_allclose(np.array(stream), whole, atol=1e-9)

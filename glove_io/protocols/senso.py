@@ -193,11 +193,9 @@ def pose_from_position_data(data: dict, left_hand: bool,
     # one Euler conversion for forearm (elbow), palm relative to forearm (wrist) and thumb, continuous
     # with the previous packet unless that would be a jump
     rotations = np.stack([forearm, forearm.T @ palm, thumb_rot])[None]
-    euler = matrix_to_continuous_euler(rotations)[0]
-    if previous is not None:
-        following = matrix_to_continuous_euler(rotations, previous)[0]
-        if np.abs(following - previous).max() <= MAX_CONTINUOUS_STEP_DEG:
-            euler = following
+    euler = None if previous is None else matrix_to_continuous_euler(rotations, previous)[0]
+    if euler is None or np.abs(euler - previous).max() > MAX_CONTINUOUS_STEP_DEG:
+        euler = matrix_to_continuous_euler(rotations)[0]
     angles[_J["elbow"]], angles[_J["wrist"]] = euler[0], euler[1]
     for name, finger in zip(FINGER_ORDER, fingers, strict=True):
         if name == "thumb" and has_thumb_quat:
