@@ -55,6 +55,8 @@ POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 _MAX_INDENT = 32  # nesting levels indented when writing
+#: Frame times a motion file can mean (a megahertz to one frame an hour); others are refused.
+MIN_FRAME_TIME_S, MAX_FRAME_TIME_S = 1e-6, 3600.0
 
 
 @dataclass
@@ -439,7 +441,7 @@ def parse_bvh(text: str, name: str = "<string>") -> BvhMotion:
         ) from None
     try:
         frame_time = float(header["Frame Time:"][0])
-        if not (math.isfinite(frame_time) and frame_time > 0):
+        if not (math.isfinite(frame_time) and MIN_FRAME_TIME_S <= frame_time <= MAX_FRAME_TIME_S):
             raise ValueError
     except ValueError:
         raise BadRecording(

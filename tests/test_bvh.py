@@ -12,6 +12,8 @@ from pathlib import Path
 import bvhio
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from glove_io.bvh import (
@@ -294,3 +296,33 @@ def test_set_local_rotations_through_gimbal_lock_is_continuous(order: str) -> No
     # the truth itself, except at the lock frame, where only a sum of the outer angles is defined and
     # its split is taken from the frame before
     np.testing.assert_allclose(out.data.reshape(n, 2, 3), truth, atol=0.2)
+
+
+_FIXTURE_LINES = FIXTURE.read_text().splitlines()
+_NASTY = ["", "}", "{", "JOINT", "End Site", "OFFSET 1 2", "CHANNELS 3 Xrotation", "CHANNELS 9", "MOTION",
+          "Frames: -1", "Frames: 1e9", "Frame Time: 0", "Frame Time: 1e-300", "nan nan", "1e999", "ROOT",
+          "\x00\x01", "CHANNELS ٣ Xrotation Yrotation Zrotation", "Frames: 99999999999999999999"]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, len(_FIXTURE_LINES) - 1),
+                          st.sampled_from(["drop", "replace", "dup"]),
+                          st.sampled_from(_NASTY) | st.text(max_size=12)), max_size=4))
+def test_any_damaged_file_parses_or_names_its_line(edits) -> None:
+    """Lines of a good file dropped, duplicated or replaced: a motion or a one-line BadRecording."""
+    lines = list(_FIXTURE_LINES)
+    for index, how, text in edits:
+        index %= max(len(lines), 1)
+        if not lines:
+            break
+        if how == "drop":
+            del lines[index]
+        elif how == "dup":
+            lines.insert(index, lines[index])
+        else:
+            lines[index] = text
+    try:
+        parse_bvh("\n".join(lines) + "\n", "damaged.bvh")
+    except BadRecording as exc:
+        message = str(exc)
+        assert message.startswith("damaged.bvh line ") and "\n" not in message
