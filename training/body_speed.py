@@ -33,8 +33,10 @@ def clip_speed_eq6(images, p_min, span, n_joints: int):
     """Mean joint speed (file units/s) the images play at: key path length over Eq. 6 key durations.
 
     Positions from columns 0..J-1 (hips, then joints relative to it), durations per key interval from
-    the velocity columns, ``dt = (d . d) / (d . v)`` over all joints as
-    :func:`realtime.body.representation.durations_eq6` (clamped to 0.01..0.5 s, about its range).
+    the velocity columns, ``dt = (d . d) / (d . v)`` over all joints: the runtime's one estimator,
+    :func:`realtime.timing.durations_from_velocities` (as the body's
+    :func:`realtime.body.representation.durations_eq6` calls it), here differentiable and clamped to
+    0.01..0.5 s, about its range.
     """
     import torch
 

@@ -14,6 +14,11 @@ follows the target positions, joint by joint in file order (parents first):
   onto the target directions (Kabsch, least squares); a joint without any (head, hands, toes: zero End
   Sites) keeps the input's rotation.
 
+The rotations are written by :func:`glove_io.bvh.set_local_rotations`, whose channels are continuous
+along time (each frame the Euler solution and turn nearest the frame before, the first frame nearest
+the input's; :func:`glove_io.skeleton.continuous_euler`), so a limb swung through its channels' gimbal
+lock does not flip.
+
 The result reproduces the target positions up to the bone lengths: :func:`fit_skeleton` returns the
 BVH motion; its FK positions are the "skeleton-fit" positions reported with the output, and their
 distance to the raw target positions is the price of keeping the input's bone lengths.
