@@ -246,3 +246,20 @@ def test_a_stream_frame_by_frame_gives_the_sequence_result(order, seed):
     for f in range(1, len(raw)):
         stream.append(continuous_euler(raw[f:f + 1], order, previous=stream[-1])[0])
     np.testing.assert_allclose(np.array(stream), whole, atol=1e-9)
+
+
+def test_our_hierarchy_with_wrapped_numbers_reads_continuous(tmp_path):
+    """A file in our own layout from a writer that wraps every angle into [-180, 180): read back whole."""
+    from glove_io.motion import HandMotion
+    from glove_io.recording.hand_bvh import hand_bvh_motion
+
+    t = np.arange(90) / 30.0
+    angles = np.zeros((90, 27, 3))
+    angles[:, JOINT_INDEX["elbow"], 2] = np.linspace(100.0, 300.0, 90)  # forearm twist past 180
+    motion = hand_bvh_motion(HandMotion(t, angles))
+    motion.data[:] = (motion.data + 180.0) % 360.0 - 180.0  # what the other writer did
+    path = tmp_path / "wrapped.bvh"
+    bvh.write_bvh(path, motion)
+    back = read_hand_bvh(path)
+    assert np.abs(np.diff(back.angles, axis=0)).max() < 3.0
+    np.testing.assert_allclose(back.angles, angles, atol=1e-5)

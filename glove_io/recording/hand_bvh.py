@@ -38,6 +38,7 @@ from glove_io.skeleton import (
     N_JOINTS,
     PARENTS,
     REST_OFFSETS_MM,
+    continuous_angles,
     matrix_to_continuous_euler,
 )
 
@@ -106,13 +107,14 @@ def read_hand_bvh(path: str | os.PathLike) -> HandMotion:
 def hand_motion_from_bvh(source: bvh.BvhMotion, name: str = "<bvh>") -> HandMotion:
     times = np.arange(source.n_frames) * source.frame_time
     if _is_our_layout(source):
-        # Our own hierarchy: take the numbers as written (exact, also beyond +-90 degrees of flexion).
+        # Our own hierarchy: take the numbers as written (exact, also beyond +-90 degrees of flexion),
+        # only made continuous where a writer wrapped or flipped them from one frame to the next.
         left = bool(source.joints[JOINT_INDEX["thumb_metacarpal"]].offset[0] < 0)
         zxy = np.stack([source.data[:, source.rotation_columns(j)] for j in range(N_JOINTS)], axis=1)
         if left:
             zxy[:, :, [0, 2]] *= -1.0
         meta = {"source": name, "bvh_joints_matched": N_JOINTS, "bvh_side": "left" if left else "right"}
-        return HandMotion(times, zxy[:, :, [1, 2, 0]] + 0.0, left, meta=meta)
+        return HandMotion(times, continuous_angles(zxy[:, :, [1, 2, 0]] + 0.0), left, meta=meta)
     match, side = _match_joints(source, name)
     # their global rotations; our joint j's local rotation is relative to its nearest matched ancestor
     _, glob = bvh.forward_kinematics(source)
