@@ -12,6 +12,7 @@ here depends on the wall clock or on thread timing: the same input and model giv
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -159,11 +160,12 @@ def _blend_ends(t: np.ndarray, a: np.ndarray, start_pose: np.ndarray, end_pose: 
 
 
 def transfer_file(in_path: str | Path, out_path: str | Path, emotion: str, strength: float = 1.0,
-                  transfer=None, source: str = "neutral") -> MotionSummary:
+                  transfer=None, source: str = "neutral",
+                  progress: Callable[[float], None] | None = None) -> MotionSummary:
     """Transfer a recording (.mcap/.csv/.bvh) into ``out_path`` (by its extension), chunk by chunk: an
     MCAP input is read and an MCAP or CSV output written as the transfer goes, so memory does not grow
     with the file. A job that fails half-way removes its output. Returns what was written (``meta``
-    with the gestures' ``segments``)."""
+    with the gestures' ``segments``). ``progress`` is called with the fraction of the input read."""
     from glove_io.recording.io import MotionSink, MotionSource
 
     _check_strength(strength)
@@ -176,6 +178,8 @@ def transfer_file(in_path: str | Path, out_path: str | Path, emotion: str, stren
                     sink.meta, sink.left_hand = _kept_meta(reader.meta), reader.left_hand
                 for t, a in stream.push(chunk.times, chunk.angles):
                     sink.write(t, a)
+                if progress is not None:
+                    progress(reader.fraction_read)
             for t, a in stream.finish():
                 sink.write(t, a)
             return sink.close(_output_meta(_kept_meta(reader.meta), stream, source))

@@ -19,9 +19,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from emoglove.progress import file_progress
     from glove_io.recording.io import convert_motion
 
-    motion = convert_motion(args.input, args.output, strict=args.strict)
+    with file_progress("convert") as progress:
+        motion = convert_motion(args.input, args.output, strict=args.strict, progress=progress)
     if motion.meta.get("truncated"):
         print(f"emoglove convert: warning: {motion.meta['recovery']}", file=sys.stderr)
     print(f"wrote {args.output}: {len(motion)} frames, {motion.duration:.3f} s")

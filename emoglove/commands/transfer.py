@@ -49,7 +49,10 @@ def run(args: argparse.Namespace) -> int:
             raise BadInput(f"{len(failures)} of {total} files in {source} could not be transferred "
                            f"(first: {failures[0]})")
         return 0
-    out = transfer_file(source, target, args.emotion, args.strength, model)
+    from emoglove.progress import file_progress
+
+    with file_progress(f"transfer to {args.emotion}") as progress:
+        out = transfer_file(source, target, args.emotion, args.strength, model, progress=progress)
     gestures = out.meta.get("segments", [])
     print(f"{target}: {len(gestures)} gesture(s) re-performed as {args.emotion} "
           f"(strength {args.strength:g}), {out.duration:.2f} s")

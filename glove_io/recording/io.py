@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -111,6 +111,13 @@ class MotionSource:
     @property
     def meta(self) -> dict:
         return self._reader.motion_meta() if self._reader is not None else self._meta
+
+    @property
+    def fraction_read(self) -> float:
+        """How far reading has got (0..1), for progress bars."""
+        if self._reader is not None:
+            return self._reader.fraction_read
+        return self.frames / max(len(self._motion), 1)
 
     def chunks(self) -> Iterator[MotionChunk]:
         if self._reader is not None:
@@ -236,10 +243,12 @@ def save_motion(path: str | os.PathLike, motion: HandMotion, block: int = 4096) 
     sink.close()
 
 
-def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False) -> MotionSummary:
+def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False,
+                   progress: Callable[[float], None] | None = None) -> MotionSummary:
     """Convert between .mcap, .csv and .bvh by extension, chunk by chunk (an MCAP input streams:
     memory does not grow with its length); returns what was written (``meta`` as
-    :func:`load_motion` gives it, so ``meta["truncated"]`` marks a recovered input)."""
+    :func:`load_motion` gives it, so ``meta["truncated"]`` marks a recovered input). ``progress`` is
+    called with the fraction of the input read after every chunk."""
     src, dst = Path(src), Path(dst)
     _extension(dst)  # fail before reading a large input
     if src.resolve() == dst.resolve():
@@ -251,6 +260,8 @@ def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bo
                 if sink.frames == 0:
                     sink.meta, sink.left_hand = source.meta, source.left_hand
                 sink.write(chunk.times, chunk.angles, chunk.seq, chunk.device_time_us)
+                if progress is not None:
+                    progress(source.fraction_read)
             summary = sink.close(source.meta)
         except BaseException:
             sink.abort()

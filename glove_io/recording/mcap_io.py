@@ -346,6 +346,8 @@ class RecordingReader:
         self.first_host_s: float | None = None
         self.timebase: TimeBase | None = None
         self.left_hand = False
+        self._first_time = 0.0  # the first and last frame times handed on
+        self._last_time: float | None = None
         self._frames_channel: int | None = None
         self._footer = False
         self._done = False
@@ -370,6 +372,13 @@ class RecordingReader:
     def truncated(self) -> bool:
         return not self.recovery.complete
 
+    @property
+    def fraction_read(self) -> float:
+        """How far into the file reading has got (0..1), for progress bars."""
+        if self._file.closed or not self.file_bytes:
+            return 1.0
+        return min(1.0, self._file.tell() / self.file_bytes)
+
     def motion_meta(self) -> dict:
         """What :func:`load_motion` puts in ``meta``: source, device URL, the file's user metadata and,
         for a recovered file, ``truncated``/``recovery``; ``time_repairs`` when stamps were repaired."""
@@ -389,9 +398,6 @@ class RecordingReader:
         duration = 0.0 if self._last_time is None else self._last_time - self._first_time
         return (f"{self.path}: {r.fault}; recovered {self.frames_read} frames, {duration:.2f} s from the "
                 f"complete chunks (bytes 0-{r.valid_bytes} of {r.file_bytes})")
-
-    _first_time: float = 0.0
-    _last_time: float | None = None
 
     # -- reading ----------------------------------------------------------------------------------
     def chunks(self) -> Iterator[FrameChunk]:
