@@ -31,6 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from emoglove.progress import file_progress
     from glove_io.recording.io import MOTION_EXTENSIONS, convert_motion, hand_output_path, recording_hands
 
     hands = recording_hands(args.input) if args.hand is None else []
@@ -46,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
 
             motion = convert_transferred(args.input, out, strict=args.strict, hand=hand)
         else:
-            motion = convert_motion(args.input, out, strict=args.strict, hand=hand)
+            with file_progress("convert") as progress:
+                motion = convert_motion(args.input, out, strict=args.strict, hand=hand, progress=progress)
         if motion.meta.get("truncated"):
             print(f"emoglove convert: warning: {motion.meta['recovery']}", file=sys.stderr)
         side = f" ({hand} hand)" if len(targets) > 1 else ""

@@ -70,7 +70,10 @@ def run(args: argparse.Namespace) -> int:
             raise BadInput(f"{len(failures)} of {total} files in {source} could not be transferred "
                            f"(first: {failures[0]})")
         return 0
-    out = transfer_file(source, target, args.emotion, args.strength, model)
+    from emoglove.progress import file_progress
+
+    with file_progress(f"transfer to {args.emotion}") as progress:
+        out = transfer_file(source, target, args.emotion, args.strength, model, progress=progress)
     gestures = out.meta.get("segments", [])
     if len(hands) > 1:  # each hand on its own
         files = [target] if target.suffix.lower() == ".mcap" else [hand_output_path(target, h) for h in hands]
