@@ -40,12 +40,15 @@ def test_screenshot_shows_both_hands_and_the_plots(tmp_path):
     from PySide6.QtGui import QImage
 
     shot = tmp_path / "out.png"
-    env = {**os.environ, "XDG_CONFIG_HOME": str(tmp_path / "config")}  # fresh settings
+    env = {**os.environ, "XDG_CONFIG_HOME": str(tmp_path / "config"),  # fresh settings
+           "XDG_STATE_HOME": str(tmp_path / "state")}  # and the user's log folder
     command = [sys.executable, "-m", "emoglove", "gui", "--screenshot", str(shot), "--after", "3"]
     if shutil.which("xvfb-run"):  # as the acceptance command runs it: xvfb-run's default 1280x1024 screen
         command = ["xvfb-run", "-a", *command]
     done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
+    log = (tmp_path / "state" / "emoglove" / "emoglove-gui.log").read_text()
+    assert "connected to sim://" in log  # the GUI logs to the user's log folder
     rgb = image_rgb(QImage(str(shot)))
     height, width = rgb.shape[:2]
     assert width >= 800 and height >= 500
