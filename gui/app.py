@@ -293,8 +293,9 @@ class MainWindow(QMainWindow):
                 self._say(f"gesture {row + 1} has no transferred version to replay")
             else:
                 self._say(f"replaying gesture {row + 1} as {emotion}")
-                # the recorded input, drawn faintly over the replay to compare
-                self._ghost = (result.segment.motion, time.monotonic())
+                # the recorded input, drawn faintly over the replay to compare (none once it is too old)
+                recorded = result.recorded_input
+                self._ghost = (recorded, time.monotonic()) if recorded is not None else None
 
         self._pending.append((replay, done))
 

@@ -183,6 +183,21 @@ class GestureResult:
 
 
 @dataclass
+class Replay:
+    """A past gesture scheduled to play again: its result, the emotion and motion played, and its recorded
+    input (None when it is older than the pipeline's ``recent_input`` holds)."""
+
+    result: GestureResult
+    emotion: str
+    output: HandMotion
+    recorded_input: HandMotion | None
+
+    @property
+    def index(self) -> int:
+        return self.result.index
+
+
+@dataclass
 class PipelineStats:
     frames_in: int = 0
     frames_processed: int = 0
@@ -245,7 +260,8 @@ class Pipeline:
     def __init__(self, transfer: TransferModel, emotion: str = "angry", strength: float = 1.0,
                  segmenter: GestureSegmenter | SegmenterConfig | None = None, ring_capacity: int = 8192,
                  blend_s: float = 0.15, max_queued: int = 4, history: int = 100,
-                 output_capacity: int | None = None, played_first: bool = True) -> None:
+                 output_capacity: int | None = None, played_first: bool = True,
+                 input_history_frames: int = 36000) -> None:
         self.transfer = transfer
         self._emotion = check_emotion(emotion, tuple(transfer.emotions))
         self._strength = _check_strength(strength)
@@ -278,11 +294,10 @@ class Pipeline:
         self._last_arrival = 0.0
         self.on_gesture = None  # optional callback(GestureResult), called from the pipeline thread
         self.on_chunk = None  # optional callback(RingSlice) with every block of input frames consumed
-        self.keep_input = True  # kept for callers that set it: the history always holds each gesture's input
-        # ... within a budget: the newest gestures' input frames up to this many in all (39 MB of angles;
-        # every gesture of the history at 120 Hz, the last half minute of gestures at 2 kHz); older ones keep
-        # their times only
-        self.input_history_frames = 60_000
+        self.keep_input = False  # keep each gesture's input frames in the history (offline tools, tests)
+        # the input frames consumed, in preallocated storage (no allocation per gesture, so nothing for the
+        # allocator to fragment over a long session): what a replay draws beside the transferred gesture
+        self.recent_input = FrameRing(input_history_frames)
         self.played_first = played_first
         self.max_chunk = 1024  # frames handed to the segmenter at a time
 
@@ -470,6 +485,7 @@ class Pipeline:
             results.append(self._handle(seg, float(times[k]), float(host[k]), float(times[k])))
         output = self.player.render(times, angles)
         self.output.extend(times, output)
+        self.recent_input.extend(times, angles)
         self._processed += len(times)
         return results, output
 
@@ -503,8 +519,9 @@ class Pipeline:
                 log.exception("gesture %d: transferring the other emotions failed", seg.index)
         self._latencies.append(latency)
         self._end_to_ready.append(end_to_ready)
+        if not self.keep_input:
+            seg.motion = _timing_only(seg.motion)  # the history keeps outputs; inputs are in recent_input
         self.gestures.append(result)
-        self._trim_input_history()
         if self.on_gesture is not None:
             self._notify(self.on_gesture, result)
         for observer in list(self._observers):
@@ -513,15 +530,14 @@ class Pipeline:
                 self._notify(hook, result)
         return result
 
-    def _trim_input_history(self) -> None:
-        kept = 0
-        for g in reversed(self.gestures):
-            motion = g.segment.motion
-            if motion.angles.strides[0] == 0:  # already times only
-                continue
-            kept += len(motion)
-            if kept > self.input_history_frames:
-                g.segment.motion = _timing_only(motion)
+    def recorded_input(self, segment: Segment) -> HandMotion | None:
+        """The input frames of ``segment`` as they came in (from ``recent_input``), or None once they are
+        older than it holds (``input_history_frames``). On the owner thread."""
+        span = self.recent_input.between(segment.start_s, segment.end_s)
+        if len(span) < 2 or span.start == self.recent_input.oldest and span.times[0] > segment.start_s:
+            return None  # nothing held, or its beginning already overwritten
+        return HandMotion(span.times, span.angles, segment.motion.left_hand,
+                          meta={"gesture": segment.index, "recorded_input": True})
 
     def replay_gesture(self, index: int, emotion: str | None = None) -> bool:
         """Play a past gesture's transferred version again (in ``emotion``, default the current one);
@@ -531,14 +547,15 @@ class Pipeline:
         result = self.post(lambda: self.replay_now(index, emotion)).result(timeout=30.0)
         return result is not None
 
-    def replay_now(self, index: int, emotion: str | None = None) -> GestureResult | None:
-        """:meth:`replay_gesture` on the owner thread: the replayed gesture, or None."""
+    def replay_now(self, index: int, emotion: str | None = None) -> Replay | None:
+        """:meth:`replay_gesture` on the owner thread: what was replayed, or None."""
         emotion = check_emotion(emotion or self._emotion, tuple(self.transfer.emotions))
         for g in list(self.gestures):
             if g.index == index and emotion in g.outputs:
                 latest = self.input.latest()
-                self.player.schedule(g.outputs[emotion], latest[0] if latest else 0.0, index)
-                return g
+                output = g.outputs[emotion]  # decoded here, on the owner thread, if not yet
+                self.player.schedule(output, latest[0] if latest else 0.0, index)
+                return Replay(g, emotion, output, self.recorded_input(g.segment))
         return None
 
     def _notify(self, hook: Callable, *args) -> None:

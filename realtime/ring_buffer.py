@@ -126,6 +126,17 @@ class FrameRing:
             n = max(0, self._written - start)
             return self._copy(start, n if limit is None else min(n, limit), lost)
 
+    def between(self, start_s: float, end_s: float) -> RingSlice:
+        """Copies of the held frames with ``start_s <= time <= end_s`` (times non-decreasing, as a clock
+        gives them); empty when none. Only the times are scanned; only the span found is copied."""
+        with self._lock:
+            first = self.oldest
+            idx = (first + np.arange(self._written - first)) % self.capacity
+            times = self._times[idx]
+            a = int(np.searchsorted(times, start_s, side="left"))
+            b = int(np.searchsorted(times, end_s, side="right"))
+            return self._copy(first + a, max(0, b - a), 0)
+
     def latest(self) -> tuple[float, np.ndarray] | None:
         """The newest frame's time and a copy of its angles, or None when empty."""
         with self._lock:

@@ -233,9 +233,9 @@ class LiveSession:
 
     def replay_gesture(self, index: int, emotion: str | None = None) -> Future:
         """Play gesture ``index``'s transferred version again (``emotion``, default the current one), as a
-        command to the pipeline thread; never waits. The future gives the replayed
-        :class:`GestureResult` (its ``segment.motion`` is the recorded input), or None when the session
-        holds no such gesture."""
+        command to the pipeline thread; never waits. The future gives a :class:`realtime.pipeline.Replay`
+        (the gesture's result, the motion played, and its ``recorded_input`` as the device delivered it),
+        or None when the session holds no such gesture."""
         pipe = self.pipeline
         if pipe is None:
             done: Future = Future()

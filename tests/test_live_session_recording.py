@@ -292,15 +292,17 @@ def test_bad_model_at_start_is_bad_model_before_anything_is_opened(tmp_path):
     assert not out.exists()
 
 
-def test_the_history_keeps_each_gestures_recorded_input_within_its_budget():
+def test_a_replay_gives_the_gestures_recorded_input_while_it_is_held():
     motion = bumps((1.0, 1.0, 1.0), rest_s=1.5)
-    pipe = Pipeline(TableOneStandIn())
-    pipe.input_history_frames = 300  # about two of these gestures
+    pipe = Pipeline(TableOneStandIn(), input_history_frames=700)  # the last 5.8 s: two of the gestures
     results = pipe.run_motion(motion)
     assert len(results) == 3
-    for r in results[1:]:  # the newest: their input exactly as it came in
+    for r in results[1:]:
+        replay = pipe.replay_now(r.index, "happy")
         s = r.segment
-        np.testing.assert_array_equal(s.motion.angles, motion.angles[s.start_frame:s.end_frame + 1])
-    oldest = results[0].segment.motion
-    assert oldest.angles.strides[0] == 0 and len(oldest) == results[0].segment.end_frame - \
-        results[0].segment.start_frame + 1  # over the budget: its times only
+        assert replay.emotion == "happy" and replay.output is r.outputs["happy"]
+        frames = slice(s.start_frame, s.end_frame + 1)
+        np.testing.assert_array_equal(replay.recorded_input.angles, motion.angles[frames])
+        np.testing.assert_array_equal(replay.recorded_input.times, motion.times[frames])
+    assert pipe.replay_now(results[0].index).recorded_input is None  # older than the 700 frames held
+    assert pipe.replay_now(99) is None
