@@ -377,11 +377,11 @@ class MainWindow(QMainWindow):
                 self._say(f"gesture {row + 1} has no transferred version to replay")
             else:
                 self._say(f"replaying gesture {row + 1} as {emotion}")
-                # the recorded input, drawn faintly over the replay to compare
-                self._ghost = (result.segment.motion, time.monotonic())
-                played = result.outputs.get(emotion) if hasattr(result, "outputs") else None
-                length = played.duration if played is not None else result.segment.motion.duration
-                self._replaying = (emotion, time.monotonic() + length + 0.5)  # drawn in its colour
+                # the recorded input, drawn faintly over the replay to compare (none once it is too old)
+                recorded = result.recorded_input
+                self._ghost = (recorded, time.monotonic()) if recorded is not None else None
+                # drawn in its emotion's colour while it plays
+                self._replaying = (result.emotion, time.monotonic() + result.output.duration + 0.5)
                 self._panels_due = True
 
         self._pending.append((replay, done))
