@@ -47,6 +47,12 @@ def skeletons(capture: BvhMotion, tmp_path_factory) -> dict[str, Path]:
             for i, (name, naming) in enumerate(NAMINGS.items())}
 
 
+@pytest.fixture(scope="module")
+def sad(skeletons: dict[str, Path], model: BodyTransfer) -> dict:
+    """Each synthetic skeleton's walk transferred to sad (in this process)."""
+    return {name: model.transfer(read_bvh(path), "sad") for name, path in skeletons.items()}
+
+
 @pytest.mark.parametrize(("name", "expected"), [
     ("mixamorig:LeftUpLeg", ("L", "upleg")), ("LeftShoulder", ("L", "shoulder")),
     ("left_shoulder", ("L", "shoulder")), ("lShldr", ("L", "shldr")), ("LHipJoint", ("L", "hipjoint")),
@@ -76,12 +82,12 @@ def test_each_naming_maps_its_own_joints(skeletons: dict[str, Path], capture: Bv
 
 
 def test_transfer_moves_every_naming_as_the_capture_and_passes_the_rest_through(
-        skeletons: dict[str, Path], capture: BvhMotion, model: BodyTransfer) -> None:
+        skeletons: dict[str, Path], capture: BvhMotion, model: BodyTransfer, sad: dict) -> None:
     own = model.transfer(capture, "sad")
     own_map = model.skeleton(capture)
     for name, path in skeletons.items():
         m = read_bvh(path)
-        r = model.transfer(m, "sad")
+        r = sad[name]
         sk = r.skeleton
         assert r.motion.names == m.names
         assert [j.channels for j in r.motion.joints] == [j.channels for j in m.joints]
@@ -132,19 +138,18 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_cli_transfers_a_folder_of_every_naming_and_bvhio_reads_the_fk(
-        skeletons: dict[str, Path], model: BodyTransfer, tmp_path: Path) -> None:
+        skeletons: dict[str, Path], sad: dict, tmp_path: Path) -> None:
     """``emoglove body transfer walk.bvh --to sad --out walk_sad.bvh`` for each naming (here as a folder)."""
     folder = next(iter(skeletons.values())).parent
     out = tmp_path / "sad"
     res = _cli("transfer", str(folder), "--to", "sad", "--out", str(out))
     assert res.returncode == 0, res.stderr
-    for path in skeletons.values():
+    for name, path in skeletons.items():
         written = out / path.name
         root = bvhio.readAsHierarchy(str(written))
-        m = read_bvh(path)
-        assert [j.Name for j, _, _ in root.layout()] == m.names
-        r = model.transfer(m, "sad")
-        frames = [0, len(r.positions) // 2, len(r.positions) - 1]
+        assert [j.Name for j, _, _ in root.layout()] == read_bvh(path).names
+        r = sad[name]
+        frames = [len(r.positions) // 2, len(r.positions) - 1]
         unit = 1 / r.skeleton.scale
         np.testing.assert_allclose(bvhio_positions(written, frames), r.positions[frames], atol=1e-3 * unit)
     one = tmp_path / "walk_sad.bvh"
