@@ -1,4 +1,4 @@
-"""Decoding speed against the fastest link (BRIEF section 10: at least 100x).
+"""Decoding speed against the fastest link (target: at least 100x).
 
 The link: 921600 baud, 10 bits per byte on the wire, 174-byte frames -> about 529 frames/s.
 Binary decoding is timed on a stream cut into 4 KiB reads (what a serial read returns under load),

@@ -1,4 +1,4 @@
-"""Keyframing speed (BRIEF §10, issue 5): a 1000-frame, 81-channel gesture to k = 9 in under 5 ms.
+"""Keyframing speed: a 1000-frame, 81-channel gesture to k = 9 in under 5 ms.
 
 The gesture is a synthetic hand-like motion (a smooth random walk per channel, degrees, at 120 Hz), so the
 optimal method takes its large-N path (grid + greedy candidates, then windowed refinement). Each repeat is

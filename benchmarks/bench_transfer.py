@@ -1,6 +1,6 @@
 """ONNX transfer of one gesture in every emotion (batch 5) against the same generator in torch eager.
 
-BRIEF §10: a few milliseconds on 2 cores and several times faster than torch eager. The ONNX side is the
+Target: a few milliseconds on 2 cores and several times faster than torch eager. The ONNX side is the
 shipped model in ``realtime.transfer.EmotionTransfer`` (one warmed session, 2 intra-op threads); the torch
 side is ``training.stargan.Generator`` built from the model's own config metadata (same architecture and
 size; timing does not depend on the weight values), run under ``torch.no_grad`` with 2 threads, first

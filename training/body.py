@@ -10,7 +10,7 @@ k: per content, the smallest k in 4..16 whose PCHIP reconstruction of its 30-fra
 1 cm mean joint error (:func:`realtime.body.representation.choose_k`); the image height is the largest
 of these over the training contents.
 
-Generator and schedule: engineer E's generic :func:`training.stargan.train_stargan` with a small
+Generator and schedule: the generic :func:`training.stargan.train_stargan` with a small
 configuration (16 generator channels, 2 residual blocks, residual output; 2000 critic steps, batch 16,
 Adam 2e-4), seeded, one torch thread (about 6 minutes on the shared 2-core machine). Not in the paper: an
 L1 loss (weight 10, E's ``lambda_pair``) to the *phase-paired* real window of the target emotion (same

@@ -1,4 +1,4 @@
-"""Our binary glove protocol (BRIEF section 4), for serial ports and, wrapped in reports, HID.
+"""Our binary glove protocol (docs/protocols.md), for serial ports and, wrapped in reports, HID.
 
 One frame is 174 bytes, all little-endian::
 

@@ -1,4 +1,4 @@
-"""The binary byte stream carried in 64-byte HID input reports (BRIEF section 4).
+"""The binary byte stream carried in 64-byte HID input reports (docs/protocols.md).
 
 A report is ``report id (1 byte), payload length n (1 byte, 1..62), n payload bytes``, zero-padded
 to 64 bytes. Reports carry an arbitrary slice of the stream of 174-byte frames: a frame may span

@@ -1,4 +1,4 @@
-"""The glove CSV layout (BRIEF §5): ``time_s`` then the 81 ``{joint}_{x|y|z}`` angles in degrees.
+"""The glove CSV layout (docs/formats.md): ``time_s`` then the 81 ``{joint}_{x|y|z}`` angles in degrees.
 
 Import takes any file with those columns (in any order, extra columns ignored, quoted fields as in
 any CSV, ``#`` comment lines and blank lines skipped) and names the row and column of the first fault:

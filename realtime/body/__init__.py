@@ -1,4 +1,4 @@
-"""Full-body emotion transfer on BVH (paper §3.1.2, §3.2 Eq. 3, §3.3.3 Eq. 6, §4.2.3; BRIEF §8).
+"""Full-body emotion transfer on BVH (paper §3.1.2, §3.2 Eq. 3, §3.3.3 Eq. 6, §4.2.3).
 
 - :mod:`realtime.body.clips`: BVH files -> :class:`BodyClip` (FK positions, labels); the Bandai-Namco
   data set loader and the windows cut from long clips.
