@@ -120,3 +120,29 @@ def test_variants_in_every_emotion_with_figures_and_export(tmp_path, take_motion
         f"g_{n}.csv" for n in ["angry", "happy", "neutral", "sad", "fearful", "mix", "input"])
     one = export_variants(variants, tmp_path / "sad.bvh", which="sad")
     assert one[0].exists()
+
+
+def test_convert_extracts_a_range_as_the_take_view_clips_it(tmp_path, take_motion):
+    import subprocess
+    import sys
+
+    from glove_io.recording import load_motion
+
+    src = tmp_path / "take.mcap"
+    save_motion(src, take_motion)
+    out = tmp_path / "part.csv"
+    done = subprocess.run([sys.executable, "-m", "emoglove", "convert", str(src), str(out),
+                           "--start", "1.5", "--end", "3"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    part = load_motion(out)
+    expected = clip_motion(take_motion, 1.5, 3.0)
+    assert len(part) == len(expected) and part.times[0] == 0.0
+    np.testing.assert_allclose(part.angles, expected.angles, atol=1e-3)
+    np.testing.assert_allclose(part.times, expected.times, atol=1e-5)
+    bad = subprocess.run([sys.executable, "-m", "emoglove", "convert", str(src), str(tmp_path / "x.csv"),
+                          "--start", "3", "--end", "2"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--end" in bad.stderr
+    empty = subprocess.run([sys.executable, "-m", "emoglove", "convert", str(src), str(tmp_path / "y.csv"),
+                            "--start", "500"], capture_output=True, text=True, timeout=120)
+    assert empty.returncode == 2 and "fewer than two frames" in empty.stderr
+    assert not (tmp_path / "y.csv").exists()

@@ -224,6 +224,13 @@ class MotionSink:
         self.path.unlink(missing_ok=True)
 
 
+def _in_range(chunk: MotionChunk, lo: float, hi: float, origin: float) -> MotionChunk:
+    keep = (chunk.times >= lo - 1e-9) & (chunk.times <= hi + 1e-9)
+    seq = None if chunk.seq is None else chunk.seq[keep]
+    device_us = None if chunk.device_time_us is None else chunk.device_time_us[keep]
+    return MotionChunk(chunk.times[keep] - origin, chunk.angles[keep], seq, device_us)
+
+
 def save_motion(path: str | os.PathLike, motion: HandMotion, block: int = 4096) -> None:
     """Write a motion as ``.mcap`` (raw frames channel), ``.csv`` or ``.bvh`` by extension."""
     if len(motion) == 0:
@@ -236,10 +243,12 @@ def save_motion(path: str | os.PathLike, motion: HandMotion, block: int = 4096) 
     sink.close()
 
 
-def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False) -> MotionSummary:
+def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bool = False,
+                   start_s: float | None = None, end_s: float | None = None) -> MotionSummary:
     """Convert between .mcap, .csv and .bvh by extension, chunk by chunk (an MCAP input streams:
     memory does not grow with its length); returns what was written (``meta`` as
     :func:`load_motion` gives it, so ``meta["truncated"]`` marks a recovered input).
+    ``start_s``/``end_s`` (seconds from the first frame) keep only that range, its times from 0.
 
     Whether ``dst`` may be written (not an existing file) is the caller's policy (the CLI's is
     ``emoglove.paths``); the one thing refused here is writing over the input itself."""
@@ -247,13 +256,27 @@ def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bo
     _extension(dst)  # fail before reading a large input
     if src.resolve() == dst.resolve():
         raise BadRecording(f"{dst}: the output would overwrite the input")
+    ranged = start_s is not None or end_s is not None
+    lo, hi = (start_s or 0.0), (np.inf if end_s is None else end_s)
     with MotionSource(src, strict=strict) as source:
         sink = MotionSink(dst)
+        first: float | None = None
+        last = 0.0
         try:
             for chunk in source.chunks():
+                if first is None:
+                    first = float(chunk.times[0])
+                last = float(chunk.times[-1])
+                if ranged:
+                    chunk = _in_range(chunk, first + lo, first + hi, first + lo)
+                    if len(chunk) == 0:
+                        continue
                 if sink.frames == 0:
                     sink.meta, sink.left_hand = source.meta, source.left_hand
                 sink.write(chunk.times, chunk.angles, chunk.seq, chunk.device_time_us)
+            if ranged and sink.frames < 2:
+                raise BadRecording(f"{src}: fewer than two frames between {lo:g} s and {hi:g} s from its "
+                                   f"start (it is {last - (first or 0.0):.3f} s long)")
             summary = sink.close(source.meta)
         except BaseException:
             sink.abort()
