@@ -49,6 +49,7 @@ def bench_live(seconds: float = 5) -> dict:
                 return {"gui_error": f"the simulator did not connect: {window.message}"}
             wait_until(lambda: False, WARM_UP_S)
             live, output = window.live_view, window.output_view
+            live.arrival_to_paint_s.clear()  # from here on, not the start-up
             start = (window.session.snapshot(), time.monotonic(), output.frames_drawn)
             rates = []
             for _ in range(max(1, round(seconds))):
@@ -57,9 +58,13 @@ def bench_live(seconds: float = 5) -> dict:
                 rates.append((live.frames_drawn - drawn) / (time.monotonic() - t))
             snap, elapsed = window.session.snapshot(), time.monotonic() - start[1]
             q1, median, q3 = np.percentile(rates, [25, 50, 75])
+            to_screen = np.array(live.arrival_to_paint_s) * 1e3
             return {
                 "gui_fps": float(median),
                 "gui_fps_spread": float(q3 - q1),
+                # glove to screen: a frame's arrival on the host to the live view's paint that shows it
+                "gui_frame_to_screen_ms_p50": float(np.percentile(to_screen, 50)) if len(to_screen) else None,
+                "gui_frame_to_screen_ms_p99": float(np.percentile(to_screen, 99)) if len(to_screen) else None,
                 "gui_output_view_fps": (output.frames_drawn - start[2]) / elapsed,
                 "gui_device_frames_per_s": (snap.device.frames - start[0].device.frames) / elapsed,
                 "gui_device_dropped": snap.device.dropped,

@@ -39,6 +39,7 @@ TARGETS: list[tuple[str, str, object, str]] = [
     ("bench_gui", "gui_fps", 60.0, ">="),
     ("bench_gui", "gui_fps_emotions_view", 60.0, ">="),
     ("bench_gui", "gui_open_seek_s", 0.5, "<="),
+    ("bench_gui", "gui_frame_to_screen_ms_p99", 25.0, "<="),
     ("bench_recording", "record_frames_per_s", None, ""),
     ("bench_recording", "record_over_1khz", 1.0, ">="),
     ("bench_stream", "stream_latency_ms_p99", 2.0, "<="),

@@ -438,6 +438,7 @@ class MainWindow(QMainWindow):
                 self._no_data = False
             self._drawn_key = key
             self.live_view.set_pose(snap.live_pose, snap.left_hand)
+            self.live_view.note_arrival(getattr(snap, "live_arrival_s", None))
             # a finished replay: the output hand comes back to the take's last pose, not mid-gesture
             output = snap.live_pose if snap.status == "finished" else snap.output_pose
             self.output_view.set_pose(output, snap.left_hand)

@@ -7,6 +7,9 @@ are linked by sharing their pan and zoom (:func:`link_cameras`).
 
 from __future__ import annotations
 
+import time
+from collections import deque
+
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QPointF, Qt, Signal
@@ -40,6 +43,9 @@ class HandView2D(pg.PlotWidget):
         self.title = title
         self.widget = self  # what layouts hold (the 3D view's is a window container)
         self.frames_drawn = 0
+        # glove to screen: a shown frame's arrival time (host monotonic), measured at the paint showing it
+        self.arrival_to_paint_s: deque[float] = deque(maxlen=4096)
+        self._arrival: float | None = None
         self.hand = HandGeometry()
         self._project = _projection(_AZIMUTH_DEG, _ELEVATION_DEG).astype(np.float32)
         self._segments_2d = np.zeros((len(self.hand.segments), 2), dtype=np.float32)
@@ -116,6 +122,17 @@ class HandView2D(pg.PlotWidget):
         self.ghost.setData(self._ghost_2d[:, 0], self._ghost_2d[:, 1])
         self.ghost.setVisible(True)
 
+    def note_arrival(self, arrival_s: float | None) -> None:
+        """The pose just set is the frame that arrived at ``arrival_s``; the next paint measures it."""
+        if arrival_s is not None and self._arrival is None:
+            self._arrival = arrival_s
+
+    def _painted(self) -> None:
+        self.frames_drawn += 1
+        if self._arrival is not None:
+            self.arrival_to_paint_s.append(time.monotonic() - self._arrival)
+            self._arrival = None
+
     def request_redraw(self) -> None:
         self.viewport().update()
 
@@ -124,7 +141,7 @@ class HandView2D(pg.PlotWidget):
 
     def paintEvent(self, ev) -> None:
         super().paintEvent(ev)
-        self.frames_drawn += 1
+        self._painted()
 
 
 def link_cameras(a: HandView2D, b: HandView2D) -> None:

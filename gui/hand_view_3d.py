@@ -18,6 +18,8 @@ must share contexts: set ``Qt.AA_ShareOpenGLContexts`` before the QApplication i
 from __future__ import annotations
 
 import atexit
+import time
+from collections import deque
 
 import numpy as np
 import pyqtgraph.opengl as gl
@@ -80,6 +82,9 @@ class HandView3D(GLViewMixin, QOpenGLWindow):
         super().__init__()
         self.title = title
         self.frames_drawn = 0
+        # glove to screen: a shown frame's arrival time (host monotonic), measured at the paint showing it
+        self.arrival_to_paint_s: deque[float] = deque(maxlen=4096)
+        self._arrival: float | None = None
         self.hand = HandGeometry()
         self.widget = QWidget.createWindowContainer(self)
         _keep_alive(self, self.widget)
@@ -139,6 +144,17 @@ class HandView3D(GLViewMixin, QOpenGLWindow):
         self.ghost.setData(pos=self.ghost_hand.segments)
         self.ghost.setVisible(True)
 
+    def note_arrival(self, arrival_s: float | None) -> None:
+        """The pose just set is the frame that arrived at ``arrival_s``; the next paint measures it."""
+        if arrival_s is not None and self._arrival is None:
+            self._arrival = arrival_s
+
+    def _painted(self) -> None:
+        self.frames_drawn += 1
+        if self._arrival is not None:
+            self.arrival_to_paint_s.append(time.monotonic() - self._arrival)
+            self._arrival = None
+
     def request_redraw(self) -> None:
         self.update()
 
@@ -160,7 +176,7 @@ class HandView3D(GLViewMixin, QOpenGLWindow):
 
     def paintGL(self) -> None:
         super().paintGL()
-        self.frames_drawn += 1
+        self._painted()
 
 
 def link_cameras(a: HandView3D, b: HandView3D) -> None:

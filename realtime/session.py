@@ -80,6 +80,7 @@ class SessionSnapshot:
     in_gesture: bool = False
     recorder: RecorderStatus | None = None  # the recording in progress, else the last one made
     gestures_total: int = 0  # every gesture of the session (``gestures`` holds the newest 100)
+    live_arrival_s: float | None = None  # host monotonic clock when ``live_pose``'s frame arrived
     extra: dict = field(default_factory=dict)
 
 
@@ -366,12 +367,13 @@ class LiveSession:
             inp = pipe.input.last(n)
             out = pipe.output.last(n)
             live = inp.angles[-1].copy() if len(inp) else None
+            arrival = float(inp.host_times[-1]) if len(inp) else None
             output = out.angles[-1].copy() if len(out) else None
             stats = pipe.stats()
             trace = (inp.times, inp.angles.reshape(len(inp), N_CHANNELS),
                      out.times, out.angles.reshape(len(out), N_CHANNELS))
         else:
-            live = output = stats = None
+            live = output = stats = arrival = None
             trace = (np.zeros(0), empty, np.zeros(0), empty)
         with self._lock:
             status, error, gestures = self._status, self._error, list(self._summaries)
@@ -387,6 +389,7 @@ class LiveSession:
         return SessionSnapshot(
             status=status, error=error, device_url=self.device_url,
             connected=bool(dev_stats and dev_stats.connected), live_pose=live, output_pose=output,
+            live_arrival_s=arrival,
             left_hand=self._left_hand, device=dev_stats, pipeline=stats, gestures=gestures,
             trace_times=trace[0], trace_input=trace[1], trace_output_times=trace[2], trace_output=trace[3],
             emotion=self._emotion, strength=self._strength,

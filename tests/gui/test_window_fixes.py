@@ -125,3 +125,10 @@ def test_a_replayed_gesture_is_drawn_in_its_emotions_colour(open_window, qtbot):
     qtbot.waitUntil(lambda: window.message.startswith("replaying gesture 1"), timeout=3000)
     qtbot.waitUntil(lambda: window._output_emotion == "sad", timeout=2000)
     assert window.output_view._colour == EMOTION_COLOURS["sad"]
+
+
+def test_glove_to_screen_is_measured_for_each_painted_frame(open_window, qtbot):
+    window = open_window(QUICK_SIM, use_gl=False)
+    qtbot.waitUntil(lambda: len(window.live_view.arrival_to_paint_s) > 20, timeout=10000)
+    samples = list(window.live_view.arrival_to_paint_s)
+    assert all(0.0 <= s < 60.0 for s in samples)  # seconds from the frame's arrival to its paint
