@@ -16,6 +16,7 @@ import argparse
 import sys
 
 from emoglove.paths import add_overwrite_argument, output_file
+from glove_io.argtypes import float_range
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,13 +28,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="frames: the glove's input (default); transferred: a session's output hand")
     parser.add_argument("--hand", choices=("left", "right"), default=None,
                         help="from a two-hand recording, convert only this hand (to OUT itself)")
+    parser.add_argument("--start", type=float_range(0.0), default=None, metavar="S",
+                        help="keep from S seconds after the first frame (the output's times start at 0)")
+    parser.add_argument("--end", type=float_range(0.0), default=None, metavar="S",
+                        help="keep up to S seconds after the first frame")
     add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from emoglove.progress import file_progress
+    from glove_io.errors import BadInput
     from glove_io.recording.io import MOTION_EXTENSIONS, convert_motion, hand_output_path, recording_hands
 
+    if args.start is not None and args.end is not None and args.end <= args.start:
+        raise BadInput(f"--end {args.end:g} must be after --start {args.start:g}")
+    if args.topic == "transferred" and (args.start is not None or args.end is not None):
+        raise BadInput("--start/--end take a range of the frames; not with --topic transferred")
     hands = recording_hands(args.input) if args.hand is None else []
     if len(hands) > 1:  # one file per hand, each under the output policy
         targets = {h: output_file(hand_output_path(args.output, h), inputs=[args.input],
@@ -48,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
             motion = convert_transferred(args.input, out, strict=args.strict, hand=hand)
         else:
             with file_progress("convert") as progress:
-                motion = convert_motion(args.input, out, strict=args.strict, hand=hand, progress=progress)
+                motion = convert_motion(args.input, out, strict=args.strict, hand=hand, progress=progress,
+                                        start_s=args.start, end_s=args.end)
         if motion.meta.get("truncated"):
             print(f"emoglove convert: warning: {motion.meta['recovery']}", file=sys.stderr)
         side = f" ({hand} hand)" if len(targets) > 1 else ""
