@@ -119,21 +119,26 @@ def _summary(p) -> str:
 
 
 class _LiveLine:
-    """One status line redrawn in place (a terminal)."""
+    """One status line redrawn in place (a terminal), by the same tqdm as the other progress bars."""
 
     def __enter__(self):
-        from rich.console import Console
-        from rich.live import Live
+        import time
 
-        self._live = Live("", console=Console(stderr=True), refresh_per_second=4, transient=True)
-        self._live.__enter__()
+        from tqdm import tqdm
+
+        self._clock = time.monotonic
+        self._next = 0.0
+        self._line = tqdm(total=0, bar_format="{desc}", leave=False, file=sys.stderr)
         return self
 
     def update(self, progress) -> None:
-        self._live.update(_status(progress))
+        now = self._clock()
+        if now >= self._next:  # four times a second is enough for a person to read
+            self._next = now + 0.25
+            self._line.set_description_str(_status(progress))
 
     def __exit__(self, *exc) -> None:
-        self._live.__exit__(*exc)
+        self._line.close()
 
 
 class _PlainLines:
