@@ -110,8 +110,9 @@ def test_replay_and_transfer_at_1000hz_find_the_gestures_of_120hz(tmp_path):
 
 
 def test_emoglove_transfer_of_sessions_past_the_old_buffer_exits_0(tmp_path):
-    """The reported crashes: 70 s at 120 Hz and 30 s at 1000 Hz, through the CLI and the shipped model."""
-    for seconds, rate in ((70, 120), (30, 1000)):
+    """The reported crash (30 s at 1000 Hz; the 120 Hz one, past 68 s, is the ten-minute test above),
+    through the CLI and the shipped model."""
+    for seconds, rate in ((30, 1000),):
         src, dst = tmp_path / f"{rate}.mcap", tmp_path / f"{rate}_sad.mcap"
         run = [sys.executable, "-m", "emoglove"]
         subprocess.run([*run, "simulate", "--seconds", str(seconds), "--rate", str(rate), "--out", str(src)],
