@@ -148,6 +148,12 @@ def test_a_failed_conversion_leaves_no_partial_output(tmp_path):
     with pytest.raises(Exception, match="truncated"):
         convert_motion(cut, tmp_path / "strict.csv", strict=True)
     assert not (tmp_path / "strict.csv").exists()
+    kept = tmp_path / "kept.csv"
+    kept.write_text("not ours")
+    (tmp_path / "empty.mcap").write_bytes(b"")
+    with pytest.raises(Exception, match="not an MCAP file"):
+        convert_motion(tmp_path / "empty.mcap", kept)
+    assert kept.read_text() == "not ours"  # a job that never started writing leaves the file alone
 
 
 def test_the_reader_streams_in_chunks_and_the_streamed_frames_equal_the_whole(ten_minutes_120hz):

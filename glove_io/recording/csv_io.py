@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from glove_io.errors import BadRecording
+from glove_io.errors import BadInput, BadRecording
 from glove_io.motion import HandMotion
 from glove_io.skeleton import CHANNEL_NAMES, N_JOINTS
 
@@ -85,7 +85,10 @@ class CsvWriter:
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(path)
         self.frames = 0
-        self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        try:
+            self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        except OSError as exc:
+            raise BadInput(f"{self.path}: cannot write: {exc.strerror or exc}") from None
         self._file.write((",".join(HEADER) + "\n").encode())
 
     def write(self, times: np.ndarray, angles: np.ndarray) -> None:

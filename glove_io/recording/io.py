@@ -221,13 +221,15 @@ class MotionSink:
         return MotionSummary(self.frames, (self.last_time or 0.0) - (self.first_time or 0.0), self.meta)
 
     def abort(self) -> None:
-        """Stop and remove what was written (a job that failed half-way leaves no partial output)."""
+        """Stop and remove what was written (a job that failed half-way leaves no partial output); a
+        file this sink never opened is left alone."""
+        self._parts = []
+        if self._writer is None:
+            return
         try:
-            if self._writer is not None:
-                self._writer.close()
+            self._writer.close()
         except Exception:  # the file goes anyway
             log.exception("%s: closing a partial output", self.path)
-        self._parts = []
         self.path.unlink(missing_ok=True)
 
 
