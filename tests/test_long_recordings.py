@@ -110,8 +110,9 @@ def test_replay_and_transfer_at_1000hz_find_the_gestures_of_120hz(tmp_path):
 
 
 def test_emoglove_transfer_of_sessions_past_the_old_buffer_exits_0(tmp_path):
-    """The reported crashes: 70 s at 120 Hz and 30 s at 1000 Hz, through the CLI and the shipped model."""
-    for seconds, rate in ((70, 120), (30, 1000)):
+    """The reported crash (30 s at 1000 Hz; the 120 Hz one, past 68 s, is the ten-minute test above),
+    through the CLI and the shipped model."""
+    for seconds, rate in ((30, 1000),):
         src, dst = tmp_path / f"{rate}.mcap", tmp_path / f"{rate}_sad.mcap"
         run = [sys.executable, "-m", "emoglove"]
         subprocess.run([*run, "simulate", "--seconds", str(seconds), "--rate", str(rate), "--out", str(src)],
@@ -147,6 +148,12 @@ def test_a_failed_conversion_leaves_no_partial_output(tmp_path):
     with pytest.raises(Exception, match="truncated"):
         convert_motion(cut, tmp_path / "strict.csv", strict=True)
     assert not (tmp_path / "strict.csv").exists()
+    kept = tmp_path / "kept.csv"
+    kept.write_text("not ours")
+    (tmp_path / "empty.mcap").write_bytes(b"")
+    with pytest.raises(Exception, match="not an MCAP file"):
+        convert_motion(tmp_path / "empty.mcap", kept)
+    assert kept.read_text() == "not ours"  # a job that never started writing leaves the file alone
 
 
 def test_the_reader_streams_in_chunks_and_the_streamed_frames_equal_the_whole(ten_minutes_120hz):

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from glove_io.errors import BadRecording
+from glove_io.errors import BadInput, BadRecording
 from glove_io.motion import HandMotion
 from glove_io.skeleton import CHANNEL_NAMES, N_JOINTS
 
@@ -95,7 +95,10 @@ class CsvWriter:
     def __init__(self, path: str | os.PathLike, left_hand: bool = False) -> None:
         self.path = Path(path)
         self.frames = 0
-        self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        try:
+            self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        except OSError as exc:
+            raise BadInput(f"{self.path}: cannot write: {exc.strerror or exc}") from None
         if left_hand:  # a right hand (the default) keeps the header-first file other tools expect
             self._file.write(f"{_SIDE_PREFIX} left\n".encode())
         self._file.write((",".join(HEADER) + "\n").encode())
