@@ -10,6 +10,8 @@ Metadata (``metadata_props``, all strings; JSON where structured), the contract 
 ``emoglove.format`` = "stargan-v1", ``emoglove.emotions`` (JSON list, the condition's order),
 ``emoglove.image_shape`` (JSON [3, H, W]), ``emoglove.codec`` (JSON dict from ``codec.to_dict()``:
 k, layout, p_min/p_max ...), ``emoglove.version``, plus free-form ``emoglove.*`` keys (config, training).
+Nothing of one run goes in (:data:`RUN_DEPENDENT_KEYS`, e.g. the wall time), so the same training writes
+the same bytes; such facts go to the ``.train.json`` beside the model.
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ def export_onnx(generator: Generator, path: str | Path, metadata: dict, opset: i
             opset_version=opset, dynamo=False,
         )
     model = onnx.load(str(path))
-    props = {"format": FORMAT, "image_shape": [c, h, w], **metadata}
+    props = {"format": FORMAT, "image_shape": [c, h, w], **_without_run_data(metadata)}
     del model.metadata_props[:]
     for key, value in props.items():
         entry = model.metadata_props.add()
@@ -59,6 +61,19 @@ def export_onnx(generator: Generator, path: str | Path, metadata: dict, opset: i
     onnx.checker.check_model(model)
     onnx.save(model, str(path))
     return path
+
+
+#: facts of one run (wall time) that would make two identical trainings write different model files;
+#: they belong in the summary beside the model, not in it
+RUN_DEPENDENT_KEYS = ("seconds",)
+
+
+def _without_run_data(metadata: dict) -> dict:
+    """``metadata`` without run-dependent keys, at the top level and in its ``training`` entry."""
+    out = {k: v for k, v in metadata.items() if k not in RUN_DEPENDENT_KEYS}
+    if isinstance(out.get("training"), dict):
+        out["training"] = {k: v for k, v in out["training"].items() if k not in RUN_DEPENDENT_KEYS}
+    return out
 
 
 def _json_default(obj):
