@@ -5,6 +5,10 @@ other emotion; classifiers trained on captured motions only judge emotion and ac
 the ground-truth emotional performance is measured in degrees (time-normalised). Fold models are short
 trainings (--iterations) cached on disk (--cache), so a second run only evaluates.
 `--json` prints one JSON object; `--report DIR` writes it and the plots to DIR.
+
+`--unseen` runs the unseen-gesture benchmark instead (training/unseen.py): neutral gestures of kinds the
+corpus lacks, transferred by the model file (default: the shipped one) and by the shipped setup's priors
+alone, each judged by Table 1's directions against its input; its figures are the "unseen" member.
 """
 
 from __future__ import annotations
@@ -31,12 +35,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-cache", action="store_true", help="train every fold model afresh")
     parser.add_argument("--model", type=Path, help="evaluate this ONNX model on held-out performances of "
                         "all actions instead of leave-one-action-out fold models (in-distribution check)")
+    parser.add_argument("--unseen", action="store_true",
+                        help="the unseen-gesture benchmark (Table 1 directions on gestures the corpus "
+                        "lacks) on --model (default: the shipped model) and on the priors alone")
     parser.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     parser.add_argument("--report", type=Path, help="write evaluation.json and plots to this directory")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.unseen:
+        return run_unseen(args)
     from training.evaluate import evaluate, spec_for_setup
     from training.report import write_report
 
@@ -54,6 +63,37 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_summary(clean))
     return 0
+
+
+def run_unseen(args: argparse.Namespace) -> int:
+    from training.unseen import evaluate_unseen, write_unseen_report
+
+    result = evaluate_unseen(args.model, cache_dir=None if args.no_cache else args.cache,
+                             progress=not args.quiet, keep_outputs=args.report is not None,
+                             threads=args.threads)
+    if args.report is not None:
+        write_unseen_report(result, args.report)
+    clean = {k: v for k, v in result.items() if not k.startswith("_") and k != "rows"}
+    if args.json:
+        print(json.dumps({"unseen": clean}))
+    else:
+        print(format_unseen(clean))
+    return 0
+
+
+def format_unseen(u: dict) -> str:
+    per_e = ", ".join(f"{e} {100 * v:.0f} %" for e, v in u["per_emotion"].items())
+    per_k = ", ".join(f"{k} {100 * v:.0f} %" for k, v in u["per_kind"].items())
+    worst = max(u["neutral_round_trip_rms_deg"].values())
+    return "\n".join([
+        f"unseen gestures: {u['gestures']} gestures, {u['transfers']} transfers ({u['model']})",
+        f"  in Table 1's direction {100 * u['direction_rate']:.1f} % (priors alone "
+        f"{100 * u['prior_only_direction_rate']:.1f} %)",
+        f"  per emotion: {per_e}",
+        f"  per kind: {per_k}",
+        f"  physically sane {100 * u['sane_rate']:.1f} % (largest jump {u['max_jump_deg']:.1f} deg); "
+        f"neutral round trip worst kind {worst:.2f} deg RMS",
+    ])
 
 
 def format_summary(r: dict) -> str:
