@@ -46,6 +46,15 @@ def transfer_motion(motion: HandMotion, emotion: str, strength: float = 1.0, tra
     _check_strength(strength)
     if len(motion) < 2:
         return HandMotion(motion.times.copy(), motion.angles.copy(), motion.left_hand, meta=dict(motion.meta))
+    if float(strength) == 0.0 or emotion == source:  # the source emotion itself: the take, unchanged
+        spans = [{"index": seg.index, "input_start_s": float(motion.times[seg.start_frame]),
+                  "input_end_s": float(motion.times[seg.end_frame]),
+                  "output_start_s": float(motion.times[seg.start_frame]),
+                  "output_end_s": float(motion.times[seg.end_frame])}
+                 for seg in find_gestures(motion, segmenter)]
+        meta = {**motion.meta, "emotion": emotion, "strength": float(strength), "transferred_from": source,
+                "segments": spans}
+        return HandMotion(motion.times.copy(), motion.angles.copy(), motion.left_hand, meta=meta)
     rate = motion.rate
     flat = motion.flat
     pieces_t: list[np.ndarray] = []

@@ -108,16 +108,26 @@ def transfer_batch(transfer, motion: HandMotion, emotion: str, strength: float,
     steps = ("codec", "condition", "transfer_images", "_decode")
     if not all(hasattr(transfer, name) for name in steps):
         return transfer.transfer_all(motion, strength=strength)
-    image = transfer.codec.encode(motion)
+    if hasattr(transfer, "prepare"):  # decoding that needs the input (detail, pass-through at strength 0)
+        prepared = transfer.prepare(motion)
+        image = prepared.image
+
+        def decode(img: np.ndarray, e: str) -> HandMotion:
+            return transfer.decode(img, prepared, e, strength)
+    else:
+        image = transfer.codec.encode(motion)
+        # velocity layouts decode their timing from the image; the paper's angle-only layout needs the
+        # input's keyframe times, so it keeps the input frames
+        keep = motion if not getattr(transfer.codec, "has_velocity", True) else _timing_only(motion)
+
+        def decode(img: np.ndarray, e: str) -> HandMotion:
+            return transfer._decode(img, keep, e)
 
     def run(emotions: list[str]) -> np.ndarray:
         conditions = np.stack([transfer.condition(e, strength) for e in emotions])
         return transfer.transfer_images(np.repeat(image[None], len(emotions), axis=0), conditions)
 
-    # velocity layouts decode their timing from the image; the paper's angle-only layout needs the input's
-    # keyframe times, so it keeps the input frames
-    keep = motion if not getattr(transfer.codec, "has_velocity", True) else _timing_only(motion)
-    outputs = LazyOutputs(tuple(transfer.emotions), run, lambda img, e: transfer._decode(img, keep, e))
+    outputs = LazyOutputs(tuple(transfer.emotions), run, decode)
     outputs.compute([emotion] if played_first else None)
     outputs[emotion]  # noqa: B018 (decode the one that plays now)
     return outputs

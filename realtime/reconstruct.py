@@ -56,7 +56,9 @@ def output_times(start: float, end: float, rate: float) -> np.ndarray:
     span = end - start
     n = int(np.floor(span * rate + 1e-6)) + 1
     t = start + np.arange(n) / rate
-    if span - (n - 1) / rate > 1e-9:
+    # a remainder under a thousandth of a frame is rounding (float32 images put Eq. 6 durations off by
+    # about 1e-6 s), not a short last step: absorb it so a round trip keeps the frame count
+    if span - (n - 1) / rate > 1e-3 / rate:
         t = np.append(t, end)
     else:
         t[-1] = end  # absorb rounding so the last key is hit exactly

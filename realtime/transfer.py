@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,7 @@ import onnxruntime as ort
 
 from glove_io.errors import BadModel
 from glove_io.motion import HandMotion
+from glove_io.skeleton import N_JOINTS
 
 #: The shipped hand model.
 DEFAULT_MODEL = Path(__file__).resolve().parent / "models" / "hand_stargan.onnx"
@@ -48,15 +50,43 @@ def _metadata(session: ort.InferenceSession) -> dict:
     return out
 
 
-def decode_like(codec, image: np.ndarray, motion: HandMotion) -> HandMotion:
+def decode_like(codec, image: np.ndarray, motion: HandMotion, context=None,
+                finger_lag: np.ndarray | None = None) -> HandMotion:
     """Decode a generated image at the input motion's frame rate and hand side.
 
     With the paper's angle-only layout the image carries no timing, so the output keeps the input's
-    keyframe times; with the velocity layout the durations come from the image (Eq. 6).
+    keyframe times; with the velocity layout the durations come from the image (Eq. 6). With ``context``
+    (a :class:`realtime.detail.GestureContext` of the input) what the input's keys leave out is added back,
+    re-timed and re-scaled (:func:`realtime.detail.add_detail`); ``finger_lag`` (5,) delays each finger by
+    that fraction of the gesture's own period (:func:`realtime.detail.finger_phase_lag`).
     """
+    from realtime.detail import add_detail, clip_to_limits, finger_phase_lag
+
     rate = motion.rate if motion.rate > 0 else 120.0
-    key_times = codec.keyframes(motion).times if not codec.has_velocity else None
-    return codec.decode(image, rate, key_times=key_times, left_hand=motion.left_hand)
+    key_times = None
+    if not codec.has_velocity:
+        key_times = context.key_times if context is not None else codec.keyframes(motion).times
+    keys = codec.decode_keyframes(image, key_times=key_times)
+    times, angles = codec.reconstruct(keys, rate)
+    if context is None and finger_lag is None:
+        return HandMotion(times, angles, left_hand=motion.left_hand, meta={"key_times": keys.times.tolist()})
+    flat = angles.reshape(len(times), -1)
+    if context is not None:
+        flat = add_detail(context, keys.times, keys.values, times, flat, codec.spline)
+    if finger_lag is not None:
+        flat = finger_phase_lag(times, flat, finger_lag)
+    flat = clip_to_limits(flat)
+    return HandMotion(times, flat.reshape(len(times), N_JOINTS, 3), left_hand=motion.left_hand,
+                      meta={"key_times": keys.times.tolist()})
+
+
+@dataclass
+class PreparedGesture:
+    """One input gesture ready for the generator: its image and what decoding needs of it."""
+
+    motion: HandMotion
+    image: np.ndarray
+    context: object  # realtime.detail.GestureContext, or None when the model decodes from keys alone
 
 
 class EmotionTransfer:
@@ -106,7 +136,11 @@ class EmotionTransfer:
         if set(inputs) != {"image", "condition"} or len(outputs) != 1:
             raise BadModel(f"{where}: expected inputs image, condition and one output, got inputs "
                            f"{sorted(inputs)} and {len(outputs)} outputs")
-        if list(inputs["image"][1:]) != list(self.image_shape):
+        rows = inputs["image"][2]
+        #: the model takes images of any height (keyframe count) when its rows axis is symbolic
+        self.any_height = not isinstance(rows, int)
+        if [inputs["image"][1], *inputs["image"][3:]] != [self.image_shape[0], self.image_shape[2]] or (
+                not self.any_height and rows != self.image_shape[1]):
             raise BadModel(f"{where}: image input shape {inputs['image']} does not match metadata "
                            f"image_shape {list(self.image_shape)}")
         if inputs["condition"][1:] != [len(self.emotions)]:
@@ -154,40 +188,102 @@ class EmotionTransfer:
         return ((1.0 - strength) * src + strength * target).astype(np.float32)
 
     def transfer_images(self, images: np.ndarray, conditions: np.ndarray) -> np.ndarray:
-        """Run the generator: images (B, 3, k, W) in [0, 1], conditions (B, E) -> images (B, 3, k, W)."""
+        """Run the generator: images (B, 3, k, W) in [0, 1], conditions (B, E) -> images (B, 3, k, W).
+        ``k`` is the model's keyframe count, or any count >= 2 where the model takes any height."""
         images = np.ascontiguousarray(images, dtype=np.float32)
         conditions = np.ascontiguousarray(conditions, dtype=np.float32)
         if images.ndim == 3:
             images = images[None]
         if conditions.ndim == 1:
             conditions = np.broadcast_to(conditions, (len(images), len(conditions))).copy()
-        if images.shape[1:] != self.image_shape or conditions.shape != (len(images), len(self.emotions)):
+        c, k, w = self.image_shape
+        shape_ok = images.shape[1] == c and images.shape[3] == w and (
+            images.shape[2] == k or (self.any_height and images.shape[2] >= 2))
+        if not shape_ok or conditions.shape != (len(images), len(self.emotions)):
             raise ValueError(f"expected images (B, {self.image_shape}) and conditions (B, "
                              f"{len(self.emotions)}), got {images.shape} and {conditions.shape}")
         return self.session.run(None, {"image": images, "condition": conditions})[0]
 
+    @property
+    def decoding(self) -> dict:
+        """How outputs are decoded (metadata ``emoglove.decoding``): ``detail`` (what the keys leave out
+        is carried through) and ``finger_lag`` ({emotion: 5 fractions of the gesture's period})."""
+        spec = self.metadata.get("decoding")
+        return spec if isinstance(spec, dict) else {}
+
+    def finger_lag(self, condition: np.ndarray) -> np.ndarray | None:
+        """The per-finger lag (5,) the condition asks for (mixed like the condition), None if none."""
+        lags = self.decoding.get("finger_lag") or {}
+        if not lags:
+            return None
+        table = np.array([lags.get(e, [0.0] * 5) for e in self.emotions], np.float64)
+        lag = np.asarray(condition, np.float64) @ table
+        return lag if np.any(lag > 0) else None
+
+    def prepare(self, motion: HandMotion) -> PreparedGesture:
+        """Key the gesture once: its image, and (models that carry detail) what decoding needs of it."""
+        from realtime.detail import context_of
+
+        keys = self.codec.keyframes(motion)
+        image = self.codec.encode_keyframes(keys)
+        detail = bool(self.decoding.get("detail"))
+        context = context_of(motion.times, motion.angles, keys.indices) if detail else None
+        return PreparedGesture(motion, image, context)
+
+    def is_identity(self, condition: np.ndarray, source: str = "neutral") -> bool:
+        """The condition asks for the source emotion itself (strength 0, or target = source)."""
+        src = np.zeros(len(self.emotions), np.float32)
+        src[self.emotions.index(source)] = 1.0
+        return bool(np.allclose(condition, src, rtol=0.0, atol=1e-7))
+
+    def decode(self, image: np.ndarray, prepared: PreparedGesture, emotion: str, strength: float = 1.0,
+               source: str = "neutral") -> HandMotion:
+        """The generator's output image for ``prepared`` as a motion; the input itself, unchanged, when
+        the condition is the source emotion (strength 0 passes the gesture through exactly)."""
+        condition = self.condition(emotion, strength, source)
+        motion = prepared.motion
+        if self.is_identity(condition, source):
+            out = HandMotion(motion.times - motion.times[0], motion.angles.copy(), motion.left_hand,
+                             meta={"passed_through": True})
+        else:
+            out = decode_like(self.codec, image, motion, prepared.context, self.finger_lag(condition))
+        label = emotion if isinstance(emotion, str) else max(emotion, key=emotion.get)
+        out.meta = {**motion.meta, **out.meta, "emotion": label,
+                    "transferred_from": motion.meta.get("emotion")}
+        return out
+
     def _decode(self, image: np.ndarray, motion: HandMotion, emotion: str) -> HandMotion:
+        """Decode from the keys alone (no input context); kept for callers that hold only the timing."""
         out = decode_like(self.codec, image, motion)
         out.meta = {**motion.meta, **out.meta, "emotion": emotion,
                     "transferred_from": motion.meta.get("emotion")}
         return out
 
     def transfer_gesture(self, motion: HandMotion, emotion: str | Mapping[str, float],
-                         strength: float = 1.0, source: str = "neutral") -> HandMotion:
-        """Re-perform one gesture with ``emotion`` (a name or a {name: weight} mixture) at ``strength``."""
+                         strength: float = 1.0, source: str = "neutral", pass_through: bool = True
+                         ) -> HandMotion:
+        """Re-perform one gesture with ``emotion`` (a name or a {name: weight} mixture) at ``strength``.
+        ``pass_through=False`` runs the model even when the condition is the source emotion (to measure
+        the representation's round trip)."""
         cond = self.condition(emotion, strength, source)
-        image = self.codec.encode(motion)
-        out = self.transfer_images(image[None], cond[None])[0]
-        label = emotion if isinstance(emotion, str) else max(emotion, key=emotion.get)
-        return self._decode(out, motion, label)
+        prepared = self.prepare(motion)
+        if pass_through and self.is_identity(cond, source):
+            return self.decode(prepared.image, prepared, emotion, strength, source)
+        out = self.transfer_images(prepared.image[None], cond[None])[0]
+        if not pass_through:
+            out_motion = decode_like(self.codec, out, motion, prepared.context, self.finger_lag(cond))
+            out_motion.meta = {**motion.meta, **out_motion.meta, "emotion": emotion}
+            return out_motion
+        return self.decode(out, prepared, emotion, strength, source)
 
     def transfer_all(self, motion: HandMotion, strength: float = 1.0,
                      source: str = "neutral") -> dict[str, HandMotion]:
         """The gesture re-performed in every emotion, in one batch: {emotion: HandMotion}."""
-        image = self.codec.encode(motion)
+        prepared = self.prepare(motion)
         conds = np.stack([self.condition(e, strength, source) for e in self.emotions])
-        outs = self.transfer_images(np.repeat(image[None], len(self.emotions), axis=0), conds)
-        return {e: self._decode(o, motion, e) for e, o in zip(self.emotions, outs, strict=True)}
+        outs = self.transfer_images(np.repeat(prepared.image[None], len(self.emotions), axis=0), conds)
+        return {e: self.decode(o, prepared, e, strength, source)
+                for e, o in zip(self.emotions, outs, strict=True)}
 
 
 def decode_metadata_value(value: str):

@@ -159,17 +159,31 @@ class MotionDataset:
 
 
 def make_codec(motions: Sequence[HandMotion], k: int = 9, layout: str = "angles+velocity",
-               norm_mode: str = "group", margin: float = 0.0):
+               norm_mode: str = "group", margin: float = 0.0, cover_limits: bool = False):
     """A ``HandGestureCodec`` fitted (p_min/p_max) on ``motions``.
 
     ``norm_mode``: "global" (the paper: one range for everything), "group" (angles and velocities
     apart) or "channel" (one range per plane and joint, so small-range joints are not a few grey levels).
     ``margin``: each range grown by this fraction of its span on each side (``GestureCodec.fit_values``),
     so gestures beyond the training set's extremes are not clipped.
+    ``cover_limits``: every angle column's range also reaches the joint's limits, so any legal pose is
+    encoded as it is (a user's still finger held where the corpus never holds it, e.g. a metacarpal at
+    0 deg, was moved to the nearest representable angle, 3.6 deg away).
     """
+    from glove_io.skeleton import JOINT_LIMITS_DEG
     from realtime.codec import HandGestureCodec
+    from realtime.motion_image import Normalization
 
-    return HandGestureCodec(k=k, layout=layout, norm_mode=norm_mode).fit(list(motions), margin)
+    codec = HandGestureCodec(k=k, layout=layout, norm_mode=norm_mode).fit(list(motions), margin)
+    if cover_limits and norm_mode == "channel":
+        norm = codec.normalization
+        limits = np.asarray(JOINT_LIMITS_DEG)  # (27, 3, 2) -> (3, 27) per plane
+        lo, hi = norm.p_min.copy(), norm.p_max.copy()
+        n = limits.shape[0]
+        lo[:, :n] = np.minimum(lo[:, :n], limits[..., 0].T)
+        hi[:, :n] = np.maximum(hi[:, :n], limits[..., 1].T)
+        codec.normalization = Normalization(lo, hi, norm.mode)
+    return codec
 
 
 def build_dataset(motions: Sequence[HandMotion], codec, emotions: Sequence[str] = EMOTIONS,

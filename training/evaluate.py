@@ -60,11 +60,15 @@ class EvalSpec:
     use_pairs: bool = False
     aligned_pairs: bool = False  # pair targets keyed at the input's phases (training.data)
     margin: float = 0.0  # the codec's ranges grown by this fraction of their span (training.data)
+    decoding: dict | None = None  # how outputs are decoded (training.train.SHIPPED_DECODING)
+    cover_limits: bool = False  # the codec's angle ranges reach the joint limits (training.data)
 
     def fold_key(self, action: str) -> str:
         extra = {"aligned_pairs": True} if self.aligned_pairs else {}  # old cache keys stay valid
         if self.margin:
             extra["margin"] = self.margin
+        if self.cover_limits:
+            extra["cover_limits"] = True
         blob = json.dumps({**extra, "config": self.config.to_dict(), "layout": self.layout,
                            "norm": self.norm_mode,
                            "k": self.k,
@@ -87,7 +91,7 @@ def spec_for_setup(setup: str, pairs: bool | None = None, performers: tuple[int,
         s.config.lambda_pair = 100.0
     return EvalSpec(name=setup, config=s.config, layout=s.layout, norm_mode=s.norm_mode,
                     performers=performers, use_pairs=use_pairs, aligned_pairs=use_pairs and s.aligned_pairs,
-                    margin=s.margin)
+                    margin=s.margin, decoding=s.decoding, cover_limits=s.cover_limits)
 
 
 def _confusion(truth, predicted, emotions, targets) -> list[list[float]]:
@@ -122,6 +126,21 @@ def _neutral_references(motions: Sequence[HandMotion], judged: Sequence[HandMoti
     """For each motion, the judged neutral version of the same performance (the user study's reference)."""
     neutral = {m.meta["pair"]: j for m, j in zip(motions, judged, strict=True) if m.meta["emotion"] == SOURCE}
     return [neutral[m.meta["pair"]] for m in motions]
+
+
+def _context(codec, motion: HandMotion, spec: EvalSpec, transfer):
+    """The input's decoding context where the setup (or the model file) carries the detail through."""
+    from realtime.detail import context_of
+
+    detail = (transfer.decoding if transfer is not None else (spec.decoding or {})).get("detail")
+    return context_of(motion.times, motion.angles, codec.keyframes(motion).indices) if detail else None
+
+
+def _finger_lag(spec: EvalSpec, transfer, target: str) -> np.ndarray | None:
+    if transfer is not None:
+        return transfer.finger_lag(transfer.condition(target))
+    lags = (spec.decoding or {}).get("finger_lag") or {}
+    return np.asarray(lags[target], np.float64) if target in lags else None
 
 
 def _fold_generator(spec: EvalSpec, action: str, data, cache_dir: Path | None, progress: bool) -> Generator:
@@ -186,7 +205,8 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
     for action in it:
         fold_train = [m for m in train if m.meta["action"] != action]
         if transfer is None:
-            codec = make_codec(fold_train, spec.k, spec.layout, spec.norm_mode, spec.margin)
+            codec = make_codec(fold_train, spec.k, spec.layout, spec.norm_mode, spec.margin,
+                               spec.cover_limits)
             data = build_dataset(fold_train, codec, emotions)
             gen = _fold_generator(spec, action, data, cache, progress)
         else:
@@ -196,6 +216,7 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
         inputs = [m for m in test if m.meta["action"] in (action, *(spec.actions if action is None else ()))
                   and m.meta["emotion"] == SOURCE]
         x = np.clip(np.stack([codec.encode(m) for m in inputs]).astype(np.float32), 0, 1)
+        contexts = [_context(codec, m, spec, transfer) for m in inputs]
         judged_inputs = _round_trip(judge_codec, inputs)
         for t in targets:
             src = [emotions.index(SOURCE)] * len(inputs)
@@ -205,7 +226,7 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
             p_img = pca.transfer(x, src, trg)
             for i, m in enumerate(inputs):
                 truth = by_key[(m.meta["action"], m.meta["performer"], m.meta["seed"], t)]
-                out_g = decode_like(codec, g_img[i], m)
+                out_g = decode_like(codec, g_img[i], m, contexts[i], _finger_lag(spec, transfer, t))
                 out_p = decode_like(codec, p_img[i], m)
                 outputs["stargan"].append(out_g)
                 outputs["pca"].append(out_p)

@@ -46,7 +46,7 @@ def export_onnx(generator: Generator, path: str | Path, metadata: dict, opset: i
         warnings.simplefilter("ignore")
         torch.onnx.export(
             generator, example, str(path), input_names=["image", "condition"], output_names=["output"],
-            dynamic_axes={"image": {0: "batch"}, "condition": {0: "batch"}, "output": {0: "batch"}},
+            dynamic_axes=_dynamic_axes(generator),
             opset_version=opset, dynamo=False,
         )
     model = onnx.load(str(path))
@@ -59,6 +59,12 @@ def export_onnx(generator: Generator, path: str | Path, metadata: dict, opset: i
     onnx.checker.check_model(model)
     onnx.save(model, str(path))
     return path
+
+
+def _dynamic_axes(generator: Generator) -> dict:
+    """Batch always; the rows (keyframes) too where the generator is fully convolutional along time."""
+    rows = {2: "keys"} if getattr(generator, "variable_height", False) else {}
+    return {"image": {0: "batch", **rows}, "condition": {0: "batch"}, "output": {0: "batch", **rows}}
 
 
 def _json_default(obj):

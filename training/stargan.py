@@ -48,6 +48,16 @@ class StarGANConfig:
     residual_output: bool = True
     label_shift: bool = False  # learnt per-label, per-pixel affine map of the input (see Generator)
     shift_reference: int = 2  # the label whose mean is the zero of the offsets ("neutral" in EMOTIONS)
+    # The affine prior as one gain about the gesture's own mean pose and one offset per (plane, column),
+    # the same on every row (any gesture, any key count), the reference label fixed at the identity.
+    prior_about_mean: bool = False
+    # The learnt residual only where the input moves (per plane and column) and never for the reference
+    # label: a still joint stays still, and target = source is the prior's identity.
+    motion_gate: bool = False
+    global_tempo: bool = False  # timing prior: one tempo per label (not one per interval)
+    # The learnt residual as a per-pixel change of gain about the gesture's own mean pose (at most
+    # +-0.5), not an additive offset: it can reshape a movement but neither start one nor add a drift.
+    gain_residual: bool = False
     d_channels: int = 32
     d_layers: int | None = None  # None: as many stride-2 layers as the padded image allows (>= 3 rows left)
     quantize_input: bool = False  # the paper's 8-bit BMP images: round inputs to 1/255
@@ -145,10 +155,18 @@ class Generator(nn.Module):
         # Per-label, per-pixel affine prior: x -> centre + gain_e * (x - centre) + shift_e, mixed by the
         # condition; initialised from the data (init_shift) so training starts from a linear transfer.
         self.label_shift = bool(config.label_shift)
+        self.prior_about_mean = bool(config.prior_about_mean)
+        self.motion_gate = bool(config.motion_gate)
+        self.gain_residual = bool(config.gain_residual)
         hp, wp = padded_size(h), padded_size(w)
-        self.shift = nn.Parameter(torch.zeros(e, c, hp, wp), requires_grad=self.label_shift)
-        self.gain = nn.Parameter(torch.zeros(e, c, hp, wp), requires_grad=self.label_shift)  # gain - 1
+        rows = 1 if self.prior_about_mean else hp
+        self.shift = nn.Parameter(torch.zeros(e, c, rows, wp), requires_grad=self.label_shift)
+        self.gain = nn.Parameter(torch.zeros(e, c, rows, wp), requires_grad=self.label_shift)  # gain - 1
         self.register_buffer("centre", torch.zeros(c, hp, wp))
+        mask = torch.ones(e)
+        if self.prior_about_mean:
+            mask[self.shift_reference] = 0.0
+        self.register_buffer("label_mask", mask)  # 0: the label's prior (and tempo) is the identity
         if self.residual_output:
             # start as the identity map: the generator learns the emotion's change, not the whole gesture
             nn.init.zeros_(self.decoder[6].weight)
@@ -164,23 +182,31 @@ class Generator(nn.Module):
             self.n_values = w // 2
             self.register_buffer("p_min", torch.zeros(c, w))
             self.register_buffer("p_max", torch.ones(c, w))
-            self.log_tempo = nn.Parameter(torch.zeros(e, h - 1))
+            self.log_tempo = nn.Parameter(torch.zeros(e, 1 if config.global_tempo else h - 1))
 
     def forward(self, image: torch.Tensor, condition: torch.Tensor) -> torch.Tensor:
         _, _, h, w = image.shape
-        x = image * 2.0 - 1.0
-        if self.pad_h or self.pad_w:
-            x = F.pad(x, (0, self.pad_w, 0, self.pad_h), mode="replicate")
+        x = self._padded(image)
         cond = condition.to(x.dtype)[:, :, None, None]
         z = self.encoder(torch.cat([x, cond.expand(-1, -1, x.shape[2], x.shape[3])], dim=1))
         if self.label_at_bottleneck:
             z = self.bottleneck_in(torch.cat([z, cond.expand(-1, -1, z.shape[2], z.shape[3])], dim=1))
         y = self.decoder(self.res(z))
         if self.residual_output:
+            c2 = cond[:, :, 0, 0]
+            if self.gain_residual:
+                y = 0.5 * y * (x - x[:, :, :h].mean(dim=2, keepdim=True))
+            if self.motion_gate:
+                real = x[:, :, :h]
+                active = torch.clamp((real.amax(dim=2, keepdim=True) - real.amin(dim=2, keepdim=True))
+                                     / 0.02, 0.0, 1.0)
+                y = y * active * (1.0 - c2[:, self.shift_reference])[:, None, None, None]
             if self.label_shift:
-                c2 = cond[:, :, 0, 0]
-                gain = torch.einsum("be,echw->bchw", c2, self.gain)
-                y = y + gain * (x - self.centre) + torch.einsum("be,echw->bchw", c2, self.shift)
+                c_masked = c2 * self.label_mask
+                gain = torch.einsum("be,echw->bchw", c_masked, self.gain)
+                shift = torch.einsum("be,echw->bchw", c_masked, self.shift)
+                centre = x[:, :, :h].mean(dim=2, keepdim=True) if self.prior_about_mean else self.centre
+                y = y + gain * (x - centre) + shift
             y = torch.clamp(x + y, -1.0, 1.0)
         out = (y[:, :, :h, :w] + 1.0) * 0.5
         if self.timing_prior:
@@ -196,7 +222,7 @@ class Generator(nn.Module):
         # Keyframes are distinct glove samples, so no interval is shorter than a 240 Hz frame; the floor
         # also keeps dk / dt from amplifying float rounding on degenerate (random) inputs.
         dt_in = image_durations(image, self.p_min, self.p_max, j, min_duration_s=1.0 / 240.0)
-        dt = dt_in * torch.exp(condition @ self.log_tempo)
+        dt = dt_in * torch.exp((condition * self.label_mask) @ self.log_tempo)
         v = dk / dt[:, None, :, None]
         v_px = (v - lo[None, :, None, j:]) / span[None, :, None, j:]
         velocity = torch.cat([out[:, :, :1, j:], torch.clamp(v_px, 0.0, 1.0)], dim=2)
@@ -219,13 +245,28 @@ class Generator(nn.Module):
             for e in range(self.n_labels):
                 if targets is not None:
                     dt_e = timing.durations(torch.from_numpy(np.asarray(targets[src, e], np.float32)))
-                    self.log_tempo[e] = (dt_e.log() - log_dt[src]).mean(dim=0)
+                    value = (dt_e.log() - log_dt[src]).mean(dim=0)
                 elif np.any(labels == e) and len(src):
-                    self.log_tempo[e] = log_dt[labels == e].mean(dim=0) - log_dt[src].mean(dim=0)
+                    value = log_dt[labels == e].mean(dim=0) - log_dt[src].mean(dim=0)
+                else:
+                    continue
+                # one tempo per label: the mean log ratio of the whole gesture's duration
+                self.log_tempo[e] = value if self.log_tempo.shape[1] > 1 else value.mean()
+
+    @property
+    def variable_height(self) -> bool:
+        """Every row-dependent part is per column (prior about the mean, one tempo), so the network is
+        fully convolutional along time and takes images of any height (any keyframe count)."""
+        return self.prior_about_mean and (not self.timing_prior or self.log_tempo.shape[1] == 1)
 
     def _padded(self, images: torch.Tensor) -> torch.Tensor:
-        """[0, 1] images -> the network's padded [-1, 1] space."""
+        """[0, 1] images -> the network's padded [-1, 1] space (rows edge-padded to a multiple of 4)."""
         x = images * 2.0 - 1.0
+        if self.variable_height:
+            # tensor ops only, so an exported graph pads whatever height it is given
+            h = x.shape[2]
+            x = torch.cat([x, x[:, :, -1:].expand(-1, -1, 3, -1)], dim=2)[:, :, : (h + 3) // 4 * 4]
+            return F.pad(x, (0, self.pad_w, 0, 0), mode="replicate") if self.pad_w else x
         if self.pad_h or self.pad_w:
             x = F.pad(x, (0, self.pad_w, 0, self.pad_h), mode="replicate")
         return x
@@ -244,6 +285,9 @@ class Generator(nn.Module):
         x = self._padded(torch.from_numpy(np.asarray(images, np.float32)))
         labels = np.asarray(labels)
         src_idx = np.flatnonzero(labels == ref)
+        if self.prior_about_mean:
+            self._init_about_mean(x, labels, src_idx, pairs, targets)
+            return
         with torch.no_grad():
             self.centre.copy_(x.mean(dim=0))
             xs = x[torch.from_numpy(src_idx)] - self.centre
@@ -265,6 +309,34 @@ class Generator(nn.Module):
                 elif np.any(labels == e):
                     mean_e = x[torch.from_numpy(labels == e)].mean(dim=0)
                     self.shift[e] = mean_e - self.centre - xs.mean(dim=0)
+
+
+    def _init_about_mean(self, x: torch.Tensor, labels: np.ndarray, src_idx: np.ndarray,
+                         pairs: np.ndarray | None, targets: np.ndarray | None) -> None:
+        """Per (plane, column): the least-squares gain of the version's deviation from its own mean on
+        the input's (ridge toward 1, so a column the data never moves keeps gain 1) and the mean change
+        of the mean pose. Without pairs: gain 1 and the difference of the label means."""
+        h = self.image_shape[1]
+        xs = x[torch.from_numpy(src_idx)][:, :, :h]
+        ds = xs - xs.mean(dim=2, keepdim=True)
+        ridge = 1e-3 * ds.shape[0] * h
+        with torch.no_grad():
+            for e in range(self.n_labels):
+                if e == self.shift_reference:
+                    continue
+                if pairs is not None and len(src_idx) and np.all(pairs[src_idx, e] >= 0):
+                    if targets is not None:
+                        xt = self._padded(torch.from_numpy(np.asarray(targets[src_idx, e], np.float32)))
+                    else:
+                        xt = x[torch.from_numpy(pairs[src_idx, e])]
+                    xt = xt[:, :, :h]
+                    dt = xt - xt.mean(dim=2, keepdim=True)
+                    g = ((ds * dt).sum(dim=(0, 2)) + ridge) / ((ds * ds).sum(dim=(0, 2)) + ridge)
+                    self.gain[e] = (g.clamp(0.2, 3.0) - 1.0)[:, None, :]
+                    self.shift[e] = (xt.mean(dim=2) - xs.mean(dim=2)).mean(dim=0)[:, None, :]
+                elif np.any(labels == e):
+                    mean_e = x[torch.from_numpy(labels == e)][:, :, :h].mean(dim=(0, 2))
+                    self.shift[e] = (mean_e - xs.mean(dim=(0, 2)))[:, None, :]
 
 
 class Discriminator(nn.Module):

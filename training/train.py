@@ -40,8 +40,17 @@ MODEL_VERSION = "1"
 
 
 #: What the shipped setup changes in StarGANConfig's defaults (docs/evaluation/README.md says why).
+#: ``iterations`` 0: the priors alone. On the unseen-gesture benchmark 500 adversarial steps on the corpus
+#: scored below them (96.3 % against 98.1 % of transfers in Table 1's direction), so the shipped model is
+#: the priors; ``--iterations 500`` trains the network on top (docs/evaluation/README.md).
 SHIPPED_OVERRIDES = {"label_shift": True, "timing_prior": True, "lambda_pair": 100.0, "lambda_rec": 1.0,
-                     "iterations": 500}
+                     "iterations": 0, "prior_about_mean": True, "motion_gate": True, "global_tempo": True,
+                     "gain_residual": True}
+#: How the shipped model's outputs are decoded (``realtime.transfer.decode_like``; ONNX metadata
+#: ``emoglove.decoding``): what the keys leave out is carried through, and fearful delays each finger
+#: (thumb, index, middle, ring, little) by these fractions of the gesture's own period: 0 to 0.4 in
+#: steps of 0.1, ordered so that neighbouring fingers are out of step (docs/evaluation/README.md).
+SHIPPED_DECODING = {"detail": True, "finger_lag": {"fearful": [0.1, 0.3, 0.0, 0.2, 0.4]}}
 #: How far the shipped codec's ranges reach beyond the training set's extremes (data.make_codec).
 SHIPPED_MARGIN = 0.5
 #: Whether the shipped setup's pair targets are phase-aligned to the input (data.phase_aligned_targets).
@@ -58,6 +67,8 @@ class Setup:
     pairs: bool
     aligned_pairs: bool = False  # pair targets keyed at the input's phases (data.phase_aligned_targets)
     margin: float = 0.0  # the codec's ranges grown by this fraction of their span (data.make_codec)
+    decoding: dict | None = None  # how outputs are decoded (SHIPPED_DECODING); None: from the keys alone
+    cover_limits: bool = False  # the codec's angle ranges reach the joint limits (data.make_codec)
 
 
 def setup_config(setup: str, image_shape: tuple[int, int, int] | None = None, **overrides) -> Setup:
@@ -81,7 +92,7 @@ def setup_config(setup: str, image_shape: tuple[int, int, int] | None = None, **
         for key, value in SHIPPED_OVERRIDES.items():
             overrides.setdefault(key, value)
         return Setup(StarGANConfig(image_shape=shape, **overrides), "angles+velocity", "channel", True,
-                     SHIPPED_ALIGNED_PAIRS, SHIPPED_MARGIN)
+                     SHIPPED_ALIGNED_PAIRS, SHIPPED_MARGIN, SHIPPED_DECODING, cover_limits=True)
     raise BadInput(f"unknown setup {setup!r}; expected one of: {', '.join(SETUPS)}")
 
 
@@ -115,7 +126,7 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
         motions += labelled_recordings(label_file)
     if not motions:
         raise BadInput("no training data: drop --no-synthetic or give --corpus / --labels")
-    codec = make_codec(motions, args.k, layout, setup.norm_mode, setup.margin)
+    codec = make_codec(motions, args.k, layout, setup.norm_mode, setup.margin, setup.cover_limits)
     data = build_dataset(motions, codec, EMOTIONS, progress=progress)
     config = setup_config(args.setup, image_shape=tuple(data.images.shape[1:]), **overrides).config
     timing = ImageTiming.from_codec(codec)
@@ -144,10 +155,11 @@ def train_from_args(args: argparse.Namespace) -> TrainOutcome | None:
                      "processes": world, "seconds": round(result.seconds, 1),
                      "generator_parameters": count_parameters(result.generator),
                      "torch": torch.__version__, "machine": platform.machine()}
-    export_onnx(result.generator, out, {
-        "emotions": list(EMOTIONS), "codec": codec.to_dict(), "version": MODEL_VERSION,
-        "config": config.to_dict(), "training": training_info,
-    })
+    meta = {"emotions": list(EMOTIONS), "codec": codec.to_dict(), "version": MODEL_VERSION,
+            "config": config.to_dict(), "training": training_info}
+    if setup.decoding:
+        meta["decoding"] = setup.decoding
+    export_onnx(result.generator, out, meta)
     log_path = out.with_suffix(".log.csv")
     write_log(result.log, log_path)
     summary = out.with_suffix(".train.json")

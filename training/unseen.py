@@ -14,8 +14,10 @@ truth). Each is transferred to angry, happy, sad and fearful by a model file thr
 Table 1 as directions (each ratio moved by at least 5 %): angry, range and speed up; happy, range up;
 sad, range and speed down; fearful, range down and asynchrony up by at least 0.02 (where the input has
 two moving fingers; else range alone). Every output is also checked for physical sanity: finite, inside
-the joint limits, no jump over 45 deg between frames. The neutral round trip (target neutral) is the RMS
-difference from the input, time-normalised, per kind.
+the joint limits, no jump over 45 deg between frames. The neutral round trip is the RMS difference from
+the input, time-normalised, worst gesture per kind, with the model run on the neutral condition (the
+run-time path passes the input through unchanged when the target is the source emotion, so this
+measures the representation: keys, image, Eq. 6 and the decoding).
 """
 
 from __future__ import annotations
@@ -155,7 +157,10 @@ def judge_model(transfer, gestures: Sequence[HandMotion] | None = None, keep_out
     for g in it:
         kind = g.meta["kind"]
         neutral = transfer.transfer_gesture(g, "neutral")
-        rms = round_trip_rms_deg(g, neutral)
+        # the representation's own round trip: the model run on the neutral condition, no pass-through
+        through = (transfer.transfer_gesture(g, "neutral", pass_through=False)
+                   if hasattr(transfer, "prepare") else neutral)
+        rms = round_trip_rms_deg(g, through)
         round_trip[kind] = max(round_trip.get(kind, 0.0), rms)
         kept = {"neutral": neutral}
         for t in TARGETS:
@@ -216,9 +221,9 @@ def evaluate_unseen(model_path: str | Path | None = None, cache_dir: str | Path 
         prior_path = base / f"prior_only-{key}.onnx"
         if not prior_path.is_file():
             base.mkdir(parents=True, exist_ok=True)
-            partial = base / f"prior_only-{key}.partial.onnx"
-            prior_only_model(partial, threads=threads, progress=progress)
-            partial.replace(prior_path)
+            with tempfile.TemporaryDirectory(dir=base) as work:  # written whole, then moved in place
+                built = prior_only_model(Path(work) / "prior_only.onnx", threads=threads, progress=progress)
+                built.replace(prior_path)
         prior = judge_model(EmotionTransfer(prior_path, threads=threads), progress=progress)
     result["model"] = str(model_path)
     result["prior_only_direction_rate"] = prior["direction_rate"]

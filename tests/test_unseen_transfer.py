@@ -1,0 +1,130 @@
+"""The shipped hand model on gestures the corpus does not have (training.unseen_gestures), through the
+run-time path (realtime.transfer.EmotionTransfer): what Table 1 asks of any gesture, not of the seven
+actions it was trained on."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.signal import find_peaks
+
+from glove_io.motion import HandMotion
+from glove_io.skeleton import JOINT_INDEX
+from realtime.transfer import EmotionTransfer
+from training.unseen import asynchrony, judge, moving_fingers, sanity, speed_deg_s
+from training.unseen_gestures import KINDS, unseen_benchmark, unseen_gesture
+
+EMOTIONS = ("angry", "happy", "neutral", "sad", "fearful")
+
+
+@pytest.fixture(scope="module")
+def model() -> EmotionTransfer:
+    return EmotionTransfer(threads=1)
+
+
+def test_the_benchmark_has_enough_kinds_and_performers():
+    gestures = unseen_benchmark()
+    kinds = {g.meta["kind"] for g in gestures}
+    assert len(kinds) >= 8 and kinds == set(KINDS)
+    for kind in kinds:
+        assert len({g.meta["performer"] for g in gestures if g.meta["kind"] == kind}) >= 3
+    assert all(g.meta["emotion"] == "neutral" for g in gestures)
+
+
+@pytest.mark.parametrize("emotion", EMOTIONS)
+def test_a_still_joint_stays_still_under_every_emotion(model, emotion):
+    """The wrist circles; every finger channel is exactly still in the input and must stay so."""
+    gesture = unseen_gesture("wrist_circle", performer=1)
+    still = np.ptp(gesture.flat, axis=0) == 0
+    assert still.sum() > 40  # fingers, thumb, elbow: most of the hand
+    out = model.transfer_gesture(gesture, emotion)
+    assert np.ptp(out.flat[:, still], axis=0).max() < 0.01
+    assert sanity(out)["sane"]
+
+
+def test_fearful_raises_asynchrony_on_fingers_that_move_in_step(model):
+    gesture = unseen_gesture("open_close", performer=0)
+    fingers = moving_fingers(gesture)
+    before = asynchrony(gesture, fingers)
+    assert before is not None and before < 0.05  # the fingers move together
+    out = model.transfer_gesture(gesture, "fearful")
+    after = asynchrony(out, fingers)
+    assert after - before >= 0.05
+    assert judge(gesture, out, "fearful")["direction_ok"]
+
+
+def _cycles(motion: HandMotion) -> int:
+    curve = motion.angles[:, JOINT_INDEX["index_proximal"], 0]
+    peaks, _ = find_peaks(curve, prominence=0.3 * np.ptp(curve))
+    return len(peaks)
+
+
+def test_a_fast_repetitive_gesture_keeps_its_cycles_and_gets_faster_under_angry(model):
+    gesture = unseen_gesture("finger_flutter", performer=0)
+    n = _cycles(gesture)
+    assert n >= 9  # more cycles than the image has keyframes
+    out = model.transfer_gesture(gesture, "angry")
+    assert _cycles(out) == n
+    assert out.duration < 0.9 * gesture.duration
+    channels = np.ptp(gesture.flat, axis=0) >= 2.0
+    assert speed_deg_s(out, channels) > 1.05 * speed_deg_s(gesture, channels)
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_the_neutral_round_trip_keeps_the_gesture(model, kind):
+    """Through the model (no pass-through) within 1 deg RMS of the input, fast kinds included."""
+    gesture = unseen_gesture(kind, performer=2)
+    out = model.transfer_gesture(gesture, "neutral", pass_through=False)
+    assert len(out) == len(gesture)
+    assert np.sqrt(np.mean((out.flat - gesture.flat) ** 2)) < 1.0
+
+
+@pytest.mark.parametrize("target", ["neutral", {"angry": 1.0}])
+def test_strength_zero_and_target_source_pass_the_input_through(model, target):
+    gesture = unseen_gesture("scratch", performer=1)
+    strength = 1.0 if target == "neutral" else 0.0
+    out = model.transfer_gesture(gesture, target, strength=strength)
+    assert np.array_equal(out.angles, gesture.angles)
+    assert np.allclose(out.times, gesture.times - gesture.times[0])
+
+
+@pytest.mark.parametrize("k", [5, 9, 14, 21])
+def test_variable_height_images_through_the_onnx_model(model, k):
+    """The generator is fully convolutional along time: any keyframe count goes through the ONNX graph,
+    neutral gives the image back and sad shrinks the movement at every height."""
+    from realtime.codec import HandGestureCodec
+
+    assert model.any_height
+    codec = HandGestureCodec.from_dict({**model.codec.to_dict(), "k": k})
+    gesture = unseen_gesture("open_close", performer=1)
+    image = codec.encode(gesture)
+    sad = model.transfer_images(image[None], model.condition("sad")[None])
+    assert sad.shape == (1, 3, k, 54) and np.all(np.isfinite(sad))
+    same = model.transfer_images(image[None], model.condition("neutral")[None])
+    assert np.allclose(same[0, :, :, :27], image[:, :, :27], atol=1e-5)
+    flex = (0, JOINT_INDEX["index_proximal"])  # plane x, column of the joint
+
+    def spread(img):
+        return np.ptp(img[flex[0], :, flex[1]])
+
+    assert spread(sad[0]) < 0.9 * spread(image)
+
+
+@pytest.mark.parametrize("args", [["--to", "angry", "--strength", "0"], ["--to", "neutral"]])
+def test_transfer_command_at_strength_zero_or_to_neutral_leaves_the_take_unchanged(tmp_path, args):
+    """A neutral take with rests and two unseen gestures, through `emoglove transfer` as a user runs it."""
+    from emoglove.cli import main
+    from glove_io.recording import load_motion, save_motion
+
+    a, b = unseen_gesture("pinch_repeat", 0), unseen_gesture("finger_flutter", 1)
+    rest = np.repeat(a.angles[:1], 120, axis=0)
+    angles = np.concatenate([rest, a.angles, np.repeat(a.angles[-1:], 120, axis=0), b.angles,
+                             np.repeat(b.angles[-1:], 120, axis=0)])
+    take = HandMotion(np.arange(len(angles)) / 120.0, angles)
+    src, out = tmp_path / "take.mcap", tmp_path / "out.mcap"
+    save_motion(src, take)
+    assert main(["transfer", str(src), *args, "--out", str(out)]) == 0
+    before, after = load_motion(src), load_motion(out)
+    assert len(after) == len(before)
+    assert np.array_equal(after.angles, before.angles)
+    assert np.array_equal(after.times, before.times)
