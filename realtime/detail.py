@@ -46,6 +46,7 @@ class GestureContext:
     times: np.ndarray
     flat: np.ndarray
     key_indices: np.ndarray
+    _detail: np.ndarray | None = None  # computed once, shared by every emotion's decoding
 
     @property
     def key_times(self) -> np.ndarray:
@@ -63,8 +64,10 @@ def context_of(times: np.ndarray, angles: np.ndarray, key_indices: np.ndarray) -
 
 def detail_of(ctx: GestureContext, spline: str) -> np.ndarray:
     """(N, 81) the input minus the spline through its own keys (zero at every key)."""
-    s = spline_through(ctx.key_times, ctx.key_values, spline, angular=False)(ctx.times)
-    return ctx.flat - s
+    if ctx._detail is None:
+        s = spline_through(ctx.key_times, ctx.key_values, spline, angular=False)(ctx.times)
+        ctx._detail = ctx.flat - s
+    return ctx._detail
 
 
 def channel_gains(in_keys: np.ndarray, out_keys: np.ndarray) -> np.ndarray:
@@ -87,9 +90,16 @@ def add_detail(ctx: GestureContext, out_key_times: np.ndarray, out_key_values: n
     gains = channel_gains(ctx.key_values, np.asarray(out_key_values, np.float64).reshape(len(k_out), -1))
     moved = np.flatnonzero(np.abs(detail).max(axis=0) > 0)
     out = np.array(out_flat, dtype=np.float64, copy=True)
-    for c in moved:
-        out[:, c] += gains[c] * np.interp(at, ctx.times, detail[:, c])
+    out[:, moved] += gains[moved] * interp_rows(at, ctx.times, detail[:, moved])
     return out
+
+
+def interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp`` of every column of ``fp`` (N, C) at ``x`` (M,), in one pass (ends held)."""
+    x = np.clip(np.asarray(x, np.float64), xp[0], xp[-1])
+    i = np.clip(np.searchsorted(xp, x, side="right"), 1, len(xp) - 1)
+    w = ((x - xp[i - 1]) / np.maximum(xp[i] - xp[i - 1], 1e-300))[:, None]
+    return fp[i - 1] * (1.0 - w) + fp[i] * w
 
 
 def dominant_period(times: np.ndarray, flat: np.ndarray) -> float:
@@ -131,8 +141,8 @@ def finger_phase_lag(times: np.ndarray, flat: np.ndarray, lags: np.ndarray) -> n
         if delay <= 0:
             continue
         src = np.maximum.accumulate(np.clip(times - delay * np.sin(np.pi * u), t0, times[-1]))
-        for c in (JOINT_INDEX[j] * 3 + a for j in joints for a in range(3)):
-            out[:, c] = np.interp(src, times, flat[:, c])
+        cols = [JOINT_INDEX[j] * 3 + a for j in joints for a in range(3)]
+        out[:, cols] = interp_rows(src, times, flat[:, cols])
     return out
 
 

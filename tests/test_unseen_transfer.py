@@ -128,3 +128,28 @@ def test_transfer_command_at_strength_zero_or_to_neutral_leaves_the_take_unchang
     assert len(after) == len(before)
     assert np.array_equal(after.angles, before.angles)
     assert np.array_equal(after.times, before.times)
+
+
+def test_evaluate_unseen_json_has_the_unseen_member(monkeypatch, capsys, tmp_path):
+    """The CLI shell of `emoglove evaluate --unseen --json`. Building the priors-alone model is a
+    training run (a minute of corpus synthesis); here the shipped file, which is the priors alone, stands
+    in for it. Both are judged for real."""
+    import json
+    import shutil
+
+    import training.unseen as unseen
+    from emoglove.cli import main
+    from realtime.transfer import DEFAULT_MODEL
+
+    def prior_only(out, **_):
+        shutil.copy(DEFAULT_MODEL, out)
+        return out
+
+    monkeypatch.setattr(unseen, "prior_only_model", prior_only)
+    assert main(["evaluate", "--unseen", "--json", "--quiet", "--threads", "1", "--cache",
+                 str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    u = out["unseen"]
+    assert set(u) >= {"direction_rate", "per_emotion", "per_kind", "prior_only_direction_rate"}
+    assert set(u["per_emotion"]) == {"angry", "happy", "sad", "fearful"} and set(u["per_kind"]) == set(KINDS)
+    assert u["direction_rate"] >= 0.9 and min(u["per_emotion"].values()) >= 0.8 and u["insane"] == 0

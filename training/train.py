@@ -41,8 +41,8 @@ MODEL_VERSION = "1"
 
 #: What the shipped setup changes in StarGANConfig's defaults (docs/evaluation/README.md says why).
 #: ``iterations`` 0: the priors alone. On the unseen-gesture benchmark 500 adversarial steps on the corpus
-#: scored below them (96.3 % against 98.1 % of transfers in Table 1's direction), so the shipped model is
-#: the priors; ``--iterations 500`` trains the network on top (docs/evaluation/README.md).
+#: did not beat them (98.1 % of transfers in Table 1's direction either way), so the shipped model is the
+#: priors; ``--iterations 500`` trains the network on top (docs/evaluation/README.md).
 SHIPPED_OVERRIDES = {"label_shift": True, "timing_prior": True, "lambda_pair": 100.0, "lambda_rec": 1.0,
                      "iterations": 0, "prior_about_mean": True, "motion_gate": True, "global_tempo": True,
                      "gain_residual": True}
