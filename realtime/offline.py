@@ -45,7 +45,8 @@ class TransferStream:
     """
 
     def __init__(self, emotion: str, strength: float = 1.0, transfer=None,
-                 segmenter: SegmenterConfig | None = None, blend_s: float = 0.15) -> None:
+                 segmenter: SegmenterConfig | None = None, blend_s: float = 0.15,
+                 source: str = "neutral") -> None:
         if transfer is None:
             from realtime.transfer import EmotionTransfer
 
@@ -53,6 +54,8 @@ class TransferStream:
         check_emotion(emotion, tuple(transfer.emotions))
         _check_strength(strength)
         self.transfer, self.emotion, self.strength, self.blend_s = transfer, emotion, strength, blend_s
+        # strength 0, or the take's own emotion: every frame passes through exactly, times included
+        self.passthrough = float(strength) == 0.0 or emotion == source
         self.segmenter = GestureSegmenter(segmenter)
         self.spans: list[dict] = []
         self.rate = 0.0  # the input's frame rate, measured on its first frames
@@ -97,6 +100,11 @@ class TransferStream:
                             seg.index, seg.start_frame, self._cursor)
             s, e = 0, seg.end_frame - self._cursor  # positions in the held frames
             t_s, t_e = float(self._held_t[s]), float(self._held_t[e])
+            if self.passthrough:
+                self.spans.append({"index": seg.index, "input_start_s": t_s, "input_end_s": t_e,
+                                   "output_start_s": t_s + self._shift, "output_end_s": t_e + self._shift})
+                out += self._rest_until(seg.end_frame + 1)
+                continue
             result = self.transfer.transfer_gesture(seg.motion, self.emotion, self.strength)
             t_out, a_out = _resampled(result, self.rate or result.rate or 120.0)
             a_out = _blend_ends(t_out, a_out, self._held_a[s], self._held_a[e], self.blend_s)
@@ -121,7 +129,7 @@ def transfer_motion(motion: HandMotion, emotion: str, strength: float = 1.0, tra
     its span in the input and in the output. The motion goes through :class:`TransferStream`
     ``block`` frames at a time.
     """
-    stream = TransferStream(emotion, strength, transfer, segmenter, blend_s)
+    stream = TransferStream(emotion, strength, transfer, segmenter, blend_s, source)
     if len(motion) < 2:
         return HandMotion(motion.times.copy(), motion.angles.copy(), motion.left_hand, meta=dict(motion.meta))
     pieces = []
