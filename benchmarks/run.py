@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import logging
 import os
 import platform
 import sys
@@ -76,6 +77,7 @@ def run_all(skip: set[str]) -> dict:
             module = importlib.import_module(name)
             figures.update(module.bench())
         except Exception as exc:  # one broken benchmark must not hide the others
+            logging.error("benchmark %s failed", name, exc_info=True)
             figures[f"{name}_error"] = f"{type(exc).__name__}: {exc}"
         print(f"[{name}] {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     if "transfer_ms" in figures and "torch_eager_ms" in figures:

@@ -75,10 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _version() -> str:
     try:
-        from importlib.metadata import version
+        from importlib.metadata import PackageNotFoundError, version
 
         return f"emoglove {version('emoglove')}"
-    except Exception:  # running from a source tree that is not installed
+    except PackageNotFoundError:  # running from a source tree that is not installed
         return "emoglove (source)"
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import errno
 import ipaddress
+import logging
 import os
 import select
 import socket
@@ -42,6 +43,8 @@ _WRITE_WAIT_S = 0.2  # how long a pty waits for a slow reader before dropping by
 
 
 # --- noise hooks -------------------------------------------------------------------------------
+
+log = logging.getLogger(__name__)
 
 class BinaryNoise:
     """Garbage bytes before some frames and a damaged copy of chosen frames (binary stream).
@@ -370,6 +373,7 @@ class FrameServer:
                     sink.send(frame)
                 self.frames_served += 1
         except BaseException as exc:  # kept for the caller: a server thread must not die silently
+            log.error("frame server stopped by an error", exc_info=True)
             self.error = exc
         finally:
             self._done.set()

@@ -425,6 +425,7 @@ class MainWindow(QMainWindow):
             snap = self.session.snapshot()
         except Exception as exc:  # keep drawing; say what broke once, not 60 times a second
             if not self._message.startswith("display error"):
+                log.error("the session's snapshot failed", exc_info=True)
                 self._say(f"display error: {type(exc).__name__}: {_one_line(exc)}", sticky=True)
                 self.status_label.setText(self._message)
             return

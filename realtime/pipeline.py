@@ -410,7 +410,7 @@ class Pipeline:
             written = self.output.written
             try:
                 results, output = self._process_chunk(chunk.times, chunk.angles, chunk.host_times)
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 (_chunk_failed logs it with its traceback and counts it)
                 results, output = [], self._chunk_failed(chunk, exc, self.output.written > written)
             for observer in list(self._observers):
                 hook = getattr(observer, "on_chunk", None)
@@ -633,7 +633,7 @@ def _run_command(command: Callable[[], object], future: Future) -> None:
         return
     try:
         future.set_result(command())
-    except BaseException as exc:  # handed to whoever sent the command
+    except BaseException as exc:  # noqa: BLE001 (handed to whoever sent the command, who reports it)
         future.set_exception(exc)
 
 

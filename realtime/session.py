@@ -376,6 +376,7 @@ class LiveSession:
             try:
                 dev_stats = device.stats()
             except Exception as exc:  # a device's stats must not take the display down
+                log.error("%s: reading the device's stats failed", self.device_url, exc_info=True)
                 dev_stats = DeviceStats(last_error=str(exc))
         empty = np.zeros((0, N_CHANNELS))
         if pipe is not None:

@@ -37,7 +37,7 @@ def read_model_metadata(path: str | Path) -> dict:
     try:
         session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     except Exception as exc:  # onnxruntime raises its own exception types for non-ONNX files
-        raise BadModel(f"{path}: not a loadable ONNX model ({str(exc).splitlines()[0][:160]})") from None
+        raise BadModel(f"{path}: not a loadable ONNX model ({str(exc).splitlines()[0][:160]})") from exc
     return _metadata(session)
 
 
@@ -104,7 +104,7 @@ class EmotionTransfer:
             self.session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
         except Exception as exc:
             raise BadModel(f"{self.path}: not a loadable ONNX model "
-                           f"({str(exc).splitlines()[0][:160]})") from None
+                           f"({str(exc).splitlines()[0][:160]})") from exc
         self.metadata = _metadata(self.session)
         self._check_model()
         self._codec = None
@@ -114,7 +114,7 @@ class EmotionTransfer:
             out = self.transfer_images(probe, np.eye(len(self.emotions), dtype=np.float32))
         except Exception as exc:
             raise BadModel(f"{self.path}: the model fails on a {probe.shape} input "
-                           f"({str(exc).splitlines()[0][:160]})") from None
+                           f"({str(exc).splitlines()[0][:160]})") from exc
         if out.shape != probe.shape:
             raise BadModel(f"{self.path}: output shape {out.shape[1:]} is not the input's {self.image_shape}")
 
@@ -162,7 +162,7 @@ class EmotionTransfer:
             try:
                 self._codec = HandGestureCodec.from_dict(spec)
             except Exception as exc:
-                raise BadModel(f"{self.path}: bad codec metadata ({exc})") from None
+                raise BadModel(f"{self.path}: bad codec metadata ({exc})") from exc
             probe = getattr(self._codec, "image_shape", None)
             if probe is not None and tuple(probe) != self.image_shape:
                 raise BadModel(f"{self.path}: codec image shape {tuple(probe)} does not match the model's "

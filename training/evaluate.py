@@ -169,7 +169,7 @@ def _load_cached(path: Path, cfg) -> Generator | None:
         gen = Generator(cfg)
         gen.load_state_dict(torch.load(path, weights_only=True))
         return gen.eval()
-    except Exception as exc:  # a truncated or foreign file: a cache miss, never a crash
+    except Exception as exc:  # noqa: BLE001 (a truncated or foreign file: a cache miss, logged below)
         reason = str(exc).split(". ")[0].splitlines()[0] if str(exc) else ""
         logger.warning("%s: unreadable fold cache entry (%s: %s); training it again", path,
                        type(exc).__name__, reason)

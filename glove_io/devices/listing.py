@@ -4,6 +4,7 @@ Data Provider on this machine. Backend failures (no hidapi, no permission) becom
 
 from __future__ import annotations
 
+import logging
 import socket
 from dataclasses import asdict, dataclass, field
 
@@ -29,6 +30,8 @@ class DeviceListing:
     def as_dict(self) -> dict:
         return {"devices": [asdict(d) for d in self.devices], "warnings": list(self.warnings)}
 
+
+log = logging.getLogger(__name__)
 
 def list_simulators() -> list[DeviceInfo]:
     name = "simulated glove (synthetic performer; set action, emotion, rate)"
@@ -56,7 +59,8 @@ def list_hid_devices(warnings: list[str]) -> list[DeviceInfo]:
     try:
         hid = load_hid()
         entries = hid.enumerate()
-    except Exception as exc:  # hidapi missing, its C library missing, or enumeration refused
+    except Exception as exc:  # noqa: BLE001 (hidapi missing or refusing: said in the listing's warnings)
+        log.debug("listing HID devices failed", exc_info=True)
         warnings.append(f"HID devices not listed: {exc}")
         return []
     found = []
@@ -88,7 +92,8 @@ def list_devices(hid: bool = True, senso: bool = True) -> DeviceListing:
     devices = list_simulators()
     try:
         devices += list_serial_ports()
-    except Exception as exc:  # a platform where pyserial cannot enumerate
+    except Exception as exc:  # noqa: BLE001 (pyserial cannot enumerate here: said in the listing's warnings)
+        log.debug("listing serial ports failed", exc_info=True)
         warnings.append(f"serial ports not listed: {exc}")
     if hid:
         devices += list_hid_devices(warnings)

@@ -95,7 +95,7 @@ class Output(ABC):
             return
         try:
             self._send(block)
-        except Exception as exc:  # a receiver or network fault must never stop the session
+        except Exception as exc:  # noqa: BLE001 (counted and logged once per new error by _failed)
             self._failed(exc)
 
     def close(self) -> None:

@@ -98,7 +98,7 @@ class LslOutput(Output):
             info.desc().append_child_value("manufacturer", "emoglove")
             self._events = pylsl.StreamOutlet(info)
         except Exception as exc:  # liblsl missing or refusing: bad input at start, said in one line
-            raise BadInput(f"{self.url}: cannot open the LSL outlets: {type(exc).__name__}: {exc}") from None
+            raise BadInput(f"{self.url}: cannot open the LSL outlets: {type(exc).__name__}: {exc}") from exc
         self._clock = LslClockMap(pylsl.local_clock)
         if self.rate_hz is not None:
             self._make_mocap_outlets(self.rate_hz)
