@@ -161,7 +161,7 @@ CASES = [
     (["train", "--out", "m.onnx", "--k", "100000"], "--k: must be at most 128"),
     (["train", "--out", "m.onnx", "--g-channels", "0"], "--g-channels: must be at least 1"),
     (["train", "--out", "m.onnx", "--res-blocks", "-1"], "--res-blocks: must be at least 0"),
-    (["train", "--out", "m.onnx", "--iterations", "0"], "--iterations: must be at least 1"),
+    (["train", "--out", "m.onnx", "--iterations", "-1"], "--iterations: must be at least 0"),
     (["train", "--out", "m.onnx", "--performers", "0"], "--performers: must be at least 1"),
     (["train", "--out", "m.onnx", "--seeds", "0"], "--seeds: must be at least 1"),
     (["train", "--out", "m.onnx", "--threads", "0"], "--threads: must be at least 1"),
@@ -172,7 +172,7 @@ CASES = [
     (["train", "--out", "takes/"], "is a folder"),
     # evaluate
     (["evaluate", "--performers", "0"], "--performers: must be at least 1"),
-    (["evaluate", "--iterations", "0"], "--iterations: must be at least 1"),
+    (["evaluate", "--iterations", "-2"], "--iterations: must be at least 0"),
     (["evaluate", "--threads", "0"], "--threads: must be at least 1"),
     (["evaluate", "--seed", "-1"], "--seed: must be at least 0"),
     (["evaluate", "--cache", "plain.txt"], "is a file; expected a folder"),

@@ -19,7 +19,8 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--setup", choices=SETUPS, default="shipped",
                         help="shipped (default) or the paper's setup (docs/evaluation/README.md)")
     parser.add_argument("--seed", type=non_negative_int, default=0)
-    parser.add_argument("--iterations", type=positive_int, help="critic steps (default: the setup's)")
+    parser.add_argument("--iterations", type=non_negative_int,
+                        help="critic steps (default: the setup's; 0 = the priors alone, as shipped)")
     parser.add_argument("--batch-size", type=positive_int)
     parser.add_argument("--g-channels", type=int_range(1, 1024), help="generator width (paper 64)")
     parser.add_argument("--res-blocks", type=int_range(0, 64), help="generator residual blocks (paper 6)")

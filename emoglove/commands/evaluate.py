@@ -29,8 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from training.options import SETUPS
 
     parser.add_argument("--setup", choices=SETUPS, default="shipped", help="the StarGAN setup to evaluate")
-    parser.add_argument("--iterations", type=positive_int,
-                        help="critic steps per fold model (default: the setup's; shipped 500)")
+    parser.add_argument("--iterations", type=non_negative_int,
+                        help="critic steps per fold model (default: the setup's; 0 = the priors alone)")
     parser.add_argument("--pairs", action=argparse.BooleanOptionalAction, default=None,
                         help="train fold models with the ground-truth pair loss (default: the setup's)")
     parser.add_argument("--performers", type=positive_int, default=3, help="synthetic performers (default 3)")
