@@ -82,26 +82,6 @@ def _version() -> str:
         return "emoglove (source)"
 
 
-class _CommandFormatter(logging.Formatter):
-    """Library warnings as the CLI's own lines: ``emoglove CMD: warning: ...``."""
-
-    def __init__(self, command: str) -> None:
-        super().__init__()
-        self._command = command
-
-    def format(self, record: logging.LogRecord) -> str:
-        return f"emoglove {self._command}: {record.levelname.lower()}: {record.getMessage()}"
-
-
-def _log_to_stderr(command: str) -> None:
-    root = logging.getLogger()
-    if not root.handlers:  # a host program (or pytest) that set up logging keeps its own
-        handler = logging.StreamHandler(sys.stderr)
-        handler.setFormatter(_CommandFormatter(command))
-        root.addHandler(handler)
-        root.setLevel(logging.WARNING)
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -109,10 +89,10 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as exc:
         print(exc, file=sys.stderr)
         return 2
-    _log_to_stderr(args.command)
     try:
-        if args.command != "gui":  # the GUI sets up its own (a file in the user's log folder by default)
-            setup_logging(getattr(args, "log_file", None))
+        # the GUI adds its own log file (in the user's log folder by default) once its arguments are checked
+        log_file = None if args.command == "gui" else getattr(args, "log_file", None)
+        setup_logging(log_file, command=args.command)
         return int(args._run(args) or 0)
     except BadInput as exc:
         log.info("%s: bad input: %s", args.command, exc)

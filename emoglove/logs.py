@@ -27,10 +27,14 @@ _OURS = "_emoglove_handler"  # marks the handlers this module installed (replace
 
 
 class _OneLine(logging.Formatter):
-    """``emoglove: warning: message``; a traceback is left to the log file."""
+    """``emoglove CMD: warning: message``, as the command's own lines; a traceback is left to the log file."""
+
+    def __init__(self, command: str = "") -> None:
+        super().__init__()
+        self._prefix = f"emoglove {command}".strip()
 
     def format(self, record: logging.LogRecord) -> str:
-        return f"emoglove: {record.levelname.lower()}: {record.getMessage()}".splitlines()[0]
+        return f"{self._prefix}: {record.levelname.lower()}: {record.getMessage()}".splitlines()[0]
 
 
 def default_log_dir() -> Path:
@@ -45,7 +49,7 @@ def default_log_dir() -> Path:
 
 
 def setup_logging(log_file: str | os.PathLike | None = None, *, console_level: int = logging.WARNING,
-                  file_level: int = logging.INFO) -> Path | None:
+                  file_level: int = logging.INFO, command: str = "") -> Path | None:
     """Route the ``logging`` records (see the module docstring); returns the log file's path, if any.
     BadInput naming the file when it cannot be written. Calling it again replaces what it set up."""
     root = logging.getLogger()
@@ -54,7 +58,7 @@ def setup_logging(log_file: str | os.PathLike | None = None, *, console_level: i
         handler.close()
     console = logging.StreamHandler(sys.stderr)
     console.setLevel(console_level)
-    console.setFormatter(_OneLine())
+    console.setFormatter(_OneLine(command))
     setattr(console, _OURS, True)
     root.addHandler(console)
     path = None

@@ -212,7 +212,8 @@ class TakeWorkspace(QWidget):
             link_cameras(self.take_view, other)
         for a, b in zip(views[:-1], views[1:], strict=True):
             link_cameras(a, b)
-        for view in (self.take_view, *views):
+        frame_hand(self.take_view, distance=460.0)
+        for view in views:
             frame_hand(view)
         self.figure_labels: dict[str, QLabel] = {}
 
@@ -280,10 +281,16 @@ class TakeWorkspace(QWidget):
 
         transport = QHBoxLayout()
         for w in (self.play_button, self.time_label, self.loop_box, QLabel("Speed"), self.speed_box,
-                  self.emotions_button, self.mix_box, self.mix_a, self.mix_weight, self.mix_b,
-                  QLabel("Export"), self.export_choice, self.export_button, self.back_button):
+                  self.emotions_button, self.back_button):
             transport.addWidget(w)
         transport.addStretch(1)
+        compare = QHBoxLayout()  # the emotions view's own controls, on a row of their own
+        for w in (self.mix_box, self.mix_a, self.mix_weight, self.mix_b, QLabel("Export"), self.export_choice,
+                  self.export_button):
+            compare.addWidget(w)
+        compare.addStretch(1)
+        self.time_label.setMinimumWidth(self.time_label.fontMetrics().horizontalAdvance(
+            "0000.000 s  frame 000000/000000") + 8)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         self.plots = TakePlots()
@@ -293,6 +300,7 @@ class TakeWorkspace(QWidget):
         layout.addWidget(self.help_label)
         layout.addWidget(self.bar)
         layout.addLayout(transport)
+        layout.addLayout(compare)
         self._build_shortcuts()
         self._show_mix(False)
 
@@ -503,12 +511,12 @@ class TakeWorkspace(QWidget):
         self._worker.shutdown(wait=True, cancel_futures=True)
 
 
-def frame_hand(view) -> None:
-    """Frame the hand itself (not the forearm) in a 3D view: side-by-side views are narrow."""
+def frame_hand(view, distance: float = 300.0) -> None:
+    """Frame the hand itself (not the forearm) in a 3D view; side-by-side views are narrow, so closer."""
     if hasattr(view, "setCameraPosition"):
         from PySide6.QtGui import QVector3D
 
-        view.setCameraPosition(pos=QVector3D(0.0, 0.0, 340.0), distance=300.0)
+        view.setCameraPosition(pos=QVector3D(0.0, 0.0, 330.0), distance=distance)
 
 
 def variants_span(take: TakePlayer) -> tuple[float, float]:

@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from emoglove.logs import default_log_dir, setup_logging
     from gui.app import run_gui
 
-    setup_logging(getattr(args, "log_file", None) or default_log_dir() / "emoglove-gui.log")
+    setup_logging(getattr(args, "log_file", None) or default_log_dir() / "emoglove-gui.log", command="gui")
 
     return run_gui(args.device, screenshot=args.screenshot, after_s=args.after, model_path=args.model,
                    open_path=args.open, seek_s=args.seek, view=args.view)
