@@ -49,9 +49,15 @@ def keyframe_velocities(key_values: np.ndarray, key_times: np.ndarray) -> np.nda
     return v
 
 
-#: Durations are kept within these multiples of the nominal interval (by default the median estimate):
-#: where noise swamps an interval's displacement, d . v nears zero and d . d / d . v has a long tail.
+#: Durations are kept within these multiples of the nominal interval (by default the median estimate)
+#: where the interval's velocities do not point along its displacement (cos^2 below
+#: ``CONSISTENT_COS2``): there noise swamps the displacement, d . v nears zero and d . d / d . v has a
+#: long tail. An interval whose velocities agree with its displacement is believed up to
+#: ``CONSISTENT_CLAMP``: real gestures have pauses (a flutter, a rest, a flutter again puts intervals
+#: 20x the median), and clamping them would re-time a clean gesture.
 RELATIVE_CLAMP = (0.1, 10.0)
+CONSISTENT_CLAMP = (0.01, 100.0)
+CONSISTENT_COS2 = 0.5
 
 
 def durations_from_velocities(
@@ -89,7 +95,12 @@ def durations_from_velocities(
         nominal_s = float(np.median(dt[ok])) if np.any(ok) else default_s
     dt = np.where(ok, dt, nominal_s if fallback_s is None else fallback_s)
     if clamp is not None:
-        dt = np.clip(dt, clamp[0] * nominal_s, clamp[1] * nominal_s)
+        vv = np.einsum("ij,ij->i", v, v)
+        cos2 = dv * dv / np.maximum(dd * vv, 1e-300)  # 1 when the velocities point the way it moves
+        consistent = ok & (cos2 >= CONSISTENT_COS2)
+        lo = np.where(consistent, min(clamp[0], CONSISTENT_CLAMP[0]), clamp[0])
+        hi = np.where(consistent, max(clamp[1], CONSISTENT_CLAMP[1]), clamp[1])
+        dt = np.clip(dt, lo * nominal_s, hi * nominal_s)
     dt = np.maximum(dt, min_duration_s)
     return dt if max_duration_s is None else np.minimum(dt, max_duration_s)
 

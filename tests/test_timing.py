@@ -94,7 +94,12 @@ def test_max_duration_caps_an_interval_with_vanishing_velocities():
     v = keyframe_velocities(values, times)
     v[2] *= 1e-4  # the pose moves but the velocities say almost nothing does
     assert durations_from_velocities(values, v, clamp=None)[1] == pytest.approx(3000.0)
-    assert durations_from_velocities(values, v)[1] == pytest.approx(10 * np.median([0.2, 3000.0, 0.4]))
+    # its velocities point along its displacement (a slow interval, not noise): believed up to 100 medians
+    assert durations_from_velocities(values, v)[1] == pytest.approx(100 * np.median([0.2, 3000.0, 0.4]))
+    noisy = v.copy()
+    noisy[2] = np.random.default_rng(3).normal(size=noisy.shape[1]) * 1e-3  # velocities that point anywhere
+    noisy[2] *= np.sign(np.dot(noisy[2], values[2] - values[1])) or 1.0  # ... but still forwards
+    assert durations_from_velocities(values, noisy)[1] <= 10 * np.median([0.2, 0.4, 3000.0]) + 1e-9
     assert durations_from_velocities(values, v, max_duration_s=1.5)[1] == 1.5
 
 
