@@ -172,7 +172,8 @@ def test_cli_transfer_writes_a_bvh_that_bvhio_loads(tmp_path: Path) -> None:
     assert "mean joint speed" in res.stdout
     root = bvhio.readAsHierarchy(str(out))
     assert [j.Name for j, _, _ in root.layout()] == read_bvh(WALK).names
-    res = _cli("transfer", str(WALK), "--to", "sad", "--out", str(tmp_path / "sad.npz"), "--strength", "0.5")
+    res = _cli("transfer", str(WALK), "--to", "sad", "--out", str(tmp_path / "sad.npz"), "--strength", "0.5",
+               "--mode", "relative")
     assert res.returncode == 0, res.stderr
     assert np.load(tmp_path / "sad.npz")["positions"].shape[1:] == (22, 3)
 

@@ -1,6 +1,7 @@
 """Full-body emotion transfer on BVH (paper §3.1.2, §4.2.3): transfer, train, evaluate.
 
-  emoglove body transfer IN.bvh|DIR --to EMOTION --out OUT.bvh|.npz|.csv|DIR [--strength F] [--model M.onnx]
+  emoglove body transfer IN.bvh|DIR --to EMOTION --out OUT.bvh|.npz|.csv|DIR [--strength F] [--mode M]
+                         [--model M.onnx]
   emoglove body train [--dataset DIR] [--out M.onnx] [--iterations N] [--seed S] [--paper]
                       [--adversarial A.onnx]
   emoglove body evaluate [--dataset DIR] [--contents walk,bow] [--iterations N] [--json] [--out R.json]
@@ -34,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="output .bvh, .npz or .csv (a folder when IN is one)")
     t.add_argument("--strength", type=float, default=1.0, metavar="F",
                    help="emotion strength 0..1 (default 1)")
+    t.add_argument("--mode", default="delta", choices=("delta", "relative", "posture", "raw"),
+                   help="output: delta (default), relative (a change of each window's own motion: nearly "
+                        "still takes stay still), posture, or raw (the paper's); see docs/body.md")
     t.add_argument("--model", default=None, metavar="M.onnx", help="body model (default: the shipped one)")
     t.set_defaults(_body=_transfer)
 
@@ -118,7 +122,7 @@ def _transfer(args: argparse.Namespace) -> int:
     if source.is_dir():
         if out.exists() and not out.is_dir():
             raise BadInput(f"{out}: IN is a folder, so OUT must be a folder too")
-        model = BodyTransfer.from_onnx(args.model)
+        model = BodyTransfer.from_onnx(args.model, mode=args.mode)
         written, failures = transfer_body_folder(source, out, args.emotion, args.strength, model)
         for line in failures:
             print(f"emoglove body transfer: skipped: {line}", file=sys.stderr)
@@ -130,7 +134,7 @@ def _transfer(args: argparse.Namespace) -> int:
         return 0
     if out.suffix.lower() not in OUTPUT_SUFFIXES:
         raise BadInput(f"{out}: unknown output type; expected {', '.join(OUTPUT_SUFFIXES)}")
-    model = BodyTransfer.from_onnx(args.model)
+    model = BodyTransfer.from_onnx(args.model, mode=args.mode)
     result = transfer_body_file(source, out, args.emotion, args.strength, model)
     motion = result.skeleton.motion
     j = result.body_joints
