@@ -163,8 +163,9 @@ class BodyTransfer:
         """The input joints that play the model's joints (hips first)."""
         return self.skeleton(motion, where).mapped_joints
 
-    def encode_positions(self, positions: np.ndarray, frame_time: float,
-                         window_frames: int = WINDOW_FRAMES) -> tuple[np.ndarray, list[KeyedWindow], list]:
+    def encode_positions(self, positions: np.ndarray, frame_time: float, window_frames: int = WINDOW_FRAMES,
+                         on_window: Callable[[], None] | None = None,
+                         ) -> tuple[np.ndarray, list[KeyedWindow], list]:
         """(images (n, 3, k, 2J), keyed windows, key frame indices per window) of model-joint positions."""
         images, keyed, key_frames = [], [], []
         for a, b in split_windows(len(positions), window_frames):
@@ -172,6 +173,8 @@ class BodyTransfer:
             keyed.append(w)
             key_frames.append(a + w.times / frame_time)
             images.append(self.codec.encode(w))
+            if on_window is not None:
+                on_window()
         return np.stack(images), keyed, key_frames
 
     def encode_clip(self, motion: BvhMotion, positions: np.ndarray | None = None,
@@ -195,24 +198,19 @@ class BodyTransfer:
         condition = self.condition(emotion, strength)
         ft = motion.frame_time
         model_in = skeleton.to_model(*forward_kinematics(motion))
-        bounds = split_windows(motion.n_frames, window_frames)
-        total, done = 3 * len(bounds), 0
-        images, inputs, key_frames = [], [], []
-        for a, b in bounds:
-            w = keyframe_window(model_in[a:b], ft, self.codec.k)
-            inputs.append(w)
-            key_frames.append(a + w.times / ft)
-            images.append(self.codec.encode(w))
-            done += 1
+        total, done = 3 * len(split_windows(motion.n_frames, window_frames)), 0
+
+        def tick(n: int = 1) -> None:
+            nonlocal done
+            done += n
             if progress:
                 progress(done, total)
-        images = np.stack(images)
+
+        images, inputs, key_frames = self.encode_positions(model_in, ft, window_frames, on_window=tick)
         outputs = []
         for c in range(0, len(images), GENERATOR_BATCH):
             outputs.append(self.generate(images[c:c + GENERATOR_BATCH], condition))
-            done += len(outputs[-1])
-            if progress:
-                progress(done, total)
+            tick(len(outputs[-1]))
         outputs = np.concatenate(outputs)
         windows = []
         for img, w in zip(outputs, inputs, strict=True):
@@ -220,9 +218,7 @@ class BodyTransfer:
                 windows.append(self.codec.decode_relative(img, w))
             else:
                 windows.append(self.codec.decode(img, w.origin, w.duration / (self.codec.k - 1)))
-            done += 1
-            if progress:
-                progress(done, total)
+            tick()
         key_pos, key_t, key_src = _chain(windows, key_frames)
         # Within a thousandth of a frame counts as reaching it (float32 images round the key times).
         t_out = np.arange(int(np.floor(key_t[-1] / ft + 1e-3)) + 1) * ft
