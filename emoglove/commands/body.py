@@ -1,6 +1,7 @@
 """Full-body emotion transfer on BVH (paper §3.1.2, §4.2.3): transfer, train, evaluate.
 
-  emoglove body transfer IN.bvh|DIR --to EMOTION --out OUT.bvh|.npz|.csv|DIR [--strength F] [--model M.onnx]
+  emoglove body transfer IN.bvh|DIR --to EMOTION --out OUT.bvh|.npz|.csv|DIR [--strength F] [--mode M]
+                         [--model M.onnx]
   emoglove body train [--dataset DIR] [--out M.onnx] [--iterations N] [--seed S] [--paper]
                       [--adversarial A.onnx] [--overwrite]
   emoglove body evaluate [--dataset DIR] [--contents walk,bow] [--iterations N] [--json] [--out R.json]
@@ -38,6 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="output .bvh, .npz or .csv (a folder when IN is one)")
     t.add_argument("--strength", type=strength, default=1.0, metavar="F",
                    help="emotion strength 0..1 (default 1)")
+    t.add_argument("--mode", default="delta", choices=("delta", "relative", "posture", "raw"),
+                   help="output: delta (default), relative (a change of each window's own motion: nearly "
+                        "still takes stay still), posture, or raw (the paper's); see docs/body.md")
     t.add_argument("--model", default=None, metavar="M.onnx", help="body model (default: the shipped one)")
     add_overwrite_argument(t)
     t.set_defaults(_body=_transfer)
@@ -125,7 +129,7 @@ def _transfer(args: argparse.Namespace) -> int:
             raise BadInput(f"{args.out}: IN is a folder, so OUT must be a folder too")
         names = [p.name for p in sorted(source.glob("*.bvh"))]
         out = output_folder(args.out, inputs=[source], files=names, overwrite=args.overwrite)
-        model = BodyTransfer.from_onnx(args.model)
+        model = BodyTransfer.from_onnx(args.model, mode=args.mode)
         written, failures = transfer_body_folder(source, out, args.emotion, args.strength, model)
         for line in failures:
             print(f"emoglove body transfer: skipped: {line}", file=sys.stderr)
@@ -137,7 +141,7 @@ def _transfer(args: argparse.Namespace) -> int:
         return 0
     out = output_file(args.out, inputs=[source], overwrite=args.overwrite, suffixes=OUTPUT_SUFFIXES,
                       default_name=source.stem + ".bvh")
-    model = BodyTransfer.from_onnx(args.model)
+    model = BodyTransfer.from_onnx(args.model, mode=args.mode)
     result = transfer_body_file(source, out, args.emotion, args.strength, model)
     motion = result.skeleton.motion
     j = result.body_joints
