@@ -64,8 +64,12 @@ non_negative_int = int_range(0)
 positive_float = float_range(0.0, low_open=True)
 #: a tolerance or a threshold (0 allowed, finite)
 non_negative_float = float_range(0.0)
-#: an emotion strength
-strength = float_range(0.0, 1.0)
+_strength_range = float_range(0.0, 1.0)
+
+
+def strength(text: str) -> float:
+    """An emotion strength in [0, 1] (``-0`` is 0: never shown as "strength -0")."""
+    return _strength_range(text) + 0.0
 #: a TCP/UDP port (0 = pick a free one)
 port = int_range(0, 65535)
 #: frames per second of a generated or resampled stream

@@ -300,6 +300,11 @@ class MainWindow(QMainWindow):
             self._say("cannot record: no file name to record to")
             self.recording_panel.set_failed("no file name")
             return
+        if Path(path).exists():  # a take already on disk is never replaced by a new recording
+            reason = f"{Path(path).name} already exists; choose another name"
+            self._say(f"cannot record: {reason}")
+            self.recording_panel.set_failed(reason)
+            return
         if Path(path).suffix.lower() != ".mcap":
             # a recording keeps raw frames, segments and output: MCAP; CSV and BVH come from Export
             reason = f"{Path(path).name}: recordings are .mcap files (Export writes .csv and .bvh)"

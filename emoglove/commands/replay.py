@@ -12,6 +12,8 @@ import argparse
 import json
 import math
 
+from glove_io.argtypes import strength
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", metavar="FILE",
@@ -20,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="playback speed, a finite number >= 0 (default 0: as fast as possible)")
     parser.add_argument("--to", metavar="EMOTION", dest="emotion", default="angry",
                         help="emotion to transfer each gesture to (default angry)")
-    parser.add_argument("--strength", type=float, default=1.0, metavar="F", help="emotion strength 0..1")
+    parser.add_argument("--strength", type=strength, default=1.0, metavar="F", help="emotion strength 0..1")
     parser.add_argument("--model", metavar="M.onnx", default=None,
                         help="model file (default: the shipped one)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object")

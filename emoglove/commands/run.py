@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 
 from emoglove.paths import add_overwrite_argument, device_inputs, output_file
+from glove_io.argtypes import strength
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "twice for two hands (each hand segmented and transferred on its own)")
     parser.add_argument("--to", required=True, metavar="EMOTION", dest="emotion",
                         help="angry, happy, neutral, sad or fearful")
-    parser.add_argument("--strength", type=float, default=1.0, metavar="F", help="emotion strength 0..1")
+    parser.add_argument("--strength", type=strength, default=1.0, metavar="F", help="emotion strength 0..1")
     parser.add_argument("--out", metavar="FILE.mcap", default=None, help="record the session to MCAP")
     parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
     parser.add_argument("--model", metavar="M.onnx", default=None,

@@ -132,3 +132,13 @@ def test_glove_to_screen_is_measured_for_each_painted_frame(open_window, qtbot):
     qtbot.waitUntil(lambda: len(window.live_view.arrival_to_paint_s) > 20, timeout=10000)
     samples = list(window.live_view.arrival_to_paint_s)
     assert all(0.0 <= s < 60.0 for s in samples)  # seconds from the frame's arrival to its paint
+
+
+def test_recording_never_replaces_a_take_on_disk(open_window, qtbot, tmp_path):
+    window = open_window(QUICK_SIM, use_gl=False)
+    target = tmp_path / "take.mcap"
+    target.write_bytes(b"a take recorded yesterday")
+    window.recording_panel.path_edit.setText(str(target))
+    qtbot.keyClick(window, Qt.Key.Key_R)
+    qtbot.waitUntil(lambda: "already exists" in window.recording_panel.elapsed_label.text(), timeout=3000)
+    assert target.read_bytes() == b"a take recorded yesterday"
