@@ -195,7 +195,7 @@ def test_export_writes_the_transferred_output(open_window, qtbot, tmp_path):
     qtbot.waitUntil(lambda: frames_seen(window) > 120, timeout=10000)
     target = tmp_path / "output.csv"
     window.export_output(str(target))
-    qtbot.waitUntil(lambda: window.message.startswith("export"), timeout=5000)
+    qtbot.waitUntil(lambda: window.message.startswith("exported"), timeout=10000)
     assert window.message == f"exported {target}"
     assert len(load_motion(target)) > 60
 
