@@ -246,7 +246,7 @@ def test_oversize_lines_are_dropped_with_bounded_memory():
     decoder = OpenGlovesDecoder(max_line=64)
     for _ in range(100):
         assert decoder.feed(b"A1" * 50) == []
-    assert decoder.bad_lines == {"oversize": 1} and len(decoder._buf) <= 64
+    assert decoder.bad_lines == {"oversize": 1} and decoder.buffered_bytes <= 64
     assert decoder.feed(b"\nA1B2C3D4E5\n")[0].extras["opengloves"]["curl"][4] == pytest.approx(5 / 4095)
 
 
@@ -295,7 +295,7 @@ def test_fuzzed_bytes_never_raise_and_every_frame_is_a_valid_pose(chunks):
         for frame in decoder.feed(chunk):
             assert frame.angles.shape == (27, 3) and np.isfinite(frame.angles).all()
             assert within_limits(frame.angles).all()
-    assert decoder.errors >= 0 and len(decoder._buf) <= decoder.max_line
+    assert decoder.errors >= 0 and decoder.buffered_bytes <= decoder.max_line
 
 
 def test_after_a_reconnect_a_line_cut_at_a_key_boundary_is_not_taken_as_a_whole_one():

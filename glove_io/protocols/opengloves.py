@@ -76,6 +76,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from glove_io.frame import Frame
+from glove_io.protocols.lines import LineSplitter
 from glove_io.skeleton import JOINT_INDEX, N_JOINTS
 
 DEFAULT_MAX_VALUE = 4095
@@ -204,8 +205,7 @@ class OpenGlovesDecoder:
         self.hand = hand
         self.max_line = max_line
         self._clock = clock
-        self._buf = bytearray()
-        self._discarding = False
+        self._lines = LineSplitter(max_line, lambda head: self._bad("oversize", head))
         self._last_curls: list[list[float]] = [[0.0] * 4 for _ in range(5)]
         self._keyset: frozenset[str] = frozenset()  # analog keys the glove sends
         self._smaller: frozenset[str] | None = None  # a smaller set seen in a row ...
@@ -238,28 +238,18 @@ class OpenGlovesDecoder:
         out.update({f"bad_{reason}": n for reason, n in self.bad_lines.items()})
         return out
 
+    @property
+    def buffered_bytes(self) -> int:
+        """Bytes held waiting for the rest of a line (bounded)."""
+        return self._lines.pending
+
     def reset(self) -> None:
         """Forget a partial line (after a reconnect)."""
-        self._buf.clear()
-        self._discarding = False  # the keys the glove sends are kept: it is the same glove
+        self._lines.reset()  # the keys the glove sends are kept: it is the same glove
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
-        data = bytes(data)
-        if self._discarding:
-            end = data.find(b"\n")
-            if end < 0:
-                return []
-            self._discarding = False
-            data = data[end + 1:]
-        self._buf += data
-        if b"\n" not in data:
-            self._check_oversize()
-            return []
-        *lines, rest = self._buf.split(b"\n")
-        self._buf = bytearray(rest)
-        self._check_oversize()
         frames = []
-        for line in lines:
+        for line in self._lines.feed(data):
             frame = self._line(line)
             if frame is not None:
                 frames.append(frame)
@@ -268,12 +258,6 @@ class OpenGlovesDecoder:
     def _bad(self, reason: str, line: bytes) -> None:
         self.bad_lines[reason] = self.bad_lines.get(reason, 0) + 1
         self.last_bad_line = f"{reason}: {bytes(line[:60])!r}"
-
-    def _check_oversize(self) -> None:
-        if len(self._buf) > self.max_line:
-            self._bad("oversize", bytes(self._buf[:60]))
-            self._buf.clear()
-            self._discarding = True
 
     def _line(self, line: bytes) -> Frame | None:
         line = line.strip(_ALLOWED_SPACE)

@@ -63,6 +63,7 @@ from collections.abc import Callable
 import numpy as np
 
 from glove_io.frame import Frame
+from glove_io.protocols.lines import LineSplitter
 from glove_io.skeleton import JOINT_INDEX, N_JOINTS, euler_to_matrix, matrix_to_continuous_euler
 
 DEFAULT_PORT = 53450
@@ -299,8 +300,7 @@ class SensoDecoder:
         self.hand = hand
         self.max_line = max_line
         self._clock = clock
-        self._buf = bytearray()
-        self._discarding = False  # inside an oversize line, waiting for its newline
+        self._lines = LineSplitter(max_line, self._oversize)
         self.frames = 0
         self.bad_json = 0  # not JSON, or JSON but not an object
         self.bad_packets = 0  # a position packet missing or mangling the fields we need
@@ -327,40 +327,22 @@ class SensoDecoder:
     @property
     def buffered_bytes(self) -> int:
         """Bytes held waiting for the rest of a frame or line (bounded)."""
-        return len(self._buf)
+        return self._lines.pending
 
     def reset(self) -> None:
         """Forget a partial line (after a reconnect)."""
-        self._buf.clear()
-        self._discarding = False
+        self._lines.reset()
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
-        data = bytes(data)
-        if self._discarding:
-            end = data.find(b"\n")
-            if end < 0:
-                return []
-            self._discarding = False
-            data = data[end + 1:]
-        self._buf += data
-        if b"\n" not in data:
-            self._check_oversize()
-            return []
-        *lines, rest = self._buf.split(b"\n")
-        self._buf = bytearray(rest)
-        self._check_oversize()
         frames = []
-        for line in lines:
+        for line in self._lines.feed(data):
             frame = self._line(line)
             if frame is not None:
                 frames.append(frame)
         return frames
 
-    def _check_oversize(self) -> None:
-        if len(self._buf) > self.max_line:
-            self.oversize_lines += 1
-            self._buf.clear()
-            self._discarding = True
+    def _oversize(self, _head: bytes) -> None:
+        self.oversize_lines += 1
 
     def _line(self, line: bytes) -> Frame | None:
         line = line.strip()
