@@ -114,7 +114,7 @@ def test_a_full_disk_is_a_recording_error_and_the_live_transfer_goes_on(tmp_path
     # The chunk being closed when the disk filled may have reached the disk whole (the write that
     # failed was its index): its frames are then readable though counted as not written.
     assert 0 < len(rec.motion) <= status.frames_written + status.frames_not_written
-    assert len(rec.motion) >= status.frames_written - 60  # at most a quarter second short of the count
+    assert len(rec.motion) >= status.frames_written - 60  # at most half a second (120 Hz) short
     session.start_recording(tmp_path / "next.mcap")  # a failed recording does not block the next one
     assert session.finish_recording().error == ""
 
