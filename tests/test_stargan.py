@@ -52,7 +52,7 @@ def test_paper_setup_is_the_original_generator_size():
         64, 6, False, True)
     assert (cfg.lambda_cls, cfg.lambda_rec, cfg.lambda_gp, cfg.n_critic, cfg.lr_g, cfg.beta1) == (
         1, 10, 10, 5, 1e-4, 0.5)
-    # about 8.4 M parameters, as BRIEF §12 measured for the paper-sized generator
+    # about 8.4 M parameters: the paper-sized generator (64 channels, 6 residual blocks)
     assert 8.0e6 < count_parameters(Generator(cfg)) < 8.8e6
 
 
