@@ -173,6 +173,18 @@ class LiveRunResult:
         return text
 
 
+def _stop_reason(signalled: list[str], elapsed_s: float, duration_s: float | None, finished: bool,
+                 stop: Callable[[], bool] | None) -> str:
+    """Why a live run ends now ("" to go on): a signal, the duration, the source's end, or ``stop()``."""
+    if signalled:
+        return signalled[0]
+    if duration_s is not None and elapsed_s >= duration_s:
+        return "duration"
+    if finished:
+        return "finished"
+    return "stop" if stop is not None and stop() else ""
+
+
 def run_live(device_url: str, emotion: str, strength: float = 1.0, out: str | Path | None = None,
              duration_s: float | None = None, model_path: str | Path | None = None, transfer=None,
              report: Callable[[str], None] | None = print, interval_s: float = 1.0,
@@ -205,15 +217,10 @@ def run_live(device_url: str, emotion: str, strength: float = 1.0, out: str | Pa
         while True:
             now = time.monotonic()
             snap = session.snapshot(traces=False)
-            if signalled:
-                stopped_by = signalled[0]
-                break
-            if duration_s is not None and now - t0 >= duration_s:
-                stopped_by = "duration"
-                break
-            if snap.status == "finished" or (stop is not None and stop()):
-                stopped_by = "finished" if snap.status == "finished" else "stop"
-                session.wait_finished(timeout=10.0)
+            stopped_by = _stop_reason(signalled, now - t0, duration_s, snap.status == "finished", stop)
+            if stopped_by:
+                if stopped_by in ("finished", "stop"):
+                    session.wait_finished(timeout=10.0)
                 break
             if report is not None and now >= next_report:
                 report(stats_line(now - t0, snap))
@@ -322,16 +329,12 @@ def run_live_hands(device_urls: list[str], emotion: str, strength: float = 1.0,
         while True:
             now = time.monotonic()
             snaps = {hand: s.snapshot(traces=False) for hand, s in sessions.items()}
-            if signalled:
-                stopped_by = signalled[0]
-                break
-            if duration_s is not None and now - t0 >= duration_s:
-                stopped_by = "duration"
-                break
-            if all(snap.status == "finished" for snap in snaps.values()) or (stop is not None and stop()):
-                stopped_by = "stop" if stop is not None and stop() else "finished"
-                for session in sessions.values():
-                    session.wait_finished(timeout=10.0)
+            finished = all(snap.status == "finished" for snap in snaps.values())
+            stopped_by = _stop_reason(signalled, now - t0, duration_s, finished, stop)
+            if stopped_by:
+                if stopped_by in ("finished", "stop"):
+                    for session in sessions.values():
+                        session.wait_finished(timeout=10.0)
                 break
             if report is not None and now >= next_report:
                 for hand, snap in snaps.items():  # the recording is shared: its count is both hands'
