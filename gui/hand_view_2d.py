@@ -7,9 +7,6 @@ are linked by sharing their pan and zoom (:func:`link_cameras`).
 
 from __future__ import annotations
 
-import time
-from collections import deque
-
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QPointF, Qt, Signal
@@ -18,6 +15,7 @@ from PySide6.QtWidgets import QGraphicsPolygonItem
 
 from gui.hand_geometry import HAND_CENTRE_MM, HandGeometry
 from gui.hand_mesh import PALM_OUTLINE
+from gui.paint_timing import PaintTiming
 
 _BONE_WIDTH_PX = 7  # thick, round-capped strokes: a flat-coloured solid hand, not a wire
 
@@ -35,17 +33,14 @@ def _projection(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
     return np.stack([right, up], axis=1)
 
 
-class HandView2D(pg.PlotWidget):
+class HandView2D(PaintTiming, pg.PlotWidget):
     camera_changed = Signal()
 
     def __init__(self, title: str, colour: tuple[float, float, float, float], parent=None) -> None:
         super().__init__(parent, background=(20, 22, 28))
         self.title = title
         self.widget = self  # what layouts hold (the 3D view's is a window container)
-        self.frames_drawn = 0
-        # glove to screen: a shown frame's arrival time (host monotonic), measured at the paint showing it
-        self.arrival_to_paint_s: deque[float] = deque(maxlen=4096)
-        self._arrival: float | None = None
+        self._init_paint_timing()
         self.hand = HandGeometry()
         self._project = _projection(_AZIMUTH_DEG, _ELEVATION_DEG).astype(np.float32)
         self._segments_2d = np.zeros((len(self.hand.segments), 2), dtype=np.float32)
@@ -121,17 +116,6 @@ class HandView2D(pg.PlotWidget):
         np.matmul(self.ghost_hand.segments, self._project, out=self._ghost_2d)
         self.ghost.setData(self._ghost_2d[:, 0], self._ghost_2d[:, 1])
         self.ghost.setVisible(True)
-
-    def note_arrival(self, arrival_s: float | None) -> None:
-        """The pose just set is the frame that arrived at ``arrival_s``; the next paint measures it."""
-        if arrival_s is not None and self._arrival is None:
-            self._arrival = arrival_s
-
-    def _painted(self) -> None:
-        self.frames_drawn += 1
-        if self._arrival is not None:
-            self.arrival_to_paint_s.append(time.monotonic() - self._arrival)
-            self._arrival = None
 
     def request_redraw(self) -> None:
         self.viewport().update()

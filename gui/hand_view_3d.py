@@ -18,8 +18,6 @@ must share contexts: set ``Qt.AA_ShareOpenGLContexts`` before the QApplication i
 from __future__ import annotations
 
 import atexit
-import time
-from collections import deque
 
 import numpy as np
 import pyqtgraph.opengl as gl
@@ -32,6 +30,7 @@ from PySide6.QtWidgets import QWidget
 
 from gui.hand_geometry import HAND_CENTRE_MM, HandGeometry
 from gui.hand_mesh import HandMesh
+from gui.paint_timing import PaintTiming
 
 _GRID_COLOUR = (90, 90, 90, 160)
 _IDLE_COLOUR = (0.45, 0.45, 0.45, 1.0)
@@ -73,7 +72,7 @@ def _delete_live_containers() -> None:
     _LIVE.clear()
 
 
-class HandView3D(GLViewMixin, QOpenGLWindow):
+class HandView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
     """One hand. ``camera_changed`` fires on orbit, pan or zoom; ``frames_drawn`` counts paints."""
 
     camera_changed = Signal()
@@ -81,10 +80,7 @@ class HandView3D(GLViewMixin, QOpenGLWindow):
     def __init__(self, title: str, colour: tuple[float, float, float, float]) -> None:
         super().__init__()
         self.title = title
-        self.frames_drawn = 0
-        # glove to screen: a shown frame's arrival time (host monotonic), measured at the paint showing it
-        self.arrival_to_paint_s: deque[float] = deque(maxlen=4096)
-        self._arrival: float | None = None
+        self._init_paint_timing()
         self.hand = HandGeometry()
         self.widget = QWidget.createWindowContainer(self)
         _keep_alive(self, self.widget)
@@ -143,17 +139,6 @@ class HandView3D(GLViewMixin, QOpenGLWindow):
         self.ghost_hand.update(angles_deg, left_hand)
         self.ghost.setData(pos=self.ghost_hand.segments)
         self.ghost.setVisible(True)
-
-    def note_arrival(self, arrival_s: float | None) -> None:
-        """The pose just set is the frame that arrived at ``arrival_s``; the next paint measures it."""
-        if arrival_s is not None and self._arrival is None:
-            self._arrival = arrival_s
-
-    def _painted(self) -> None:
-        self.frames_drawn += 1
-        if self._arrival is not None:
-            self.arrival_to_paint_s.append(time.monotonic() - self._arrival)
-            self._arrival = None
 
     def request_redraw(self) -> None:
         self.update()
