@@ -7,6 +7,9 @@ reported once to ``on_oversize`` (with its first bytes), so memory stays bounded
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TypeVar
+
+T = TypeVar("T")
 
 
 class LineSplitter:
@@ -42,6 +45,10 @@ class LineSplitter:
         self._buf = bytearray(rest)
         self._check_oversize()
         return lines
+
+    def decode(self, data: bytes | bytearray | memoryview, parse: Callable[[bytes], T | None]) -> list[T]:
+        """Each complete line through ``parse``; the lines it refuses (None) are left out."""
+        return [item for item in map(parse, self.feed(data)) if item is not None]
 
     def _check_oversize(self) -> None:
         if len(self._buf) > self.max_line:

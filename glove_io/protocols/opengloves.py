@@ -248,12 +248,7 @@ class OpenGlovesDecoder:
         self._lines.reset()  # the keys the glove sends are kept: it is the same glove
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
-        frames = []
-        for line in self._lines.feed(data):
-            frame = self._line(line)
-            if frame is not None:
-                frames.append(frame)
-        return frames
+        return self._lines.decode(data, self._line)
 
     def _bad(self, reason: str, line: bytes) -> None:
         self.bad_lines[reason] = self.bad_lines.get(reason, 0) + 1

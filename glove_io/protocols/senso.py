@@ -334,12 +334,7 @@ class SensoDecoder:
         self._lines.reset()
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
-        frames = []
-        for line in self._lines.feed(data):
-            frame = self._line(line)
-            if frame is not None:
-                frames.append(frame)
-        return frames
+        return self._lines.decode(data, self._line)
 
     def _oversize(self, _head: bytes) -> None:
         self.oversize_lines += 1
