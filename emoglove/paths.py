@@ -128,3 +128,18 @@ def make_folder(path: str | os.PathLike) -> Path:
     except PermissionError as exc:
         raise BadInput(f"{path}: cannot create the folder: {exc.strerror}") from None
     return path
+
+
+def report_folder_job(command: str, source: Path, out: Path, emotion: str, written: list,
+                      failures: list[str]) -> None:
+    """What a folder -> folder transfer says: each file skipped, the count written, and, when any file
+    failed, a BadInput (exit 2) naming how many and the first."""
+    import sys
+
+    for line in failures:
+        print(f"emoglove {command}: skipped: {line}", file=sys.stderr)
+    print(f"transferred {len(written)} file(s) to {emotion} in {out}")
+    if failures:
+        total = len(written) + len(failures)
+        raise BadInput(f"{len(failures)} of {total} files in {source} could not be transferred "
+                       f"(first: {failures[0]})")

@@ -19,7 +19,7 @@ import json
 import sys
 from pathlib import Path
 
-from emoglove.paths import add_overwrite_argument, output_file, output_folder
+from emoglove.paths import add_overwrite_argument, output_file, output_folder, report_folder_job
 from glove_io.argtypes import non_negative_int, positive_int, strength
 
 
@@ -131,13 +131,7 @@ def _transfer(args: argparse.Namespace) -> int:
         out = output_folder(args.out, inputs=[source], files=names, overwrite=args.overwrite)
         model = BodyTransfer.from_onnx(args.model, mode=args.mode)
         written, failures = transfer_body_folder(source, out, args.emotion, args.strength, model)
-        for line in failures:
-            print(f"emoglove body transfer: skipped: {line}", file=sys.stderr)
-        print(f"transferred {len(written)} file(s) to {args.emotion} in {out}")
-        if failures:
-            total = len(written) + len(failures)
-            raise BadInput(f"{len(failures)} of {total} files in {source} could not be transferred "
-                           f"(first: {failures[0]})")
+        report_folder_job("body transfer", source, out, args.emotion, written, failures)
         return 0
     out = output_file(args.out, inputs=[source], overwrite=args.overwrite, suffixes=OUTPUT_SUFFIXES,
                       default_name=source.stem + ".bvh")

@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from emoglove.paths import add_overwrite_argument, output_file, output_folder
+from emoglove.paths import add_overwrite_argument, output_file, output_folder, report_folder_job
 from glove_io.argtypes import strength
 
 
@@ -62,13 +62,7 @@ def run(args: argparse.Namespace) -> int:
                   f"({', '.join(skipped[:5])}{' ...' if len(skipped) > 5 else ''}); transfer each on its own",
                   file=sys.stderr)
         written, failures = transfer_folder(source, target, args.emotion, args.strength, model)
-        for line in failures:
-            print(f"emoglove transfer: skipped: {line}", file=sys.stderr)
-        print(f"transferred {len(written)} file(s) to {args.emotion} in {target}")
-        if failures:
-            total = len(written) + len(failures)
-            raise BadInput(f"{len(failures)} of {total} files in {source} could not be transferred "
-                           f"(first: {failures[0]})")
+        report_folder_job("transfer", source, target, args.emotion, written, failures)
         return 0
     from emoglove.progress import file_progress
 
