@@ -185,11 +185,6 @@ class SkeletonMap:
         """Input joints that play a model joint (hips first), in model order."""
         return [s.joint for s in self.sources if s.kind == "joint"]
 
-    def describe(self) -> str:
-        names = self.motion.names
-        return ", ".join(f"{m}={names[s.joint]}" if s.kind == "joint" else f"{m}=({s.kind})"
-                         for m, s in zip(self.model_joints, self.sources, strict=True))
-
     def to_model(self, positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
         """Input world positions (F, J, 3) (and FK rotations) -> model-joint positions (F, 21, 3)."""
         src = np.stack([s.position(positions, rotations, self.motion) for s in self.sources], axis=1)
