@@ -170,3 +170,22 @@ def test_resample_takes_channels_linearly_and_rotations_along_the_shortest_arc(c
     np.testing.assert_allclose(angle(r0, rh) * 2, angle(r0, r1), atol=1e-7)
     pos = capture.position_columns(1)
     np.testing.assert_allclose(half.data[1, pos], capture.data[10:12, pos].mean(axis=0))
+
+
+def test_a_model_of_another_skeleton_maps_its_own_joint_names(tmp_path: Path) -> None:
+    """A body model trained on another skeleton: its joints by name, the file's hierarchy, no rescaling."""
+    from realtime.body.representation import BodyCodec, keyframe_window
+
+    m = read_bvh(Path(__file__).parent / "fixtures" / "body" / "xyz_arm.bvh")
+    t = np.linspace(0, 1, 30)[:, None]
+    m = m.with_data(m.data[:1] + 20 * np.sin(2 * np.pi * t + np.arange(m.n_channels)))
+    names = ["Pelvis", "Upper", "Lower", "Side"]
+    pos = forward_kinematics(m)[0][:, [m.names.index(n) for n in names]]
+    codec = BodyCodec.fit(names, [keyframe_window(pos, m.frame_time, 4)], m.frame_time)
+    sk = map_skeleton(m, names)
+    assert sk.scale == 1.0 and sk.model_parents == {"Pelvis": None, "Upper": "Pelvis", "Lower": "Upper",
+                                                    "Side": "Pelvis"}
+    r = BodyTransfer(codec, lambda im, c: im).transfer(m, "sad")
+    np.testing.assert_allclose(r.positions, forward_kinematics(m)[0], atol=1e-6)
+    with pytest.raises(BadInput, match="lacks joint"):
+        map_skeleton(m, ["Pelvis", "Elbow"])

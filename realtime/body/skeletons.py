@@ -181,6 +181,16 @@ class SkeletonMap:
         return self.sources[0].joint
 
     @property
+    def model_parents(self) -> dict[str, str | None]:
+        """Each model joint's parent: the reference tree, or for another model the file's hierarchy."""
+        if self.model_joints == tuple(REFERENCE):
+            return {m: REFERENCE[m][0] for m in REFERENCE}
+        played = {s.joint: m for m, s in zip(self.model_joints, self.sources, strict=True)}
+        parents = self.motion.parents
+        return {m: next((played[a] for a in _ancestors(parents, s.joint)[1:] if a in played), None)
+                for m, s in zip(self.model_joints, self.sources, strict=True)}
+
+    @property
     def mapped_joints(self) -> list[int]:
         """Input joints that play a model joint (hips first), in model order."""
         return [s.joint for s in self.sources if s.kind == "joint"]
@@ -188,6 +198,8 @@ class SkeletonMap:
     def to_model(self, positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
         """Input world positions (F, J, 3) (and FK rotations) -> model-joint positions (F, 21, 3)."""
         src = np.stack([s.position(positions, rotations, self.motion) for s in self.sources], axis=1)
+        if self.model_joints != tuple(REFERENCE):  # a model of the file's own skeleton: as it is
+            return src * self.scale
         out = np.empty_like(src)
         out[:, 0] = src[:, 0] * self.scale
         index = {m: i for i, m in enumerate(self.model_joints)}
@@ -202,9 +214,10 @@ class SkeletonMap:
         """Input joint -> model joint whose rotation change it follows (module docstring)."""
         parents = self.motion.parents
         index = {m: i for i, m in enumerate(self.model_joints)}
+        model_parents = self.model_parents
         owners: dict[int, int] = {}
         for i, m in enumerate(self.model_joints):
-            parent = REFERENCE[m][0]
+            parent = model_parents[m]
             if parent is None:
                 continue
             a, b = self.sources[index[parent]], self.sources[i]
@@ -231,8 +244,9 @@ class SkeletonMap:
         local_r, local_t = base.local_rotations(), base.local_translations()
         n, parents = base.n_frames, base.parents
         delta: dict[int, np.ndarray] = {}
+        model_parents = self.model_parents
         for i, m in enumerate(self.model_joints):
-            kids = [c for c, cm in enumerate(self.model_joints) if REFERENCE[cm][0] == m]
+            kids = [c for c, cm in enumerate(self.model_joints) if model_parents[cm] == m]
             if len(kids) == 1:
                 u, w = reference[:, kids[0]] - reference[:, i], output[:, kids[0]] - output[:, i]
                 delta[i] = _swing(_unit(u), _unit(w))
