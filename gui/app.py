@@ -17,7 +17,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QByteArray, QEvent, QSize, Qt, QTimer
+from PySide6.QtCore import QByteArray, QEvent, QEventLoop, QSize, Qt, QTimer
 from PySide6.QtGui import QImage, QKeySequence, QShortcut
 from PySide6.QtWidgets import (
     QApplication,
@@ -88,17 +88,17 @@ class MainWindow(QMainWindow):
         self.use_gl = support.available if use_gl is None else (use_gl and support.available)
         if self.use_gl:
             from gui.hand_view_3d import HandView3D as HandView
-            from gui.hand_view_3d import link_cameras
+            from gui.hand_view_3d import hand_row, link_cameras
             self.renderer_text = f"3D: {support.reason}"
         else:
             from gui.hand_view_2d import HandView2D as HandView
-            from gui.hand_view_2d import link_cameras
+            from gui.hand_view_2d import hand_row, link_cameras
             self.renderer_text = f"2D fallback view ({support.reason})"
         self.live_view = HandView("live hand", LIVE_COLOUR)
         self.output_view = HandView("transferred hand", PASS_THROUGH_COLOUR)
         link_cameras(self.live_view, self.output_view)
         self._take_model = None
-        self.take_workspace = TakeWorkspace(HandView, link_cameras, self._model_for_takes)
+        self.take_workspace = TakeWorkspace(HandView, hand_row, link_cameras, self._model_for_takes)
         self.take_workspace.back_requested.connect(self.show_live)
         self.take_workspace.message.connect(self._say)
         self._last_tick = time.monotonic()
@@ -657,12 +657,18 @@ def save_screenshot(window: MainWindow, path: str) -> None:
 
 
 def wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
-    """Process Qt events until ``condition()`` or the timeout (for scripts and benchmarks)."""
-    app = QApplication.instance()
+    """Run the Qt event loop until ``condition()`` or the timeout (for scripts and benchmarks).
+
+    A real event loop, as ``app.exec()`` runs it: timers and paints happen when they are due. (Polling
+    ``processEvents`` with sleeps between would delay every timer and paint by up to the sleep and make
+    the window look slower than it is.)"""
     deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        app.processEvents()
-        if condition():
-            return True
-        time.sleep(0.005)
+    loop = QEventLoop()
+    check = QTimer()
+    check.setInterval(5)
+    check.timeout.connect(lambda: loop.quit() if condition() or time.monotonic() >= deadline else None)
+    check.start()
+    if not condition():
+        loop.exec()
+    check.stop()
     return condition()

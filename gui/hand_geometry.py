@@ -22,7 +22,11 @@ class HandGeometry:
 
     def update(self, angles_deg: np.ndarray, left_hand: bool = False) -> None:
         """Forward kinematics of one pose (27, 3) degrees into :attr:`joints` and :attr:`segments`."""
-        self.joints[:] = forward_kinematics(angles_deg, left_hand)
+        self.set_joints(forward_kinematics(angles_deg, left_hand))
+
+    def set_joints(self, joints: np.ndarray) -> None:
+        """Joint positions (27, 3) mm already computed (several hands' forward kinematics at once)."""
+        self.joints[:] = joints
         # segments[0::2] = child ends, segments[1::2] = parent ends (GL "lines" mode pairs them).
         np.take(self.joints, BONES[:, 0], axis=0, out=self.segments[0::2])
         np.take(self.joints, BONES[:, 1], axis=0, out=self.segments[1::2])

@@ -104,16 +104,75 @@ _ANGLES = np.linspace(0.0, 2.0 * np.pi, SIDES, endpoint=False)
 _COS, _SIN = np.cos(_ANGLES).astype(np.float32), np.sin(_ANGLES).astype(np.float32)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (np.cross's axis handling costs more than the products here)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.sqrt((v * v).sum(axis=-1, keepdims=True)), 1e-6)
+
+
+_X_AXIS, _Y_AXIS = np.array([1.0, 0.0, 0.0], np.float32), np.array([0.0, 1.0, 0.0], np.float32)
+_N_BONE_VERTICES = len(BONE_PAIRS) * 2 * SIDES
+_N_SPHERE_VERTICES = len(KNUCKLES) * len(_SPHERE_V)
+
+
+def mesh_vertices(joints: np.ndarray, vertices: np.ndarray, normals: np.ndarray) -> None:
+    """Write the meshes of hands with joint positions ``joints`` (H, 27, 3) mm into ``vertices`` and
+    ``normals`` (H, N_VERTICES, 3), all hands in one pass. Normals are exact (radial on bones and
+    knuckles, the slab's own on the palm)."""
+    joints = np.asarray(joints, np.float32)
+    hands = len(joints)
+    a, b = joints[:, BONE_PAIRS[:, 0]], joints[:, BONE_PAIRS[:, 1]]  # (H, bones, 3)
+    d = _unit(b - a)
+    # any vector not along the bone makes its cross-section frame
+    ref = np.where(np.abs(d[..., :1]) < 0.9, _X_AXIS, _Y_AXIS)
+    u = _unit(_cross(d, ref))
+    v = _cross(d, u)
+    ring = _COS[:, None] * u[:, :, None, :] + _SIN[:, None] * v[:, :, None, :]  # (H, bones, sides, 3)
+    bones = vertices[:, :_N_BONE_VERTICES].reshape(hands, len(BONE_PAIRS), 2, SIDES, 3)
+    bones[:, :, 0] = a[:, :, None, :] + BONE_RADII[:, 0, None, None] * ring
+    bones[:, :, 1] = b[:, :, None, :] + BONE_RADII[:, 1, None, None] * ring
+    normals[:, :_N_BONE_VERTICES].reshape(hands, len(BONE_PAIRS), 2, SIDES, 3)[:] = ring[:, :, None]
+    o = _N_BONE_VERTICES
+    spheres = vertices[:, o: o + _N_SPHERE_VERTICES].reshape(hands, len(KNUCKLES), -1, 3)
+    spheres[:] = joints[:, KNUCKLES, None, :] + _SPHERE_OFFSETS
+    normals[:, o: o + _N_SPHERE_VERTICES] = _SPHERE_NORMALS
+    o += _N_SPHERE_VERTICES
+    outline = joints[:, PALM_OUTLINE]  # (H, n, 3)
+    across = outline[:, 1] - outline[:, 4]  # index knuckle to little knuckle
+    along = outline[:, 2] - joints[:, JOINT_INDEX["wrist"]]
+    normal = _unit(_cross(along, across))[:, None, :]  # (H, 1, 3)
+    n = len(PALM_OUTLINE)
+    half = _PALM_HALF_THICKNESS_MM * normal
+    vertices[:, o: o + n] = outline + half
+    vertices[:, o + n: o + 2 * n] = outline - half
+    centre = outline.mean(axis=1, keepdims=True)
+    vertices[:, o + 2 * n: o + 2 * n + 1] = centre + half
+    vertices[:, o + 2 * n + 1: o + 2 * n + 2] = centre - half
+    normals[:, o: o + n] = normal
+    normals[:, o + n: o + 2 * n] = -normal
+    normals[:, o + 2 * n: o + 2 * n + 1] = normal
+    normals[:, o + 2 * n + 1: o + 2 * n + 2] = -normal
+
+
+_SPHERE_OFFSETS = (KNUCKLE_RADII[:, None, None] * _SPHERE_V[None]).astype(np.float32)  # (knuckles, v, 3)
+_SPHERE_NORMALS = np.broadcast_to(_SPHERE_V[None], (len(KNUCKLES), len(_SPHERE_V), 3)).reshape(-1, 3)
+
+
 class HandMesh:
     """Vertices and unit normals (N_VERTICES, 3) float32 of one pose, rewritten in place by
-    :meth:`update`; faces fixed. Normals are exact (radial on bones and knuckles, the slab's own
-    normal on the palm), so shading needs no per-frame normal estimation."""
+    :meth:`update`; faces fixed. ``vertices``/``normals`` may be given: rows of a larger array that
+    holds several hands (a view drawing many hands uploads them at once)."""
 
     faces = FACES
 
-    def __init__(self) -> None:
-        self.vertices = np.zeros((N_VERTICES, 3), np.float32)
-        self.normals = np.zeros((N_VERTICES, 3), np.float32)
+    def __init__(self, vertices: np.ndarray | None = None, normals: np.ndarray | None = None) -> None:
+        self.vertices = np.zeros((N_VERTICES, 3), np.float32) if vertices is None else vertices
+        self.normals = np.zeros((N_VERTICES, 3), np.float32) if normals is None else normals
         self.joints = np.zeros((N_JOINTS, 3), np.float32)
         self.update(np.zeros((N_JOINTS, 3)))
 
@@ -122,39 +181,4 @@ class HandMesh:
 
     def update_from_joints(self, joints: np.ndarray) -> None:
         self.joints[:] = joints
-        a, b = self.joints[BONE_PAIRS[:, 0]], self.joints[BONE_PAIRS[:, 1]]
-        d = b - a
-        d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-6)
-        # any vector not along the bone makes its cross-section frame
-        ref = np.where(np.abs(d[:, :1]) < 0.9, np.array([[1.0, 0, 0]], np.float32),
-                       np.array([[0, 1.0, 0]], np.float32))
-        u = np.cross(d, ref)
-        u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-6)
-        v = np.cross(d, u)
-        ring = _COS[None, :, None] * u[:, None, :] + _SIN[None, :, None] * v[:, None, :]  # (B, S, 3)
-        bones = self.vertices[: len(BONE_PAIRS) * 2 * SIDES].reshape(len(BONE_PAIRS), 2, SIDES, 3)
-        bones[:, 0] = a[:, None, :] + BONE_RADII[:, 0, None, None] * ring
-        bones[:, 1] = b[:, None, :] + BONE_RADII[:, 1, None, None] * ring
-        o = len(BONE_PAIRS) * 2 * SIDES
-        self.normals[:o].reshape(len(BONE_PAIRS), 2, SIDES, 3)[:] = ring[:, None]
-        n_sphere = len(KNUCKLES) * len(_SPHERE_V)
-        spheres = self.vertices[o: o + n_sphere].reshape(len(KNUCKLES), -1, 3)
-        spheres[:] = self.joints[KNUCKLES][:, None, :] + KNUCKLE_RADII[:, None, None] * _SPHERE_V[None]
-        self.normals[o: o + n_sphere].reshape(len(KNUCKLES), -1, 3)[:] = _SPHERE_V[None]
-        o += n_sphere
-        outline = self.joints[PALM_OUTLINE]
-        across = outline[1] - outline[4]  # index knuckle to little knuckle
-        along = outline[2] - self.joints[JOINT_INDEX["wrist"]]
-        normal = np.cross(along, across)
-        normal /= max(float(np.linalg.norm(normal)), 1e-6)
-        n = len(PALM_OUTLINE)
-        half = _PALM_HALF_THICKNESS_MM * normal
-        self.vertices[o: o + n] = outline + half
-        self.vertices[o + n: o + 2 * n] = outline - half
-        centre = outline.mean(axis=0)
-        self.vertices[o + 2 * n] = centre + half
-        self.vertices[o + 2 * n + 1] = centre - half
-        self.normals[o: o + n] = normal
-        self.normals[o + n: o + 2 * n] = -normal
-        self.normals[o + 2 * n] = normal
-        self.normals[o + 2 * n + 1] = -normal
+        mesh_vertices(self.joints[None], self.vertices[None], self.normals[None])

@@ -7,11 +7,13 @@ are linked by sharing their pan and zoom (:func:`link_cameras`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QPointF, Qt, Signal
 from PySide6.QtGui import QBrush, QColor, QPen, QPolygonF
-from PySide6.QtWidgets import QGraphicsPolygonItem
+from PySide6.QtWidgets import QGraphicsPolygonItem, QHBoxLayout, QWidget
 
 from gui.hand_geometry import HAND_CENTRE_MM, HandGeometry
 from gui.hand_mesh import PALM_OUTLINE
@@ -70,6 +72,15 @@ class HandView2D(PaintTiming, pg.PlotWidget):
         self.getViewBox().sigRangeChangedManually.connect(lambda *_: self.camera_changed.emit())
         self.set_pose(np.zeros((len(self.hand.joints), 3)))
 
+    @property
+    def colour(self) -> tuple[float, float, float, float]:
+        """The colour the hand is drawn in while it has a pose."""
+        return self._colour
+
+    @property
+    def ghost_shown(self) -> bool:
+        return self.ghost.isVisible()
+
     @staticmethod
     def _qcolour(colour: tuple[float, float, float, float]) -> tuple[int, ...]:
         return tuple(int(round(255 * c)) for c in colour)
@@ -126,6 +137,40 @@ class HandView2D(PaintTiming, pg.PlotWidget):
     def paintEvent(self, ev) -> None:
         super().paintEvent(ev)
         self._painted()
+
+
+class HandRow2D(QWidget):
+    """Hands side by side, each its own 2D view, pan and zoom linked (the 3D :func:`hand_row`'s fallback)."""
+
+    def __init__(self, hands: Sequence[tuple[str, tuple[float, float, float, float]]], parent=None) -> None:
+        super().__init__(parent)
+        self.widget = self
+        self.hands = [HandView2D(title, colour) for title, colour in hands]
+        layout = QHBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        for view in self.hands:
+            layout.addWidget(view, 1)
+        for a, b in zip(self.hands[:-1], self.hands[1:], strict=True):
+            link_cameras(a, b)
+        self.camera = self.hands[0]  # what to link another view to: the others follow it
+
+    def set_shown(self, view: HandView2D, shown: bool) -> None:
+        view.setVisible(shown)
+
+    def request_redraw(self) -> None:
+        for view in self.hands:
+            view.request_redraw()
+
+    def set_poses(self, poses, left_hand: bool = False, ghost: np.ndarray | None = None) -> None:
+        """One pose for each hand, in order, and one ghost pose over all of them (None: no ghost)."""
+        for view, pose in zip(self.hands, poses, strict=False):
+            view.set_pose(pose, left_hand)
+            view.set_ghost(ghost, left_hand)
+            view.request_redraw()
+
+
+def hand_row(hands: Sequence[tuple[str, tuple[float, float, float, float]]]) -> HandRow2D:
+    return HandRow2D(hands)
 
 
 def link_cameras(a: HandView2D, b: HandView2D) -> None:

@@ -1,4 +1,5 @@
-"""The 3D hand view: pyqtgraph.opengl drawing a solid, shaded hand (:mod:`gui.hand_mesh`).
+"""The 3D hand views: pyqtgraph.opengl drawing solid, shaded hands (:mod:`gui.hand_mesh`), one or several
+side by side in one window (:class:`HandsView3D`, :func:`hand_row`).
 
 Items are made once; each frame only their vertex data is replaced (no new items per frame). The mesh
 brings its own exact normals (pyqtgraph's estimate loops over vertices in Python, milliseconds a pose).
@@ -18,21 +19,24 @@ must share contexts: set ``Qt.AA_ShareOpenGLContexts`` before the QApplication i
 from __future__ import annotations
 
 import atexit
+from collections.abc import Sequence
 
 import numpy as np
-import pyqtgraph.opengl as gl
 import shiboken6
+from OpenGL import GL
 from pyqtgraph.opengl.GLViewWidget import GLViewMixin
 from PySide6.QtCore import Signal
 from PySide6.QtGui import QImage, QVector3D
 from PySide6.QtOpenGL import QOpenGLWindow
 from PySide6.QtWidgets import QWidget
 
-from gui.hand_geometry import HAND_CENTRE_MM, HandGeometry
-from gui.hand_mesh import HandMesh
+from glove_io.skeleton import N_JOINTS, forward_kinematics
+from gui.gl_hands import HandsRenderer, floor_lines
+from gui.hand_geometry import BONES, HAND_CENTRE_MM, HandGeometry
+from gui.hand_mesh import N_VERTICES, HandMesh, mesh_vertices
 from gui.paint_timing import PaintTiming
 
-_GRID_COLOUR = (90, 90, 90, 160)
+_GRID_COLOUR = (90 / 255, 90 / 255, 90 / 255, 160 / 255)
 _IDLE_COLOUR = (0.45, 0.45, 0.45, 1.0)
 _GHOST_COLOUR = (1.0, 1.0, 1.0, 0.35)
 
@@ -41,25 +45,10 @@ _GHOST_COLOUR = (1.0, 1.0, 1.0, 0.35)
 # and QApplication's destructor then crashes in QWindowContainer (SIGSEGV, seen under pytest-qt).
 # So every view and its container stay referenced here until the container is deleted (by its
 # parent, or by us at exit, before PySide destroys the QApplication).
-_LIVE: list[tuple[HandView3D, QWidget]] = []
+_LIVE: list[tuple[HandsView3D, QWidget]] = []
 
 
-class PoseMeshData(gl.MeshData):
-    """Mesh data whose vertices and normals are rewritten every pose (:class:`HandMesh` keeps both)."""
-
-    def __init__(self, mesh: HandMesh) -> None:
-        super().__init__(vertexes=mesh.vertices, faces=mesh.faces)
-        self._mesh = mesh
-
-    def refresh(self) -> None:
-        self.setVertexes(self._mesh.vertices)
-
-    def vertexNormals(self, indexed=None):  # noqa: N802 (pyqtgraph's name)
-        normals = self._mesh.normals
-        return normals if indexed is None else normals[self._mesh.faces]
-
-
-def _keep_alive(view: HandView3D, container: QWidget) -> None:
+def _keep_alive(view: HandsView3D, container: QWidget) -> None:
     _LIVE[:] = [(v, c) for v, c in _LIVE if shiboken6.isValid(c)]
     _LIVE.append((view, container))
 
@@ -72,73 +61,160 @@ def _delete_live_containers() -> None:
     _LIVE.clear()
 
 
-class HandView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
-    """One hand. ``camera_changed`` fires on orbit, pan or zoom; ``frames_drawn`` counts paints."""
+class HandScene:
+    """One hand in a :class:`HandsView3D`: its solid mesh, its faint ghost skeleton and its colour. It has
+    the hand half of the view interface (``set_pose``, ``set_ghost``, ``set_colour``, ``request_redraw``,
+    ``grab_image``, ``frames_drawn``), so code that draws one hand does not care how many share its window."""
 
-    camera_changed = Signal()
-
-    def __init__(self, title: str, colour: tuple[float, float, float, float]) -> None:
-        super().__init__()
+    def __init__(self, view: HandsView3D, index: int, title: str,
+                 colour: tuple[float, float, float, float]) -> None:
+        self.view = view
+        self.index = index
         self.title = title
-        self._init_paint_timing()
         self.hand = HandGeometry()
-        self.widget = QWidget.createWindowContainer(self)
-        _keep_alive(self, self.widget)
-        self.widget.setMinimumSize(200, 200)
-        self.widget.setAccessibleName(title)
-        self.setBackgroundColor((20, 22, 28))
-        self.setCameraPosition(
-            pos=QVector3D(*HAND_CENTRE_MM), distance=420.0, elevation=16.0, azimuth=-65.0
-        )
-        grid = gl.GLGridItem(color=_GRID_COLOUR)
-        grid.setSize(500, 500)
-        grid.setSpacing(25, 25)  # a floor at the elbow, for depth
-        self.addItem(grid)
-        self.mesh = HandMesh()
-        self._mesh_data = PoseMeshData(self.mesh)
-        self.solid = gl.GLMeshItem(meshdata=self._mesh_data, smooth=True, shader="shaded",
-                                   color=colour, glOptions="opaque")
-        # A second, faint skeleton: the recorded gesture replayed for comparison (hidden otherwise).
+        # the mesh writes straight into the window's arrays of all hands (uploaded once a frame)
+        self.mesh = HandMesh(view.positions[index], view.normals[index])
         self.ghost_hand = HandGeometry()
-        self.ghost = gl.GLLinePlotItem(pos=self.ghost_hand.segments, mode="lines", width=2.0,
-                                       color=_GHOST_COLOUR, antialias=True)
-        self.ghost.setVisible(False)
-        self.addItem(self.solid)
-        self.addItem(self.ghost)
+        self.ghost_shown = False
+        self.shown = True
         self.has_pose = False
         self._colour = colour
 
-    def devicePixelRatioF(self) -> float:  # the QWidget method GLViewMixin calls
-        return self.devicePixelRatio()
+    @property
+    def frames_drawn(self) -> int:
+        return self.view.frames_drawn
+
+    @property
+    def arrival_to_paint_s(self):
+        return self.view.arrival_to_paint_s
+
+    @property
+    def widget(self) -> QWidget:
+        return self.view.widget
+
+    @property
+    def colour(self) -> tuple[float, float, float, float]:
+        """The colour the hand is drawn in while it has a pose."""
+        return self._colour
+
+    @property
+    def drawn_colour(self) -> tuple[float, float, float, float]:
+        return self._colour if self.has_pose else _IDLE_COLOUR
+
+    def note_arrival(self, arrival_s: float | None) -> None:
+        self.view.note_arrival(arrival_s)
 
     def set_colour(self, colour: tuple[float, float, float, float]) -> None:
         self._colour = colour
-        if self.has_pose:
-            self.solid.setColor(colour)
+        self.view.update()
 
     def set_pose(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
         """Show one pose (27, 3) degrees; None leaves the last pose on screen, greyed."""
         if angles_deg is None:
-            if self.has_pose:
-                self.solid.setColor(_IDLE_COLOUR)
-                self.has_pose = False
+            self.has_pose = False
             return
         self.hand.update(angles_deg, left_hand)
         self.mesh.update_from_joints(self.hand.joints)
-        self._mesh_data.refresh()
-        self.solid.meshDataChanged()
-        if not self.has_pose:
-            self.solid.setColor(self._colour)
         self.has_pose = True
+        self.view.poses_changed()
 
     def set_ghost(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
         """Overlay a second pose faintly (a replayed gesture); None hides it."""
         if angles_deg is None:
-            self.ghost.setVisible(False)
+            self.ghost_shown = False
             return
         self.ghost_hand.update(angles_deg, left_hand)
-        self.ghost.setData(pos=self.ghost_hand.segments)
-        self.ghost.setVisible(True)
+        self.view.lines[self.index] = self.ghost_hand.segments
+        self.ghost_shown = True
+        self.view.poses_changed()
+
+    def request_redraw(self) -> None:
+        self.view.update()
+
+    def grab_image(self) -> QImage:
+        """This hand's part of the window's picture."""
+        image = self.view.grabFramebuffer()
+        x0, x1 = self.view.column_of(self, image.width())
+        return image.copy(x0, 0, x1 - x0, image.height())
+
+
+class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
+    """Hands side by side in one OpenGL window, each in its own column, under one camera (moving it moves
+    them all). One window, not one per hand: under a software renderer every window's buffer swap costs
+    milliseconds, so five hands in five windows could not be drawn 60 times a second. The drawing itself
+    is :class:`gui.gl_hands.HandsRenderer`; pyqtgraph's mixin gives the camera and the mouse.
+    ``camera_changed`` fires on orbit, pan or zoom; ``frames_drawn`` counts paints."""
+
+    camera_changed = Signal()
+
+    def __init__(self, hands: Sequence[tuple[str, tuple[float, float, float, float]]]) -> None:
+        super().__init__()
+        self._init_paint_timing()
+        self.widget = QWidget.createWindowContainer(self)
+        _keep_alive(self, self.widget)
+        self.widget.setMinimumSize(min(200 * len(hands), 480), 200)
+        self.widget.setAccessibleName(", ".join(title for title, _ in hands))
+        self.setBackgroundColor((20, 22, 28))
+        self.setCameraPosition(
+            pos=QVector3D(*HAND_CENTRE_MM), distance=420.0, elevation=16.0, azimuth=-65.0
+        )
+        self.positions = np.zeros((len(hands), N_VERTICES, 3), np.float32)
+        self.normals = np.zeros_like(self.positions)
+        self.lines = np.zeros((len(hands), 2 * len(BONES), 3), np.float32)
+        self.scenes = [HandScene(self, i, title, colour) for i, (title, colour) in enumerate(hands)]
+        self._renderer = HandsRenderer(self.positions, self.normals, HandMesh.faces, self.lines,
+                                       floor_lines())
+        self._uploaded = False
+
+    @property
+    def hands(self) -> list[HandScene]:
+        return self.scenes
+
+    @property
+    def camera(self) -> HandsView3D:
+        """What :func:`link_cameras` links: the window (its hands share its camera)."""
+        return self
+
+    def poses_changed(self) -> None:
+        self._uploaded = False
+
+    def set_poses(self, poses: Sequence[np.ndarray], left_hand: bool = False,
+                  ghost: np.ndarray | None = None) -> None:
+        """One pose for each hand, in order, and one ghost pose drawn over all of them (None: no ghost);
+        the forward kinematics and meshes of all hands in one pass."""
+        angles = np.stack([np.asarray(p, np.float64).reshape(N_JOINTS, 3) for p in poses])
+        joints = forward_kinematics(angles, left_hand).astype(np.float32)
+        count = len(joints)
+        mesh_vertices(joints, self.positions[:count], self.normals[:count])
+        for scene, j in zip(self.scenes, joints, strict=False):
+            scene.hand.set_joints(j)
+            scene.mesh.joints[:] = j
+            scene.has_pose = True
+        for scene in self.scenes[:count]:
+            if ghost is None:
+                scene.ghost_shown = False
+        if ghost is not None:
+            self.scenes[0].set_ghost(ghost, left_hand)
+            for scene in self.scenes[1:count]:
+                scene.ghost_hand.set_joints(self.scenes[0].ghost_hand.joints)
+                self.lines[scene.index] = self.lines[0]
+                scene.ghost_shown = True
+        self.poses_changed()
+        self.update()
+
+    def set_shown(self, scene: HandScene, shown: bool) -> None:
+        """Show or hide one hand; the shown ones share the width."""
+        scene.shown = shown
+        self.update()
+
+    def column_of(self, scene: HandScene, width: int) -> tuple[int, int]:
+        """Left and right pixel of ``scene``'s column in a picture ``width`` wide."""
+        shown = [s for s in self.scenes if s.shown]
+        i = shown.index(scene) if scene in shown else 0
+        return width * i // max(len(shown), 1), width * (i + 1) // max(len(shown), 1)
+
+    def devicePixelRatioF(self) -> float:  # the QWidget method GLViewMixin calls
+        return self.devicePixelRatio()
 
     def request_redraw(self) -> None:
         self.update()
@@ -159,12 +235,65 @@ class HandView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
         super().wheelEvent(ev)
         self.camera_changed.emit()
 
+    def initializeGL(self) -> None:
+        super().initializeGL()
+        self._renderer.initialize()
+        self._uploaded = False
+
     def paintGL(self) -> None:
-        super().paintGL()
+        width, height = self.deviceWidth(), self.deviceHeight()
+        GL.glClearColor(*self.opts["bgcolor"])
+        GL.glClear(GL.GL_DEPTH_BUFFER_BIT | GL.GL_COLOR_BUFFER_BIT)
+        renderer = self._renderer
+        if not self._uploaded:
+            renderer.upload()
+            self._uploaded = True
+        renderer.begin()
+        view = self.viewMatrix()
+        normal_matrix = view.normalMatrix()
+        for scene in self.scenes:
+            if not scene.shown:
+                continue
+            x0, x1 = self.column_of(scene, width)
+            viewport = (x0, 0, x1 - x0, height)
+            GL.glViewport(*viewport)
+            mvp = self.projectionMatrix(viewport, viewport) * view
+            renderer.draw_floor(mvp, _GRID_COLOUR)
+            renderer.draw_hand(scene.index, mvp, normal_matrix, scene.drawn_colour)
+            if scene.ghost_shown:
+                renderer.draw_skeleton(scene.index, mvp, _GHOST_COLOUR)
         self._painted()
 
 
-def link_cameras(a: HandView3D, b: HandView3D) -> None:
+class HandView3D(HandsView3D):
+    """One hand in a window of its own; the hand interface is its scene's."""
+
+    def __init__(self, title: str, colour: tuple[float, float, float, float]) -> None:
+        super().__init__([(title, colour)])
+        self.title = title
+        scene = self.scenes[0]
+        self.hand, self.mesh, self.ghost_hand = scene.hand, scene.mesh, scene.ghost_hand
+        self.set_colour, self.set_pose, self.set_ghost = scene.set_colour, scene.set_pose, scene.set_ghost
+
+    @property
+    def has_pose(self) -> bool:
+        return self.scenes[0].has_pose
+
+    @property
+    def ghost_shown(self) -> bool:
+        return self.scenes[0].ghost_shown
+
+    @property
+    def colour(self) -> tuple[float, float, float, float]:
+        return self.scenes[0].colour
+
+
+def hand_row(hands: Sequence[tuple[str, tuple[float, float, float, float]]]) -> HandsView3D:
+    """Hands side by side under one camera: ``.widget`` for layouts, ``.hands`` to draw each."""
+    return HandsView3D(hands)
+
+
+def link_cameras(a: HandsView3D, b: HandsView3D) -> None:
     """Moving either view's camera moves the other's the same way."""
 
     def follow(src: HandView3D, dst: HandView3D) -> None:

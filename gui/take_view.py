@@ -23,7 +23,6 @@ from PySide6.QtWidgets import (
     QComboBox,
     QDoubleSpinBox,
     QFileDialog,
-    QGridLayout,
     QHBoxLayout,
     QLabel,
     QPushButton,
@@ -186,13 +185,14 @@ class TakePlots(QWidget):
 
 class TakeWorkspace(QWidget):
     """See the module docstring. ``make_view(title, colour)`` makes a hand view (3D or the 2D fallback),
-    ``link_cameras(a, b)`` links two; ``transfer`` is the model (``transfer_all``/``transfer_gesture``)."""
+    ``make_row([(title, colour), ...])`` hands side by side (``.widget``, ``.hands``, ``.camera``,
+    ``set_shown``), ``link_cameras(a, b)`` links two cameras; ``transfer_provider()`` gives the model."""
 
     back_requested = Signal()
     message = Signal(str)
 
-    def __init__(self, make_view: Callable, link_cameras: Callable, transfer_provider: Callable[[], object],
-                 parent=None) -> None:
+    def __init__(self, make_view: Callable, make_row: Callable, link_cameras: Callable,
+                 transfer_provider: Callable[[], object], parent=None) -> None:
         super().__init__(parent)
         self._transfer_provider = transfer_provider
         self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="gui-take")
@@ -205,36 +205,38 @@ class TakeWorkspace(QWidget):
         self.strength = 1.0
 
         self.take_view = make_view("take", TAKE_COLOUR)
-        self.emotion_views = {e: make_view(e, EMOTION_COLOURS[e]) for e in EMOTIONS}
-        self.mix_view = make_view("mix", MIX_COLOUR)
-        views = [*self.emotion_views.values(), self.mix_view]
-        for other in views:
-            link_cameras(self.take_view, other)
-        for a, b in zip(views[:-1], views[1:], strict=True):
-            link_cameras(a, b)
+        # the five emotions and the mixture in one row under one camera (one window: see hand_row)
+        names = [*EMOTIONS, "mix"]
+        self.emotion_row = make_row([(name, EMOTION_COLOURS.get(name, MIX_COLOUR)) for name in names])
+        hands = dict(zip(names, self.emotion_row.hands, strict=True))
+        self.mix_view = hands.pop("mix")
+        self.emotion_views = hands
+        link_cameras(self.take_view, self.emotion_row.camera)
         frame_hand(self.take_view, distance=460.0)
-        for view in views:
-            frame_hand(view)
+        frame_hand(self.emotion_row.camera)
         self.figure_labels: dict[str, QLabel] = {}
+        self._mix_labels: list[QLabel] = []
 
         self.pages = QStackedWidget()
         self.pages.addWidget(self.take_view.widget)
         grid_widget = QWidget()
-        grid = QGridLayout(grid_widget)
+        grid = QVBoxLayout(grid_widget)
         grid.setContentsMargins(0, 0, 0, 0)
-        for col, (name, view) in enumerate([*self.emotion_views.items(), ("mix", self.mix_view)]):
+        titles, figures = QHBoxLayout(), QHBoxLayout()
+        for name in names:  # a title over and the figures under each hand's column
             title = QLabel(name)
             title.setAlignment(Qt.AlignmentFlag.AlignCenter)
             figure = QLabel("-")
             figure.setAlignment(Qt.AlignmentFlag.AlignCenter)
             figure.setWordWrap(True)
             self.figure_labels[name] = figure
-            grid.addWidget(title, 0, col)
-            grid.addWidget(view.widget, 1, col)
-            grid.addWidget(figure, 2, col)
-            grid.setColumnStretch(col, 1)
-        grid.setRowStretch(1, 1)
-        self._mix_column = [grid.itemAtPosition(r, 5).widget() for r in range(3)]
+            titles.addWidget(title, 1)
+            figures.addWidget(figure, 1)
+            if name == "mix":
+                self._mix_labels = [title, figure]
+        grid.addLayout(titles)
+        grid.addWidget(self.emotion_row.widget, 1)
+        grid.addLayout(figures)
         self.pages.addWidget(grid_widget)
 
         self.bar = TimelineBar()
@@ -366,6 +368,8 @@ class TakeWorkspace(QWidget):
         self.pages.setCurrentIndex(1 if on else 0)
         if on:
             self._variants_due()
+        elif self.take is not None:
+            self._after_move(redraw_only=True)  # the take's hand was not drawn meanwhile
 
     @property
     def emotions_shown(self) -> bool:
@@ -379,8 +383,9 @@ class TakeWorkspace(QWidget):
         return {a: 1.0} if a == b else {a: w, b: 1.0 - w}
 
     def _show_mix(self, on: bool) -> None:
-        for widget in self._mix_column:
-            widget.setVisible(on)
+        for label in self._mix_labels:
+            label.setVisible(on)
+        self.emotion_row.set_shown(self.mix_view, on)
 
     # --- variants ----------------------------------------------------------------------------
     def _variants_due(self) -> None:
@@ -460,8 +465,9 @@ class TakeWorkspace(QWidget):
         take = self.take
         self.bar.set_state(take.position_s, take.in_s, take.out_s, take.loop)
         self.time_label.setText(f"{take.position_s:7.3f} s  frame {take.frame_index + 1}/{len(take.times)}")
-        self.take_view.set_pose(take.pose(), take.left_hand)
-        self.take_view.request_redraw()
+        if not self.emotions_shown:  # hidden behind the emotions view otherwise
+            self.take_view.set_pose(take.pose(), take.left_hand)
+            self.take_view.request_redraw()
         if self.emotions_shown and self.variants is not None:
             self.plots.show_variants(self.variants, self.variant_time)
         else:
@@ -477,12 +483,17 @@ class TakeWorkspace(QWidget):
         v = self.variants
         if v is None:
             return
-        ghost = v.pose("input", self.variant_time)
-        for name, view in [*self.emotion_views.items(), ("mix", self.mix_view)]:
-            if name in v.variants:
+        names = [n for n in (*self.emotion_views, "mix") if n in v.variants]
+        order = [*self.emotion_views, "mix"]
+        if names != order[:len(names)]:  # a model without some emotion: the row holds what it has
+            for name in names:
+                view = self.emotion_views.get(name, self.mix_view)
                 view.set_pose(v.pose(name, self.variant_time), v.input.left_hand)
-                view.set_ghost(ghost, v.input.left_hand)
-                view.request_redraw()
+                view.set_ghost(v.pose("input", self.variant_time), v.input.left_hand)
+            self.emotion_row.request_redraw()
+            return
+        self.emotion_row.set_poses([v.pose(name, self.variant_time) for name in names], v.input.left_hand,
+                                   ghost=v.pose("input", self.variant_time))
 
     # --- export ------------------------------------------------------------------------------
     def _choose_export(self) -> None:

@@ -99,7 +99,7 @@ def test_emotions_view_shows_five_variants_with_figures_and_exports(open_window,
     for name, view in ws.emotion_views.items():
         expected = forward_kinematics(ws.variants.pose(name, 0.5))
         np.testing.assert_allclose(drawn_joints(view), expected, atol=1e-3)
-        assert view.ghost.visible()
+        assert view.ghost_shown
     # the plots follow: the selection's input and each emotion's curve for the chosen joint
     ws.plots.channel.setCurrentText("index_proximal_x")
     ws._after_move(redraw_only=True)

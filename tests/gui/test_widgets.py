@@ -81,7 +81,7 @@ def test_3d_view_draws_a_solid_hand(qtbot):
     qtbot.waitUntil(view.isExposed, timeout=3000)
     view.set_pose(flexed_pose(50))
     np.testing.assert_allclose(view.mesh.joints, view.hand.joints)  # the mesh follows the pose
-    np.testing.assert_allclose(view.solid.opts["meshdata"].vertexes(), view.mesh.vertices)
+    np.testing.assert_allclose(view.positions[0], view.mesh.vertices)  # what is uploaded is the mesh
     before = view.frames_drawn
     view.request_redraw()
     qtbot.waitUntil(lambda: view.frames_drawn > before, timeout=3000)
@@ -100,6 +100,43 @@ def test_3d_cameras_follow_each_other(qtbot):
     assert b.cameraParams() == a.cameraParams()
     b.pan(5, 0, 0)
     assert a.cameraParams() == b.cameraParams()
+
+
+@pytest.mark.gl
+def test_hands_in_one_window_each_draw_their_own_pose_in_their_own_column(qtbot):
+    from gui.hand_mesh import HandMesh
+    from gui.hand_view_3d import hand_row
+
+    colours = [(0.9, 0.2, 0.2, 1.0), (0.2, 0.9, 0.2, 1.0), (0.2, 0.3, 0.95, 1.0)]
+    row = hand_row([(f"hand {i}", c) for i, c in enumerate(colours)])
+    row.widget.resize(900, 320)
+    qtbot.addWidget(row.widget)
+    row.widget.show()
+    qtbot.waitUntil(row.isExposed, timeout=3000)
+    poses = [flexed_pose(0), flexed_pose(45), flexed_pose(90)]
+    row.set_poses(poses, ghost=flexed_pose(20))
+    for hand, pose in zip(row.hands, poses, strict=True):  # the batch gives what one pose alone gives
+        alone = HandMesh()
+        alone.update(pose)
+        np.testing.assert_allclose(hand.mesh.vertices, alone.vertices, atol=1e-3)
+        np.testing.assert_allclose(hand.hand.joints, forward_kinematics(pose), atol=1e-3)
+        assert hand.ghost_shown
+    before = row.frames_drawn
+    row.request_redraw()
+    qtbot.waitUntil(lambda: row.frames_drawn > before, timeout=3000)
+    for hand, colour in zip(row.hands, colours, strict=True):  # each column shows its own hand's colour
+        rgb = image_rgb(hand.grab_image()).reshape(-1, 3).astype(int)
+        lit = rgb[np.abs(rgb - np.array(VIEW_BACKGROUND)).sum(axis=1) > 60]
+        assert len(lit) > 200
+        assert int(np.argmax(lit.mean(axis=0))) == int(np.argmax(colour[:3]))
+    # hiding one: the others share the width
+    row.set_shown(row.hands[1], False)
+    assert row.column_of(row.hands[2], 900) == (450, 900)
+    before = row.frames_drawn
+    qtbot.waitUntil(lambda: row.frames_drawn > before, timeout=3000)
+    rgb = image_rgb(row.grab_image()).reshape(-1, 3).astype(int)
+    lit = rgb[np.abs(rgb - np.array(VIEW_BACKGROUND)).sum(axis=1) > 60]
+    assert (lit[:, 1] > lit[:, 0] + 60).sum() < 20  # no green hand left anywhere
 
 
 def test_emotion_panel_buttons_and_strength(qtbot):

@@ -78,7 +78,7 @@ def test_a_gesture_ends_and_the_transferred_hand_replays_it(open_window, qtbot):
 
     window.timeline.cellClicked.emit(0, 0)  # click the gesture: it plays again, its input beside it
     qtbot.waitUntil(lambda: window.message == "replaying gesture 1 as angry", timeout=1000)
-    assert window.output_view.ghost.visible()
+    assert window.output_view.ghost_shown
     assert_ghost_is_the_recorded_input(window)
 
 

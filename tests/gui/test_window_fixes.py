@@ -124,7 +124,7 @@ def test_a_replayed_gesture_is_drawn_in_its_emotions_colour(open_window, qtbot):
     window.timeline.cellClicked.emit(0, 0)
     qtbot.waitUntil(lambda: window.message.startswith("replaying gesture 1"), timeout=3000)
     qtbot.waitUntil(lambda: window._output_emotion == "sad", timeout=2000)
-    assert window.output_view._colour == EMOTION_COLOURS["sad"]
+    assert window.output_view.colour == EMOTION_COLOURS["sad"]
 
 
 def test_glove_to_screen_is_measured_for_each_painted_frame(open_window, qtbot):
