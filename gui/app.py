@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import logging
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -21,7 +22,6 @@ from PySide6.QtCore import QByteArray, QEvent, QEventLoop, QSize, Qt, QTimer
 from PySide6.QtGui import QImage, QKeySequence, QShortcut
 from PySide6.QtWidgets import (
     QApplication,
-    QGroupBox,
     QHBoxLayout,
     QLabel,
     QLineEdit,
@@ -48,6 +48,9 @@ from gui.timeline import GestureTimeline
 
 FRAME_INTERVAL_MS = 16  # ~60 frames/s
 PANEL_EVERY_N_TICKS = 6  # stats, timeline and status text ~10 times a second: text layout is costly
+# The angle plots are redrawn every second tick (30 times a second): a plot's repaint costs as much as
+# both hands' under a software renderer, and a scrolling curve at 30 Hz reads as smooth.
+PLOTS_EVERY_N_TICKS = 2
 MESSAGE_S = 6.0  # how long an informational status message stays
 NO_DATA_S = 1.0  # a device that sent nothing for this long is shown as silent (greyed hands)
 MINIMUM_SIZE = (960, 640)  # below this the side panel scrolls rather than overlap
@@ -70,6 +73,7 @@ class MainWindow(QMainWindow):
         self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="gui-session")
         self._pending: list[tuple[concurrent.futures.Future, Callable]] = []
         self._ticks = 0
+        self._plots_stale = False  # frames arrived that the plots do not show yet
         self._fps_meter = RateMeter(window_s=1.0)
         self._frames_seen = 0
         self._message = ""  # the window's own last message (connect, record, export, replay)
@@ -94,9 +98,9 @@ class MainWindow(QMainWindow):
             from gui.hand_view_2d import HandView2D as HandView
             from gui.hand_view_2d import hand_row, link_cameras
             self.renderer_text = f"2D fallback view ({support.reason})"
-        self.live_view = HandView("live hand", LIVE_COLOUR)
-        self.output_view = HandView("transferred hand", PASS_THROUGH_COLOUR)
-        link_cameras(self.live_view, self.output_view)
+        # both hands in one window under one camera (one buffer swap a frame: see gui.hand_view_3d)
+        self.hand_row = hand_row([("live hand", LIVE_COLOUR), ("transferred hand", PASS_THROUGH_COLOUR)])
+        self.live_view, self.output_view = self.hand_row.hands
         self._take_model = None
         self.take_workspace = TakeWorkspace(HandView, hand_row, link_cameras, self._model_for_takes)
         self.take_workspace.back_requested.connect(self.show_live)
@@ -142,13 +146,15 @@ class MainWindow(QMainWindow):
 
     # --- layout ------------------------------------------------------------------------------
     def _build_layout(self) -> None:
-        views = QHBoxLayout()
-        for view, caption in ((self.live_view, "Live hand"), (self.output_view, "Transferred hand")):
-            box = QGroupBox(caption)
-            inner = QVBoxLayout(box)
-            inner.setContentsMargins(2, 2, 2, 2)
-            inner.addWidget(view.widget)
-            views.addWidget(box, 1)
+        captions = QHBoxLayout()
+        for caption in ("Live hand", "Transferred hand"):
+            label = QLabel(caption)
+            label.setAlignment(Qt.AlignmentFlag.AlignCenter)
+            captions.addWidget(label, 1)
+        views = QVBoxLayout()
+        views.setContentsMargins(2, 2, 2, 2)
+        views.addLayout(captions)
+        views.addWidget(self.hand_row.widget, 1)
         views_widget = QWidget()
         views_widget.setLayout(views)
         centre = QSplitter(Qt.Orientation.Vertical)
@@ -426,8 +432,9 @@ class MainWindow(QMainWindow):
                 self._panels_due = False
                 self.status_label.setText(self._status_text_take())
             return
+        plots_due = self._ticks % PLOTS_EVERY_N_TICKS == 0
         try:
-            snap = self.session.snapshot()
+            snap = self.session.snapshot(traces=plots_due)  # the traces are a copy: only when plotted
         except Exception as exc:  # keep drawing; say what broke once, not 60 times a second
             if not self._message.startswith("display error"):
                 log.error("the session's snapshot failed", exc_info=True)
@@ -448,8 +455,7 @@ class MainWindow(QMainWindow):
             # a finished replay: the output hand comes back to the take's last pose, not mid-gesture
             output = snap.live_pose if snap.status == "finished" else snap.output_pose
             self.output_view.set_pose(output, snap.left_hand)
-            self.plots.update_traces((snap.trace_times, snap.trace_input),
-                                     (snap.trace_output_times, snap.trace_output))
+            self._plots_stale = True
             if self._ghost is not None:
                 self._draw_ghost()
             self.live_view.request_redraw()
@@ -462,6 +468,10 @@ class MainWindow(QMainWindow):
             self.live_view.request_redraw()
             self.output_view.request_redraw()
             self._panels_due = True
+        if plots_due and self._plots_stale:  # the newest frames, even once the device fell silent
+            self._plots_stale = False
+            self.plots.update_traces((snap.trace_times, snap.trace_input),
+                                     (snap.trace_output_times, snap.trace_output))
         drawn = self.live_view.frames_drawn
         self._fps_meter.add(drawn - self._frames_seen)
         self._frames_seen = drawn
@@ -583,6 +593,10 @@ def _one_line(error: BaseException | None) -> str:
 
 def make_application() -> QApplication:
     """The QApplication, made once, with GL contexts shared (pyqtgraph caches shaders per process)."""
+    # Qt delays each window repaint asked for with update() by 5 ms (QPlatformWindow::requestUpdate);
+    # the 60 Hz tick already paces the drawing, so that delay only adds to glove-to-screen latency
+    # (measured p50 14 -> 10 ms) and, falling across the next tick, skipped frames. Read once by Qt.
+    os.environ.setdefault("QT_QPA_UPDATE_IDLE_TIME", "0")
     app = QApplication.instance()
     if app is None:
         QApplication.setAttribute(Qt.ApplicationAttribute.AA_ShareOpenGLContexts)

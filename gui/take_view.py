@@ -203,6 +203,7 @@ class TakeWorkspace(QWidget):
         self.variants_key: tuple | None = None
         self.variant_time = 0.0
         self.strength = 1.0
+        self._ticks = 0
 
         self.take_view = make_view("take", TAKE_COLOUR)
         # the five emotions and the mixture in one row under one camera (one window: see hand_row)
@@ -444,8 +445,11 @@ class TakeWorkspace(QWidget):
             self._advance_variants(dt_s * take.speed)
         else:
             take.advance(dt_s)
+        self._ticks += 1
         if take.position_s != was or dt_s == 0:
-            self._after_move(redraw_only=True)
+            # while playing, the plot's playhead every second tick (a plot repaint costs as much as the
+            # hands'); a seek or a pause puts it exactly where the take is
+            self._after_move(redraw_only=True, plots=not take.playing or self._ticks % 2 == 0)
         if not take.playing:
             self.play_button.setText("Play")
 
@@ -461,14 +465,16 @@ class TakeWorkspace(QWidget):
                 take.pause()
         take.position_s = min(start + self.variant_time, end)
 
-    def _after_move(self, redraw_only: bool = False) -> None:
+    def _after_move(self, redraw_only: bool = False, plots: bool = True) -> None:
         take = self.take
         self.bar.set_state(take.position_s, take.in_s, take.out_s, take.loop)
         self.time_label.setText(f"{take.position_s:7.3f} s  frame {take.frame_index + 1}/{len(take.times)}")
         if not self.emotions_shown:  # hidden behind the emotions view otherwise
             self.take_view.set_pose(take.pose(), take.left_hand)
             self.take_view.request_redraw()
-        if self.emotions_shown and self.variants is not None:
+        if not plots:
+            pass
+        elif self.emotions_shown and self.variants is not None:
             self.plots.show_variants(self.variants, self.variant_time)
         else:
             self.plots.show_take(take)
