@@ -447,9 +447,9 @@ class TakeWorkspace(QWidget):
             take.advance(dt_s)
         self._ticks += 1
         if take.position_s != was or dt_s == 0:
-            # while playing, the plot's playhead every second tick (a plot repaint costs as much as the
-            # hands'); a seek or a pause puts it exactly where the take is
-            self._after_move(redraw_only=True, plots=not take.playing or self._ticks % 2 == 0)
+            # while playing, the timeline, the time and the plot's playhead every second tick (their
+            # repaint and text layout cost as much as the hands'); a seek or a pause shows them exact
+            self._after_move(redraw_only=True, decor=not take.playing or self._ticks % 2 == 0)
         if not take.playing:
             self.play_button.setText("Play")
 
@@ -465,19 +465,19 @@ class TakeWorkspace(QWidget):
                 take.pause()
         take.position_s = min(start + self.variant_time, end)
 
-    def _after_move(self, redraw_only: bool = False, plots: bool = True) -> None:
+    def _after_move(self, redraw_only: bool = False, decor: bool = True) -> None:
         take = self.take
-        self.bar.set_state(take.position_s, take.in_s, take.out_s, take.loop)
-        self.time_label.setText(f"{take.position_s:7.3f} s  frame {take.frame_index + 1}/{len(take.times)}")
+        if decor:
+            self.bar.set_state(take.position_s, take.in_s, take.out_s, take.loop)
+            frame = f"frame {take.frame_index + 1}/{len(take.times)}"
+            self.time_label.setText(f"{take.position_s:7.3f} s  {frame}")
+            if self.emotions_shown and self.variants is not None:
+                self.plots.show_variants(self.variants, self.variant_time)
+            else:
+                self.plots.show_take(take)
         if not self.emotions_shown:  # hidden behind the emotions view otherwise
             self.take_view.set_pose(take.pose(), take.left_hand)
             self.take_view.request_redraw()
-        if not plots:
-            pass
-        elif self.emotions_shown and self.variants is not None:
-            self.plots.show_variants(self.variants, self.variant_time)
-        else:
-            self.plots.show_take(take)
         if self.emotions_shown:
             if not redraw_only:
                 start, _ = variants_span(take)
