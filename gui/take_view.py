@@ -440,13 +440,14 @@ class TakeWorkspace(QWidget):
         take = self.take
         if take is None:
             return
-        was = take.position_s
+        was = (take.position_s, self.variant_time)
         if self.emotions_shown and self.variants is not None and take.playing:
             self._advance_variants(dt_s * take.speed)
         else:
             take.advance(dt_s)
         self._ticks += 1
-        if take.position_s != was or dt_s == 0:
+        # the variant clock too: a variant longer than the selection plays on after the playhead stops
+        if (take.position_s, self.variant_time) != was or dt_s == 0:
             # while playing, the timeline, the time and the plot's playhead every second tick (their
             # repaint and text layout cost as much as the hands'); a seek or a pause shows them exact
             self._after_move(redraw_only=True, decor=not take.playing or self._ticks % 2 == 0)

@@ -115,3 +115,23 @@ def test_emotions_view_shows_five_variants_with_figures_and_exports(open_window,
     assert {p.name for p in written} >= {"g_angry.csv", "g_sad.csv", "g_input.csv"}
     assert load_motion(tmp_path / "variants" / "g_sad.csv").duration == pytest.approx(
         figures["sad"].duration_s, abs=0.02)
+
+
+@pytest.mark.gl
+def test_a_variant_longer_than_the_selection_plays_to_its_end(open_window, qtbot, take_file):
+    window = open_window(QUIET_SIM)
+    ws = opened(window, qtbot, take_file)
+    g = ws.take.gestures[1]
+    ws.seek((g.start_s + g.end_s) / 2)
+    qtbot.keyClick(ws, Qt.Key.Key_E)
+    qtbot.waitUntil(lambda: ws.wait_for_variants(0.1), timeout=20000)
+    figures = ws.variants.figures
+    assert figures["sad"].duration_s > figures["input"].duration_s + 0.2  # sad is slower: it plays longer
+    ws.variant_time = figures["input"].duration_s + 0.05  # the selection is over, sad is not
+    ws.take.play()
+    before = drawn_joints(ws.emotion_views["sad"])
+    ws.tick(0.1)
+    assert ws.variant_time == pytest.approx(figures["input"].duration_s + 0.15)
+    np.testing.assert_allclose(drawn_joints(ws.emotion_views["sad"]),
+                               forward_kinematics(ws.variants.pose("sad", ws.variant_time)), atol=1e-3)
+    assert not np.allclose(drawn_joints(ws.emotion_views["sad"]), before, atol=1e-2)  # it moved on
