@@ -127,8 +127,11 @@ def test_a_variant_longer_than_the_selection_plays_to_its_end(open_window, qtbot
     qtbot.waitUntil(lambda: ws.wait_for_variants(0.1), timeout=20000)
     figures = ws.variants.figures
     assert figures["sad"].duration_s > figures["input"].duration_s + 0.2  # sad is slower: it plays longer
-    ws.variant_time = figures["input"].duration_s + 0.05  # the selection is over, sad is not
+    ws.loop_box.setChecked(True)
     ws.take.play()
+    ws.variant_time = figures["input"].duration_s + 0.05  # the selection is over, sad is not
+    ws.tick(0.0)
+    assert ws.take.position_s == pytest.approx(ws.take.selection()[1])  # the playhead is at its end
     before = drawn_joints(ws.emotion_views["sad"])
     ws.tick(0.1)
     assert ws.variant_time == pytest.approx(figures["input"].duration_s + 0.15)
