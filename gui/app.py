@@ -18,7 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QByteArray, QEvent, QEventLoop, QSize, Qt, QTimer
+from PySide6.QtCore import QByteArray, QEvent, QEventLoop, QSize, Qt, QTimer, Signal
 from PySide6.QtGui import QImage, QKeySequence, QShortcut
 from PySide6.QtWidgets import (
     QApplication,
@@ -40,6 +40,7 @@ from gui.device_picker import DevicePicker
 from gui.emotion_panel import EMOTION_COLOURS, EmotionPanel
 from gui.gl_support import opengl_support
 from gui.plots import DEFAULT_CHANNELS, AnglePlots
+from gui.progress_text import progress_messages
 from gui.recording_panel import RecordingPanel
 from gui.settings import APPLICATION, ORGANISATION, GuiSettings
 from gui.streaming_panel import StreamingPanel
@@ -63,6 +64,8 @@ log = logging.getLogger(__name__)
 
 class MainWindow(QMainWindow):
     """``session`` is a started-or-not LiveSession (anything with its API); the window owns its life."""
+
+    progress_said = Signal(str)  # from the worker: a long job's progress, shown on the status line
 
     def __init__(self, session, settings: GuiSettings | None = None, use_gl: bool | None = None,
                  device_url: str | None = None) -> None:
@@ -105,6 +108,7 @@ class MainWindow(QMainWindow):
         self.take_workspace = TakeWorkspace(HandView, hand_row, link_cameras, self._model_for_takes)
         self.take_workspace.back_requested.connect(self.show_live)
         self.take_workspace.message.connect(self._say)
+        self.progress_said.connect(lambda text: self._say(text, sticky=True))
         self._last_tick = time.monotonic()
 
         self.device_picker = DevicePicker()
@@ -366,7 +370,8 @@ class MainWindow(QMainWindow):
         def done(_result, error):
             self._say(f"export failed: {_one_line(error)}" if error else f"exported {path}")
 
-        self._in_background(lambda: self.session.export_output(path), done)
+        progress = progress_messages(self.progress_said.emit, f"exporting {path}")
+        self._in_background(lambda: self.session.export_output(path, progress=progress), done)
 
     def replay_gesture(self, row: int) -> None:
         """Play the transferred version of the timeline's ``row`` again, beside the live hand."""

@@ -36,6 +36,7 @@ from glove_io.labels import EMOTIONS
 from glove_io.skeleton import CHANNEL_NAMES
 from gui.emotion_panel import EMOTION_COLOURS
 from gui.plots import PLOTTABLE_CHANNELS
+from gui.progress_text import progress_messages
 from realtime.take import EmotionVariants, TakePlayer, export_variants, make_variants
 
 log = logging.getLogger(__name__)
@@ -518,8 +519,10 @@ class TakeWorkspace(QWidget):
             return future
         variants = self.variants
 
+        progress = progress_messages(self.message.emit, f"exporting {Path(path).name}")
+
         def run() -> list[Path]:
-            written = export_variants(variants, path, which)
+            written = export_variants(variants, path, which, progress=progress)
             self.message.emit(f"exported {', '.join(p.name for p in written)}")
             return written
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -349,9 +350,9 @@ class LiveSession:
         recorder = self._recorder
         return recorder.status() if recorder is not None else self._last_recording
 
-    def export_output(self, path: str | Path) -> Path:
+    def export_output(self, path: str | Path, progress: Callable[[float], None] | None = None) -> Path:
         """Write the output hand (the transferred gestures between the live pose) held so far
-        (up to ``output_capacity`` frames) as .mcap, .csv or .bvh."""
+        (up to ``output_capacity`` frames) as .mcap, .csv or .bvh; ``progress(fraction)`` as it goes."""
         from glove_io.recording import save_motion
 
         if self.pipeline is None or self.pipeline.output.written == 0:
@@ -362,7 +363,7 @@ class LiveSession:
         motion = HandMotion(times[keep], held.angles[keep], self._left_hand,
                             meta={"source": "emoglove live output", "device_url": self.device_url})
         Path(path).parent.mkdir(parents=True, exist_ok=True)  # as a recording's folder is made
-        save_motion(path, motion)
+        save_motion(path, motion, progress=progress)
         return Path(path)
 
     # -- read-out -----------------------------------------------------------------------------------

@@ -14,8 +14,9 @@ directly. Time on a take runs from 0 (its first frame) to :attr:`TakePlayer.dura
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -262,20 +263,30 @@ def make_variants(transfer, motion: HandMotion, strength: float = 1.0,
     return EmotionVariants(motion, ordered, float(strength), dict(mixture) if mixture else None)
 
 
-def export_variants(variants: EmotionVariants, path: str | Path, which: str = "all") -> list[Path]:
+def export_variants(variants: EmotionVariants, path: str | Path, which: str = "all",
+                    progress: Callable[[float], None] | None = None) -> list[Path]:
     """Write one variant (``which`` an emotion, ``"mix"`` or ``"input"``) to ``path`` by its extension
-    (.mcap/.csv/.bvh), or every variant (``"all"``) as ``<stem>_<emotion><suffix>`` beside it."""
+    (.mcap/.csv/.bvh), or every variant (``"all"``) as ``<stem>_<emotion><suffix>`` beside it;
+    ``progress(fraction)`` of all the frames to write, as it goes."""
     from glove_io.recording import save_motion
 
     path = Path(path)
     names = [*variants.variants, "input"] if which == "all" else [which]
-    written = []
-    for name in names:
-        motion = variants.input if name == "input" else variants.variants.get(name)
+    motions = {name: variants.input if name == "input" else variants.variants.get(name) for name in names}
+    for name, motion in motions.items():
         if motion is None:
             raise ValueError(f"no variant {name!r}; have {', '.join([*variants.variants, 'input'])}")
+    total, done = sum(len(m) for m in motions.values()), 0
+
+    def of_all(fraction: float, frames: int, before: int) -> None:
+        if progress is not None:
+            progress((before + fraction * frames) / total)
+
+    written = []
+    for name, motion in motions.items():
         target = path if which != "all" else path.with_name(f"{path.stem}_{name}{path.suffix}")
         target.parent.mkdir(parents=True, exist_ok=True)
-        save_motion(target, motion)
+        save_motion(target, motion, progress=partial(of_all, frames=len(motion), before=done))
+        done += len(motion)
         written.append(target)
     return written

@@ -115,7 +115,10 @@ def test_variants_in_every_emotion_with_figures_and_export(tmp_path, take_motion
     assert figs["sad"].range_deg < figs["angry"].range_deg
     assert variants.pose("sad", 0.0).shape == (27, 3)
     assert variants.duration == max(f.duration_s for f in figs.values())
-    written = export_variants(variants, tmp_path / "out" / "g.csv")
+    seen: list[float] = []
+    written = export_variants(variants, tmp_path / "out" / "g.csv", progress=seen.append)
+    assert seen == sorted(seen) and seen[-1] == pytest.approx(1.0)  # of all seven files, rising to 1
+    assert len(seen) >= 7
     assert sorted(p.name for p in written) == sorted(
         f"g_{n}.csv" for n in ["angry", "happy", "neutral", "sad", "fearful", "mix", "input"])
     one = export_variants(variants, tmp_path / "sad.bvh", which="sad")

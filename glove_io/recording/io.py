@@ -293,8 +293,10 @@ def _in_range(chunk: MotionChunk, lo: float, hi: float, origin: float) -> Motion
     return MotionChunk(chunk.times[keep] - origin, chunk.angles[keep], seq, device_us)
 
 
-def save_motion(path: str | os.PathLike, motion: HandMotion, block: int = 4096) -> None:
-    """Write a motion as ``.mcap`` (raw frames channel), ``.csv`` or ``.bvh`` by extension."""
+def save_motion(path: str | os.PathLike, motion: HandMotion, block: int = 4096,
+                progress: Callable[[float], None] | None = None) -> None:
+    """Write a motion as ``.mcap`` (raw frames channel), ``.csv`` or ``.bvh`` by extension;
+    ``progress`` is called with the fraction written after every block of frames."""
     if len(motion) == 0:
         raise BadRecording(f"{path}: nothing to write (no frames)")
     sink = MotionSink(path, motion.meta, motion.left_hand)
@@ -302,6 +304,8 @@ def save_motion(path: str | os.PathLike, motion: HandMotion, block: int = 4096) 
         b = min(a + block, len(motion))
         sink.write(motion.times[a:b], motion.angles[a:b], None if motion.seq is None else motion.seq[a:b],
                    None if motion.device_time_us is None else motion.device_time_us[a:b])
+        if progress is not None:
+            progress(b / len(motion))
     sink.close()
 
 

@@ -194,8 +194,11 @@ def test_export_writes_the_transferred_output(open_window, qtbot, tmp_path):
     window = open_window(QUICK_SIM, use_gl=False)
     qtbot.waitUntil(lambda: frames_seen(window) > 120, timeout=10000)
     target = tmp_path / "output.csv"
+    said: list[str] = []
+    window.progress_said.connect(said.append)
     window.export_output(str(target))
     qtbot.waitUntil(lambda: window.message.startswith("exported"), timeout=10000)
+    assert said and said[-1] == f"exporting {target} ... 100 %"  # the status line showed its progress
     assert window.message == f"exported {target}"
     assert len(load_motion(target)) > 60
 
