@@ -21,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 WARM_UP_S = 1.5
 SIM_URL = "sim://?rate=120"
+SEEK_S = 420.0  # where a 10-minute take is opened at: seven minutes in
 
 
 def bench(seconds: float = 5) -> dict:
@@ -79,7 +80,9 @@ def bench_live(seconds: float = 5) -> dict:
 def bench_takes(seconds: float = 5) -> dict:
     """``gui_fps_emotions_view``: paints per second of one of the five playing emotion hands (all five
     are drawn every tick); ``gui_open_seek_s``: a 10-minute 120 Hz take, from the open call to the first
-    picture at a seek point 7 minutes in; ``gui_open_rss_mb``: what the open take added to the process."""
+    picture of the recorded frame at a seek point 7 minutes in (from the take's preview);
+    ``gui_open_full_s``: until the whole take is read and its gestures found; ``gui_open_rss_mb``: what
+    the open take added to the process."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         return {}
     import numpy as np
@@ -104,14 +107,21 @@ def bench_takes(seconds: float = 5) -> dict:
             wait_until(lambda: window.session.snapshot().connected, 30.0)
             rss_before = _rss_mb()
             view = window.take_workspace.take_view
-            drawn = view.frames_drawn
+            ws = window.take_workspace
             t0 = time.monotonic()
             window.open_recording(str(take_path))
             if not wait_until(lambda: window.showing_take, 60.0):
                 return {"gui_take_error": window.message}
-            window.take_workspace.seek(420.0)
-            wait_until(lambda: view.frames_drawn > drawn, 10.0)
+            ws.seek(SEEK_S)
+            # the first picture: the recorded frame at the seek point set on the take's hand, drawn
+            # (grab_image renders the view as it is now: a picture of that frame)
+            if not wait_until(lambda: ws.drawn_frame_s is not None and abs(ws.drawn_frame_s - SEEK_S) < 0.05,
+                              10.0):
+                return {"gui_take_error": f"the frame at {SEEK_S} s was not shown: {window.message}"}
+            view.grab_image()
             open_seek_s = time.monotonic() - t0
+            wait_until(lambda: ws.take.complete, 120.0)
+            open_full_s = time.monotonic() - t0
             rss_open = _rss_mb() - rss_before
             ws = window.take_workspace
             if ws.take.gestures:
@@ -133,7 +143,8 @@ def bench_takes(seconds: float = 5) -> dict:
                 rates.append((hand.frames_drawn - before) / (time.monotonic() - t))
             q1, median, q3 = np.percentile(rates, [25, 50, 75])
             return {"gui_fps_emotions_view": float(median), "gui_fps_emotions_view_spread": float(q3 - q1),
-                    "gui_open_seek_s": open_seek_s, "gui_open_rss_mb": rss_open,
+                    "gui_open_seek_s": open_seek_s, "gui_open_full_s": open_full_s,
+                    "gui_open_rss_mb": rss_open,
                     "gui_open_take_frames": len(ws.take.times),
                     "gui_open_take_gestures": len(ws.take.gestures)}
         finally:

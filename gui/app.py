@@ -266,10 +266,18 @@ class MainWindow(QMainWindow):
         self._in_background(self.session.disconnect, done)
 
     def open_recording(self, path: str) -> None:
-        """Open a recording (MCAP, CSV or BVH) as a take: the timeline and the emotions view."""
+        """Open a recording (MCAP, CSV or BVH) as a take: the timeline and the emotions view. A finished
+        MCAP file shows at once from its index (a preview you can seek in) while it is read whole."""
         from realtime.take import TakePlayer
 
         self._say(f"opening {path} ...", sticky=True)
+
+        def previewed(preview, error):
+            if error is not None:  # the whole read below says what is wrong with the file
+                log.debug("no preview of %s", path, exc_info=error)
+            elif preview is not None:
+                self.show_take(preview)
+                self._say(f"reading {Path(path).name} ({preview.duration:.0f} s) ...", sticky=True)
 
         def done(take, error):
             if error is not None:
@@ -278,6 +286,7 @@ class MainWindow(QMainWindow):
             self.show_take(take)
             self._say(f"{Path(path).name}: {take.duration:.2f} s, {len(take.gestures)} gestures")
 
+        self._in_background(lambda: TakePlayer.preview(path), previewed)
         self._in_background(lambda: TakePlayer.open(path), done)
 
     def show_take(self, take) -> None:

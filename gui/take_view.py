@@ -205,6 +205,8 @@ class TakeWorkspace(QWidget):
         self.variant_time = 0.0
         self.strength = 1.0
         self._ticks = 0
+        self._fill: concurrent.futures.Future | None = None  # a preview's frames being read
+        self.drawn_frame_s: float | None = None  # take time of the frame the take's hand shows
 
         self.take_view = make_view("take", TAKE_COLOUR)
         # the five emotions and the mixture in one row under one camera (one window: see hand_row)
@@ -336,9 +338,21 @@ class TakeWorkspace(QWidget):
 
     # --- the take ----------------------------------------------------------------------------
     def set_take(self, take: TakePlayer) -> None:
+        """Show ``take``. A complete take replacing the preview of the same file keeps the playhead and
+        the in and out points the user set while it was being read."""
+        old = self.take
+        if old is not None and old is not take:
+            if not old.complete and take.complete and old.source == take.source:
+                take.seek(old.position_s)
+                if old.in_s is not None:
+                    take.set_in(old.in_s)
+                if old.out_s is not None:
+                    take.set_out(old.out_s)
+            old.close()
         self.take = take
         self.variants = None
         self.variants_key = None
+        self._fill = None
         self.bar.set_take(take.duration, [(g.start_s, g.end_s) for g in take.gestures])
         take.speed = self.speed_box.value()
         take.loop = self.loop_box.isChecked()
@@ -349,6 +363,9 @@ class TakeWorkspace(QWidget):
 
     def toggle_play(self) -> None:
         if self.take is None:
+            return
+        if not self.take.complete and not self.take.playing:
+            self.message.emit(f"still reading {Path(self.take.source).name}: it plays once it is read")
             return
         self.take.toggle_play()
         self.play_button.setText("Pause" if self.take.playing else "Play")
@@ -408,6 +425,27 @@ class TakeWorkspace(QWidget):
         self._pending = self._worker.submit(
             lambda: make_variants(self._transfer_provider(), clip, strength, mixture))
 
+    def _fill_preview(self) -> None:
+        """A preview whose playhead is where no frame has been read yet: fetch them (on the worker)."""
+        take = self.take
+        if take is None or take.complete or take.has_frame_at(take.position_s):
+            return
+        if self._fill is not None and not self._fill.done():
+            return  # one read at a time; the next tick asks again for wherever the playhead is then
+        self._fill = self._worker.submit(take.frames_for, take.position_s)
+
+    def _collect_fill(self) -> None:
+        if self._fill is None or not self._fill.done():
+            return
+        future, self._fill = self._fill, None
+        if future.exception() is not None:
+            log.error("reading the take's frames failed", exc_info=future.exception())
+            self.message.emit(f"cannot read {self.take.source}: {future.exception()}")
+            return
+        if self.take is not None and not self.take.complete:
+            self.take.add_frames(future.result())
+            self._after_move(redraw_only=True)
+
     def _collect_variants(self) -> None:
         if self._pending is None or not self._pending.done():
             return
@@ -438,6 +476,7 @@ class TakeWorkspace(QWidget):
     def tick(self, dt_s: float) -> None:
         """Advance playback by ``dt_s`` wall seconds and draw (the window's timer calls this)."""
         self._collect_variants()
+        self._collect_fill()
         take = self.take
         if take is None:
             return
@@ -478,7 +517,13 @@ class TakeWorkspace(QWidget):
             else:
                 self.plots.show_take(take)
         if not self.emotions_shown:  # hidden behind the emotions view otherwise
-            self.take_view.set_pose(take.pose(), take.left_hand)
+            if take.has_frame_at(take.position_s):
+                self.take_view.set_pose(take.pose(), take.left_hand)
+                self.drawn_frame_s = float(take.times[take.frame_index])
+            else:  # a preview not read here yet: the last pose, greyed, until its frames come
+                self.take_view.set_pose(None)
+                self.drawn_frame_s = None
+                self._fill_preview()
             self.take_view.request_redraw()
         if self.emotions_shown:
             if not redraw_only:

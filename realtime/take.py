@@ -27,6 +27,9 @@ from glove_io.synth.metrics import motion_energy, range_of_motion
 
 log = logging.getLogger(__name__)
 
+#: in a preview, a frame read this close before a time is the frame there (frames are < 50 ms apart)
+PREVIEW_GAP_S = 0.1
+
 
 @dataclass(frozen=True)
 class TakeGesture:
@@ -59,6 +62,8 @@ class TakePlayer:
         self.loop = False
         self.in_s: float | None = None
         self.out_s: float | None = None
+        self.complete = True  # False for a preview: only some frames read, no gestures yet
+        self._index = None
 
     @classmethod
     def open(cls, path: str | Path) -> TakePlayer:
@@ -67,6 +72,61 @@ class TakePlayer:
 
         motion = load_motion(path)
         return cls(motion, source=str(path))
+
+    @classmethod
+    def preview(cls, path: str | Path, at_s: float = 0.0) -> TakePlayer | None:
+        """The take to look at while :meth:`open` reads it: its length, and the frames at ``at_s`` and
+        wherever :meth:`frames_for` then fetches, from a finished MCAP file's index (see
+        :mod:`glove_io.recording.mcap_index`); ``complete`` is False and there are no gestures yet.
+        None where there is no index (CSV, BVH, a cut-off MCAP): open it whole."""
+        from glove_io.recording.mcap_index import RecordingIndex
+
+        if Path(path).suffix.lower() != ".mcap":
+            return None
+        index = RecordingIndex.open(path)
+        if index is None:
+            return None
+        if len(index.hands) > 1:  # :meth:`open` asks which hand; no preview of either before that
+            index.close()
+            return None
+        first = index.read_chunk(0)
+        motion = HandMotion(first.times, first.angles, first.left_hand, meta={"source": str(path)})
+        take = cls(motion, gestures=[], source=str(path))
+        take.complete, take._index = False, index
+        take.duration = index.duration_s
+        take.add_frames(index.read_chunk(len(index) - 1))  # the last frames: End shows the real end
+        take.add_frames(index.frames_at(at_s))
+        take.seek(at_s)
+        return take
+
+    def frames_for(self, t: float):
+        """A preview's frames around take time ``t``, read from the file (on a worker thread: it reads
+        the disk); hand them to :meth:`add_frames` on the take's own thread."""
+        return self._index.frames_at(t) if self._index is not None else None
+
+    def add_frames(self, chunk) -> None:
+        """Merge frames read for a preview (a :class:`~glove_io.recording.mcap_io.FrameChunk`)."""
+        if chunk is None or not len(chunk):
+            return
+        times = np.concatenate([self.motion.times, chunk.times])
+        angles = np.concatenate([self.motion.angles, chunk.angles])
+        times, keep = np.unique(times, return_index=True)  # sorted, each frame once
+        self.motion = HandMotion(times, angles[keep], self.motion.left_hand, meta=self.motion.meta)
+        self.times = times - times[0]
+
+    def has_frame_at(self, t: float) -> bool:
+        """Whether the frame at or before ``t`` is the take's (always, once complete; for a preview,
+        where its frames have been read)."""
+        if self.complete:
+            return True
+        i = int(np.searchsorted(self.times, t + 1e-9, side="right")) - 1
+        return i >= 0 and t - self.times[i] < PREVIEW_GAP_S
+
+    def close(self) -> None:
+        """Let go of a preview's file."""
+        if self._index is not None:
+            self._index.close()
+            self._index = None
 
     # --- where the playhead is -------------------------------------------------------------
     @property

@@ -327,8 +327,10 @@ _READ_FAULTS = (McapError, EOFError, struct.error, ValueError, zlib.error, zstan
                 MemoryError, KeyError, TypeError)
 
 
-#: frames decoded and handed on at a time by :class:`RecordingReader`
-CHUNK_FRAMES = 4096
+#: frames decoded and handed on at a time by :class:`RecordingReader`: few enough that one decode holds
+#: Python's GIL for milliseconds, not a tenth of a second (a file read on a worker must not freeze a
+#: window), many enough for numpy's parser to run at full speed
+CHUNK_FRAMES = 512
 # our writer's frame message, exactly; anything else is read by the JSON parser one message at a time
 _FRAME_JSON = re.compile(rb'\{"seq":(-?\d+),"device_time_us":(-?\d+),"host_time_s":([-+.eE\d]+),'
                          rb'"left_hand":(true|false),"angles":\[([^\]]*)\]\}')

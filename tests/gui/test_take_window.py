@@ -27,8 +27,9 @@ def take_file(tmp_path_factory):
 
 
 def opened(window, qtbot, path):
+    """The take open and read whole (a preview shows first, while the file is read)."""
     window.open_recording(str(path))
-    qtbot.waitUntil(lambda: window.showing_take, timeout=10000)
+    qtbot.waitUntil(lambda: window.showing_take and window.take_workspace.take.complete, timeout=10000)
     return window.take_workspace
 
 
@@ -138,3 +139,35 @@ def test_a_variant_longer_than_the_selection_plays_to_its_end(open_window, qtbot
     np.testing.assert_allclose(drawn_joints(ws.emotion_views["sad"]),
                                forward_kinematics(ws.variants.pose("sad", ws.variant_time)), atol=1e-3)
     assert not np.allclose(drawn_joints(ws.emotion_views["sad"]), before, atol=1e-2)  # it moved on
+
+
+@pytest.mark.gl
+def test_a_long_take_shows_at_once_and_seeks_while_it_is_read(open_window, qtbot, tmp_path):
+    """A 3-minute take: its preview (from the file's index) is on screen and seekable before the whole
+    file is read; each frame it shows is the recording's own; then the whole take replaces it."""
+    from glove_io.synth.stream import perform
+
+    motion, _ = perform(180.0, performer=1, seed=3, rate=120.0)
+    path = tmp_path / "long.mcap"
+    save_motion(path, motion)
+    t = motion.times - motion.times[0]
+    window = open_window(QUIET_SIM)
+    window.open_recording(str(path))
+    qtbot.waitUntil(lambda: window.showing_take, timeout=10000)
+    ws = window.take_workspace
+    if ws.take.complete:
+        pytest.fail("the take was read whole before its preview was shown")
+    assert ws.take.duration == pytest.approx(t[-1])
+    for seek in (150.0, 37.25):
+        ws.seek(seek)
+        qtbot.waitUntil(lambda s=seek: ws.drawn_frame_s is not None and abs(ws.drawn_frame_s - s) < 0.01,
+                        timeout=5000)
+        i = int(np.searchsorted(t, seek + 1e-9, side="right")) - 1
+        assert ws.drawn_frame_s == pytest.approx(t[i], abs=1e-6)
+        np.testing.assert_allclose(drawn_joints(ws.take_view), forward_kinematics(motion.angles[i]),
+                                   atol=1e-3)
+    ws.toggle_play()  # a preview does not play: the frames between are not read yet
+    assert not ws.take.playing
+    qtbot.waitUntil(lambda: ws.take.complete, timeout=60000)
+    assert ws.take.position_s == pytest.approx(37.25)  # the whole take keeps the playhead
+    assert len(ws.take.times) == len(motion) and ws.take.gestures

@@ -135,7 +135,7 @@ def test_record_then_stop_writes_a_readable_mcap(open_window, qtbot, tmp_path):
     assert recording.device_url == QUICK_SIM
 
     window.open_recording(str(target))  # and open it as a take, while the live session goes on
-    qtbot.waitUntil(lambda: window.showing_take, timeout=5000)
+    qtbot.waitUntil(lambda: window.showing_take and window.take_workspace.take.complete, timeout=5000)
     take = window.take_workspace.take
     assert len(take.times) == len(recording.motion)
     np.testing.assert_allclose(window.take_workspace.take_view.hand.joints,
