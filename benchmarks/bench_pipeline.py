@@ -64,8 +64,8 @@ def _model():
 
 
 def _replay_factor(transfer, repeats: int = 3) -> dict:
-    from realtime import golden
     from realtime.headless import replay_recording
+    from tests import golden
 
     factors = []
     for _ in range(repeats):

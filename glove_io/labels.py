@@ -5,6 +5,8 @@ from __future__ import annotations
 from glove_io.errors import BadInput
 
 EMOTIONS: tuple[str, ...] = ("angry", "happy", "neutral", "sad", "fearful")
+#: The body data set's emotions (it has no fearful takes).
+BODY_EMOTIONS: tuple[str, ...] = ("angry", "happy", "neutral", "sad")
 ACTIONS: tuple[str, ...] = (
     "crawling", "gripping", "patting", "impatient", "hand_on_mouse", "pointing", "pushing",
 )

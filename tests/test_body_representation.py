@@ -13,7 +13,7 @@ import pytest
 
 from glove_io.bvh import read_bvh
 from glove_io.errors import BadInput, BadModel
-from realtime.body.clips import BODY_EMOTIONS, cut_windows, load_clip, load_dataset, window_starts
+from glove_io.labels import BODY_EMOTIONS
 from realtime.body.representation import (
     BodyCodec,
     body_joints,
@@ -23,6 +23,7 @@ from realtime.body.representation import (
     keyframe_window,
     reconstruction_error,
 )
+from training.body_data import cut_windows, load_clip, load_dataset, window_starts
 
 FIXTURES = Path(__file__).parent / "fixtures" / "body"
 BANDAI = FIXTURES / "bandai"

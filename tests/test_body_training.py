@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from realtime.body.clips import BODY_EMOTIONS, load_dataset
+from glove_io.labels import BODY_EMOTIONS
 from realtime.body.metrics import mean_joint_speed
 from realtime.body.representation import body_joints
 from realtime.body.transfer import BodyTransfer
@@ -28,6 +28,7 @@ from training.body import (
     labelled_clips,
     train_body,
 )
+from training.body_data import load_dataset
 from training.body_speed import clip_speed_eq6, image_speed
 
 BANDAI = Path(__file__).parent / "fixtures" / "body" / "bandai"

@@ -18,12 +18,12 @@ import pytest
 
 from glove_io.bvh import forward_kinematics, read_bvh
 from glove_io.errors import BadInput
-from realtime.body.clips import load_dataset
 from realtime.body.metrics import mean_joint_speed
 from realtime.body.output import write_result
 from realtime.body.representation import BodyCodec, body_joints, keyframe_window
 from realtime.body.transfer import DEFAULT_BODY_MODEL, BodyTransfer, split_windows
 from tests.bvh_helpers import bvhio_positions
+from training.body_data import load_dataset
 
 FIXTURES = Path(__file__).parent / "fixtures" / "body"
 BANDAI = FIXTURES / "bandai"
@@ -94,9 +94,9 @@ def test_outputs_load_in_bvhio_with_input_names_and_fk_within_1cm(codec: BodyCod
     frames = [0, len(r.positions) // 2, len(r.positions) - 1]
     got = bvhio_positions(bvh, frames)
     assert np.abs(got - r.positions[frames]).max() < 1.0
-    npz = np.load(write_result(tmp_path / "out.npz", r))
+    npz = np.load(write_result(tmp_path / "out.npz", r, attribution="the data set, CC BY-NC"))
     np.testing.assert_allclose(npz["positions"], r.positions)
-    assert list(npz["joint_names"]) == m.names and "CC BY-NC" in str(npz["attribution"])
+    assert list(npz["joint_names"]) == m.names and str(npz["attribution"]) == "the data set, CC BY-NC"
     csv = write_result(tmp_path / "out.csv", r)
     header = csv.read_text().splitlines()[0].split(",")
     assert header[:4] == ["time_s", "joint_Root_x", "joint_Root_y", "joint_Root_z"]
@@ -153,6 +153,7 @@ def test_shipped_model_is_there_with_its_attribution() -> None:
     assert "CC BY-NC 4.0" in note and "Bandai Namco" in note
     bt = BodyTransfer.from_onnx()
     assert bt.emotions == ("angry", "happy", "neutral", "sad")
+    assert "CC BY-NC 4.0" in bt.attribution and "Bandai Namco" in bt.attribution  # from the ONNX metadata
     assert bt.codec.joint_names[0] == "Hips" and bt.codec.n_joints == 21
     # Delta mode: the neutral target changes nothing but the keyframing (x + G(x, n) - G(x, n) = x).
     m = read_bvh(WALK)

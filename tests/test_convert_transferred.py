@@ -16,8 +16,8 @@ import pytest
 from pythonosc.osc_bundle import OscBundle
 
 from glove_io.recording import load_motion, read_recording
-from realtime import golden
 from realtime.playback import blend_weights, sample_motion
+from tests import golden
 from tests.pipeline_helpers import small_onnx_model
 
 

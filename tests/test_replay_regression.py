@@ -12,9 +12,9 @@ import numpy as np
 import onnx
 import pytest
 
-from realtime import golden
 from realtime.segmenter import SegmenterConfig
 from realtime.transfer import DEFAULT_MODEL, EmotionTransfer
+from tests import golden
 from tests.pipeline_helpers import small_onnx_model
 
 
@@ -112,7 +112,7 @@ def test_the_golden_command_regenerates_and_checks(workspace):
 
 
 def test_samples_match_the_golden_files():
-    """The committed golden files with the shipped model (python -m realtime.golden --regenerate)."""
+    """The committed golden files with the shipped model (python -m tests.golden --regenerate)."""
     if not DEFAULT_MODEL.is_file():
         pytest.skip(f"shipped model {DEFAULT_MODEL} not there yet")
     transfer = EmotionTransfer()

@@ -11,8 +11,8 @@ import sys
 import pytest
 
 from glove_io.recording import read_recording
-from realtime import golden
 from realtime.headless import replay_recording, run_live
+from tests import golden
 from tests.pipeline_helpers import TableOneStandIn, small_onnx_model
 
 

@@ -3,7 +3,7 @@
 Data (the Bandai-Namco subset, CC BY-NC 4.0): the seven emotion-labelled contents (walk, run, dash,
 walk-back, walk-right, bow, bye; one take per emotion). The neutral-only contents are never trained on:
 they are unseen neutral inputs. Each take is cut into windows of 24, 30 and 36 frames every 5 frames
-(:func:`realtime.body.clips.cut_windows`; a take shorter than a window is one window), about 2000
+(:func:`training.body_data.cut_windows`; a take shorter than a window is one window), about 2000
 windows; emotions are balanced by repeating windows of the rarer ones.
 
 k: per content, the smallest k in 4..16 whose PCHIP reconstruction of its 30-frame windows is within
@@ -43,19 +43,20 @@ from pathlib import Path
 import numpy as np
 
 from glove_io.errors import BadInput
-from realtime.body.clips import (
-    BODY_EMOTIONS,
+from glove_io.labels import BODY_EMOTIONS
+from realtime.body.metrics import mean_joint_speed
+from realtime.body.representation import BodyCodec, body_joints, choose_k, keyframe_window
+from realtime.body.transfer import DEFAULT_BODY_MODEL, OUTPUT_MODES, BodyTransfer
+from training.body_data import (
     DATASET_ATTRIBUTION,
     DEFAULT_DATASET,
     EXTRA_STYLES,
     BodyClip,
+    clip_features,
     cut_windows,
     load_dataset,
     window_starts,
 )
-from realtime.body.metrics import clip_features, mean_joint_speed
-from realtime.body.representation import BodyCodec, body_joints, choose_k, keyframe_window
-from realtime.body.transfer import DEFAULT_BODY_MODEL, OUTPUT_MODES, BodyTransfer
 from training.stargan import StarGANConfig
 
 

@@ -103,7 +103,7 @@ def _config(args: argparse.Namespace):
 
 def _dataset(args: argparse.Namespace) -> Path:
     from glove_io.errors import BadInput
-    from realtime.body.clips import DEFAULT_DATASET
+    from training.body_data import DEFAULT_DATASET
 
     path = Path(args.dataset) if args.dataset else DEFAULT_DATASET
     if not path.is_dir():
@@ -114,8 +114,7 @@ def _dataset(args: argparse.Namespace) -> Path:
 def _transfer(args: argparse.Namespace) -> int:
     from glove_io.bvh import forward_kinematics
     from glove_io.errors import BadInput
-    from glove_io.labels import check_emotion
-    from realtime.body.clips import BODY_EMOTIONS
+    from glove_io.labels import BODY_EMOTIONS, check_emotion
     from realtime.body.metrics import mean_joint_speed
     from realtime.body.output import OUTPUT_SUFFIXES, transfer_body_file, transfer_body_folder
     from realtime.body.transfer import BodyTransfer
@@ -172,7 +171,7 @@ def _train(args: argparse.Namespace) -> int:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from glove_io.errors import BadInput
-    from realtime.body.clips import load_dataset
+    from training.body_data import load_dataset
 
     if args.out:
         output_file(args.out, overwrite=args.overwrite, suffixes=(".json",))

@@ -17,14 +17,14 @@ import numpy as np
 
 from glove_io.bvh import write_bvh
 from glove_io.errors import BadInput
-from realtime.body.clips import DATASET_ATTRIBUTION
 from realtime.body.transfer import BodyTransfer, BodyTransferResult
 
 OUTPUT_SUFFIXES = (".bvh", ".npz", ".csv")
 
 
-def write_result(path: str | Path, result: BodyTransferResult) -> Path:
-    """Write ``result`` by the extension of ``path`` (module docstring)."""
+def write_result(path: str | Path, result: BodyTransferResult, attribution: str = "") -> Path:
+    """Write ``result`` by the extension of ``path`` (module docstring); ``attribution`` (the model's
+    training data) goes into the ``.npz``."""
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix not in OUTPUT_SUFFIXES:
@@ -40,7 +40,7 @@ def write_result(path: str | Path, result: BodyTransferResult) -> Path:
             p, positions=result.positions, model_positions=result.model_positions,
             model_joint_names=np.array(result.skeleton.model_joints),
             joint_names=np.array(m.names), parents=np.array(m.parents), frame_time=m.frame_time,
-            source_frames=result.source_frames, emotion=result.emotion, attribution=DATASET_ATTRIBUTION,
+            source_frames=result.source_frames, emotion=result.emotion, attribution=attribution,
         )
         return p
     header = ["time_s"] + [f"{n}_{a}" for n in m.names for a in "xyz"]
@@ -74,7 +74,7 @@ def transfer_body_file(source: str | Path, target: str | Path, emotion: str, str
             bar.update(done - bar.n)
 
         result = model.transfer(motion, emotion, strength, where=str(source), progress=step)
-    write_result(target, result)
+    write_result(target, result, model.attribution)
     return result
 
 

@@ -36,8 +36,7 @@ import numpy as np
 
 from glove_io.bvh import BvhMotion, forward_kinematics
 from glove_io.errors import BadInput, BadModel
-from glove_io.labels import check_emotion
-from realtime.body.clips import BODY_EMOTIONS
+from glove_io.labels import BODY_EMOTIONS, check_emotion
 from realtime.body.representation import (
     GROUND_AXES,
     BodyCodec,
@@ -100,6 +99,9 @@ def split_windows(n_frames: int, window_frames: int = WINDOW_FRAMES) -> list[tup
 class BodyTransfer:
     """The body model: a generator (ONNX by default) and its :class:`BodyCodec`."""
 
+    #: the training data's attribution (the model's ``emoglove.data_attribution``), kept with outputs
+    attribution: str = ""
+
     def __init__(self, codec: BodyCodec, generator: Generator, emotions: tuple[str, ...] = BODY_EMOTIONS,
                  source: str = "neutral", mode: str = "delta") -> None:
         if mode not in OUTPUT_MODES:
@@ -128,7 +130,9 @@ class BodyTransfer:
         if codec.image_shape != runtime.image_shape:
             raise BadModel(f"{path}: codec image {codec.image_shape} is not the model's "
                            f"{runtime.image_shape}")
-        return cls(codec, runtime.transfer_images, runtime.emotions, mode=mode)
+        model = cls(codec, runtime.transfer_images, runtime.emotions, mode=mode)
+        model.attribution = str(runtime.metadata.get("data_attribution", ""))
+        return model
 
     def condition(self, emotion: str, strength: float = 1.0) -> np.ndarray:
         """(E,) float32: ``(1 - strength) * source + strength * emotion``."""

@@ -8,9 +8,9 @@ output of every gesture (frame count exactly, duration within ``TOLERANCE_S``, e
 
 Regenerate after an intended change (a new model, a retuned segmenter)::
 
-    python -m realtime.golden --regenerate              # golden outputs from the shipped model
-    python -m realtime.golden --regenerate --recordings # also re-simulate the sample sessions
-    python -m realtime.golden --check                   # compare; exit 1 and list what differs
+    python -m tests.golden --regenerate              # golden outputs from the shipped model
+    python -m tests.golden --regenerate --recordings # also re-simulate the sample sessions
+    python -m tests.golden --check                   # compare; exit 1 and list what differs
 """
 
 from __future__ import annotations
@@ -167,7 +167,7 @@ def check_sample(sample: Sample, transfer, model_sha: str, root: Path = ROOT, go
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m realtime.golden", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m tests.golden", description=__doc__.split("\n\n")[0])
     parser.add_argument("--regenerate", action="store_true", help="rewrite the golden outputs")
     parser.add_argument("--recordings", action="store_true", help="with --regenerate: re-simulate sessions")
     parser.add_argument("--check", action="store_true", help="compare with the golden outputs")

@@ -1,7 +1,8 @@
-"""Body clips: a BVH file with its FK positions and labels, the Bandai-Namco data set, windows.
+"""Body training data: BVH clips with FK positions and labels, the Bandai-Namco data set, windows, and
+the window features the evaluation's emotion classifier reads.
 
-The data set (``../shared/datasets/bandai-namco-1-emotion`` beside a source checkout, or
-``$EMOGLOVE_BODY_DATASET``; CC BY-NC 4.0, Bandai Namco Research Inc.)
+The data set (``$EMOGLOVE_BODY_DATASET``, else ``shared/datasets/bandai-namco-1-emotion`` beside the
+checkout, or ``--dataset DIR``; CC BY-NC 4.0, Bandai Namco Research Inc.)
 has one take per (content, emotion) for seven contents and neutral-only takes of six more. Takes are a few
 seconds long (20 to 400 frames at 30 fps), so training samples are *windows*: every ``stride`` frames a
 window of ``length`` frames (several lengths, so the model sees windows of different durations and learns
@@ -19,8 +20,8 @@ import numpy as np
 
 from glove_io.bvh import BvhMotion, forward_kinematics, read_bvh
 from glove_io.errors import BadInput
+from glove_io.labels import BODY_EMOTIONS
 
-BODY_EMOTIONS: tuple[str, ...] = ("angry", "happy", "neutral", "sad")
 #: The data set's style names for the emotions it shares with the paper ("normal" is neutral).
 STYLE_TO_EMOTION = {"angry": "angry", "happy": "happy", "normal": "neutral", "sad": "sad"}
 #: The data set's other styles of the same contents: extra training domains, never offered at run time.
@@ -29,12 +30,15 @@ EXTRA_STYLES: tuple[str, ...] = ("active", "childish", "chimpira", "feminine", "
 #: Where the Bandai-Namco subset is looked for: $EMOGLOVE_BODY_DATASET, else ``shared/`` beside the checkout.
 DEFAULT_DATASET = Path(os.environ.get(
     "EMOGLOVE_BODY_DATASET",
-    Path(__file__).resolve().parents[3] / "shared" / "datasets" / "bandai-namco-1-emotion",
+    Path(__file__).resolve().parents[2] / "shared" / "datasets" / "bandai-namco-1-emotion",
 ))
 DATASET_ATTRIBUTION = (
     "Bandai-Namco-Research-Motiondataset (dataset 1) by Bandai Namco Research Inc., licensed CC BY-NC 4.0 "
     "(https://creativecommons.org/licenses/by-nc/4.0/); non-commercial use only."
 )
+#: Frames and stride of the windows :func:`clip_features` describes.
+FEATURE_WINDOW = 30
+FEATURE_STRIDE = 10
 
 
 @dataclass
@@ -128,3 +132,31 @@ def cut_windows(clip: BodyClip, lengths: tuple[int, ...], stride: int) -> list[t
             if w not in out:
                 out.append(w)
     return out
+
+
+def window_features(positions: np.ndarray, frame_time: float) -> np.ndarray:
+    """Classifier features: emotion cues of one window of body-joint positions (L, J, 3), joint 0 the hips.
+
+    Per joint: log mean speed (world), log mean speed relative to the hips, log mean acceleration
+    relative to the hips, spread of the pose relative to the hips (range of motion), mean height relative
+    to the hips (posture: a sad body droops); plus the hips' log ground speed.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    rel = p - p[:, :1]
+    v = np.diff(p, axis=0) / frame_time
+    vr = np.diff(rel, axis=0) / frame_time
+    ar = np.diff(vr, axis=0) / frame_time if len(vr) > 1 else np.zeros_like(vr)
+    speed = np.log1p(np.linalg.norm(v, axis=-1).mean(axis=0))
+    speed_rel = np.log1p(np.linalg.norm(vr[:, 1:], axis=-1).mean(axis=0))
+    accel_rel = np.log1p(np.linalg.norm(ar[:, 1:], axis=-1).mean(axis=0))
+    spread = np.log1p(rel[:, 1:].std(axis=0).sum(axis=-1))
+    height = rel[:, 1:, 1].mean(axis=0)
+    ground = np.log1p(np.linalg.norm(v[:, 0, [0, 2]], axis=-1).mean())
+    return np.concatenate([speed, speed_rel, accel_rel, spread, height, [ground]])
+
+
+def clip_features(positions: np.ndarray, frame_time: float, length: int = FEATURE_WINDOW,
+                  stride: int = FEATURE_STRIDE) -> np.ndarray:
+    """:func:`window_features` of every window of a clip (n_windows, D)."""
+    return np.stack([window_features(positions[a:b], frame_time)
+                     for a, b in window_starts(len(positions), length, stride)])
