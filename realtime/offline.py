@@ -1,11 +1,15 @@
 """Whole-file emotion transfer: every gesture re-performed, the rests passed through, boundaries blended.
 
 The file is cut into gestures by the same :class:`~realtime.segmenter.GestureSegmenter` the live path
-uses. The output is the input's rests, unchanged, with each gesture replaced by its transferred version;
+uses, and each gesture is transferred by the same step
+(:meth:`realtime.transfer.GestureModel.transfer_batch`); only where the result goes differs: live, it
+plays after the gesture (:class:`realtime.playback.ClipPlayer`); here it takes the gesture's place. The
+output is the input's rests, unchanged, with each gesture replaced by its transferred version;
 since a transferred gesture has its own duration (sad slower, angry faster), everything after it moves
 in time by the difference, so the output's time axis follows the new durations. Each transferred
-gesture is resampled at the input's frame rate and cross-faded (``blend_s``, smoothstep) from the pose
-where the input's gesture began and back to the pose where it ended, so the hand never jumps. Nothing
+gesture is resampled at the input's frame rate and cross-faded (``blend_s``, the live player's
+:func:`~realtime.playback.blend_weights`) from the pose where the input's gesture began and back to the
+pose where it ended, so the hand never jumps. Nothing
 here depends on the wall clock or on thread timing: the same input and model give the same output.
 """
 
@@ -18,11 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from glove_io.errors import BadInput
-from glove_io.labels import check_emotion
+from glove_io.labels import check_emotion, check_strength
 from glove_io.motion import HandMotion
 from glove_io.recording.io import MotionSummary
 from glove_io.skeleton import N_CHANNELS, N_JOINTS
-from realtime.playback import sample_motion, smoothstep
+from realtime.playback import blend_weights, sample_motion
 from realtime.segmenter import GestureSegmenter, Segment, SegmenterConfig
 
 log = logging.getLogger(__name__)
@@ -52,7 +56,7 @@ class TransferStream:
 
             transfer = EmotionTransfer()
         check_emotion(emotion, tuple(transfer.emotions))
-        _check_strength(strength)
+        strength = check_strength(strength, "emotion strength")
         self.transfer, self.emotion, self.strength, self.blend_s = transfer, emotion, strength, blend_s
         # strength 0, or the take's own emotion: every frame passes through exactly, times included
         self.passthrough = float(strength) == 0.0 or emotion == source
@@ -105,7 +109,7 @@ class TransferStream:
                                    "output_start_s": t_s + self._shift, "output_end_s": t_e + self._shift})
                 out += self._rest_until(seg.end_frame + 1)
                 continue
-            result = self.transfer.transfer_gesture(seg.motion, self.emotion, self.strength)
+            result = self.transfer.transfer_batch(seg.motion, self.emotion, self.strength)[self.emotion]
             t_out, a_out = _resampled(result, self.rate or result.rate or 120.0)
             a_out = _blend_ends(t_out, a_out, self._held_a[s], self._held_a[e], self.blend_s)
             t0 = t_s + self._shift
@@ -124,7 +128,7 @@ def transfer_motion(motion: HandMotion, emotion: str, strength: float = 1.0, tra
                     source: str = "neutral", block: int = 4096) -> HandMotion:
     """``motion`` with every gesture re-performed in ``emotion`` (see the module docstring).
 
-    ``transfer`` is an object with ``transfer_gesture(motion, emotion, strength)`` (default: the shipped
+    ``transfer`` is a :class:`realtime.transfer.GestureModel` (default: the shipped
     :class:`realtime.transfer.EmotionTransfer`). ``meta["segments"]`` of the result lists, per gesture,
     its span in the input and in the output. The motion goes through :class:`TransferStream`
     ``block`` frames at a time.
@@ -157,14 +161,13 @@ def _resampled(motion: HandMotion, rate: float) -> tuple[np.ndarray, np.ndarray]
 
 def _blend_ends(t: np.ndarray, a: np.ndarray, start_pose: np.ndarray, end_pose: np.ndarray,
                 blend_s: float) -> np.ndarray:
-    """Cross-fade from ``start_pose`` into the clip and from the clip into ``end_pose``."""
+    """Cross-fade from ``start_pose`` into the clip and from the clip into ``end_pose``, with the weights
+    the live player blends a clip into the live pose with (the two fades never overlap)."""
     if blend_s <= 0 or len(t) < 2:
         return a
-    b = min(blend_s, t[-1] / 2.0) or blend_s
-    w_in = smoothstep(t / b)[:, None]
-    w_out = smoothstep((t[-1] - t) / b)[:, None]
-    a = w_in * a + (1.0 - w_in) * start_pose
-    return w_out * a + (1.0 - w_out) * end_pose
+    w = blend_weights(t, float(t[-1]), blend_s)[:, None]
+    held = np.where((t < t[-1] / 2.0)[:, None], start_pose, end_pose)
+    return w * a + (1.0 - w) * held
 
 
 def transfer_file(in_path: str | Path, out_path: str | Path, emotion: str, strength: float = 1.0,
@@ -180,7 +183,7 @@ def transfer_file(in_path: str | Path, out_path: str | Path, emotion: str, stren
     gestures, each span naming its ``hand``."""
     from glove_io.recording.io import MotionSink, recording_hands
 
-    _check_strength(strength)
+    check_strength(strength, "emotion strength")
     hands = recording_hands(in_path)
     if len(hands) < 2:
         sink = MotionSink(out_path)
@@ -267,7 +270,7 @@ def transfer_folder(in_dir: str | Path, out_dir: str | Path, emotion: str, stren
     """
     from glove_io.progress import progress_bar
 
-    _check_strength(strength)
+    check_strength(strength, "emotion strength")
     files = motion_files(in_dir)
     if not files:
         raise BadInput(f"{in_dir}: no .mcap, .csv or .bvh files to transfer")
@@ -287,7 +290,3 @@ def transfer_folder(in_dir: str | Path, out_dir: str | Path, emotion: str, stren
             failures.append(str(exc))
     return written, failures
 
-
-def _check_strength(strength: float) -> None:
-    if not 0.0 <= float(strength) <= 1.0:
-        raise BadInput(f"emotion strength must be between 0 and 1, got {strength}")

@@ -37,8 +37,9 @@ costs about seven times a batch of one on CPU (9.4 vs 1.3 ms median), so this ha
 output latency (7.7 vs 15.8 ms median, 15.7 vs 27.6 ms p99, measured on the loaded 2-core machine).
 ``played_first=False`` runs all five in a single batch before the clip is queued.
 
-``transfer`` is any object with ``emotions`` and ``transfer_all(motion, strength=...) -> {emotion:
-HandMotion}``, normally :class:`realtime.transfer.EmotionTransfer`.
+``transfer`` is a :class:`realtime.transfer.GestureModel` (normally the ONNX
+:class:`~realtime.transfer.EmotionTransfer`); each gesture goes through its
+:meth:`~realtime.transfer.GestureModel.transfer_batch`, the same step the offline transfer uses.
 """
 
 from __future__ import annotations
@@ -57,12 +58,13 @@ import numpy as np
 
 from glove_io.errors import BadInput, BadModel
 from glove_io.frame import Frame
-from glove_io.labels import check_emotion
+from glove_io.labels import check_emotion, check_strength
 from glove_io.motion import HandMotion
 from glove_io.timebase import TimeBase
 from realtime.playback import ClipPlayer
 from realtime.ring_buffer import FrameRing, RingSlice
 from realtime.segmenter import GestureSegmenter, Segment, SegmenterConfig
+from realtime.transfer import GestureModel, GestureOutputs
 
 log = logging.getLogger(__name__)
 
@@ -70,12 +72,6 @@ log = logging.getLogger(__name__)
 #: to split, and on two cores shared with the device and GUI threads a second, spinning worker thread
 #: made the median transfer about twice slower (18 vs 10 ms measured on the loaded 2-core machine)
 LIVE_MODEL_THREADS = 1
-
-
-class TransferModel(Protocol):
-    emotions: tuple[str, ...]
-
-    def transfer_all(self, motion: HandMotion, strength: float = 1.0) -> dict[str, HandMotion]: ...
 
 
 class PipelineObserver(Protocol):
@@ -89,77 +85,6 @@ class PipelineObserver(Protocol):
     def on_chunk(self, chunk: RingSlice, output: np.ndarray) -> None: ...
 
     def on_gesture(self, result: GestureResult) -> None: ...
-
-
-class LazyOutputs(Mapping):
-    """{emotion: HandMotion} of one gesture, computed on demand: :meth:`compute` runs the model once, in
-    one batch, for the emotions not run yet; a motion is decoded from its image on first use. So only
-    what plays now sits on the latency path."""
-
-    def __init__(self, emotions: tuple[str, ...], run, decode) -> None:
-        self._emotions = emotions
-        self._run = run  # list of emotions -> their output images (one batch)
-        self._decode = decode  # (image, emotion) -> HandMotion
-        self._images: dict[str, np.ndarray] = {}
-        self._done: dict[str, HandMotion] = {}
-
-    def compute(self, emotions: tuple[str, ...] | list[str] | None = None) -> None:
-        todo = [e for e in (emotions or self._emotions) if e not in self._images]
-        if todo:
-            self._images.update(zip(todo, self._run(todo), strict=True))
-
-    def __getitem__(self, emotion: str) -> HandMotion:
-        if emotion not in self._emotions:
-            raise KeyError(emotion)
-        if emotion not in self._done:
-            if emotion not in self._images:
-                self.compute()  # the rest in one batch
-            self._done[emotion] = self._decode(self._images[emotion], emotion)
-        return self._done[emotion]
-
-    def __iter__(self):
-        return iter(self._emotions)
-
-    def __len__(self) -> int:
-        return len(self._emotions)
-
-
-def transfer_batch(transfer, motion: HandMotion, emotion: str, strength: float,
-                   played_first: bool = False) -> Mapping[str, HandMotion]:
-    """A gesture in every emotion; ``emotion``'s motion decoded at once, the others on first use.
-
-    All emotions run in one model batch; with ``played_first`` only ``emotion`` runs now (a batch of
-    one: about a seventh of the work of five on the shipped model) and the others in one batch when
-    :meth:`LazyOutputs.compute` is called or one of them is used. Uses
-    :class:`realtime.transfer.EmotionTransfer`'s steps (codec, condition, transfer_images, decode) where
-    the object has them, else its ``transfer_all``.
-    """
-    steps = ("codec", "condition", "transfer_images", "_decode")
-    if not all(hasattr(transfer, name) for name in steps):
-        return transfer.transfer_all(motion, strength=strength)
-    if hasattr(transfer, "prepare"):  # decoding that needs the input (detail, pass-through at strength 0)
-        prepared = transfer.prepare(motion)
-        image = prepared.image
-
-        def decode(img: np.ndarray, e: str) -> HandMotion:
-            return transfer.decode(img, prepared, e, strength)
-    else:
-        image = transfer.codec.encode(motion)
-        # velocity layouts decode their timing from the image; the paper's angle-only layout needs the
-        # input's keyframe times, so it keeps the input frames
-        keep = motion if not getattr(transfer.codec, "has_velocity", True) else _timing_only(motion)
-
-        def decode(img: np.ndarray, e: str) -> HandMotion:
-            return transfer._decode(img, keep, e)
-
-    def run(emotions: list[str]) -> np.ndarray:
-        conditions = np.stack([transfer.condition(e, strength) for e in emotions])
-        return transfer.transfer_images(np.repeat(image[None], len(emotions), axis=0), conditions)
-
-    outputs = LazyOutputs(tuple(transfer.emotions), run, decode)
-    outputs.compute([emotion] if played_first else None)
-    outputs[emotion]  # noqa: B018 (decode the one that plays now)
-    return outputs
 
 
 @dataclass
@@ -241,14 +166,14 @@ def _timing_only(motion: HandMotion) -> HandMotion:
 class Pipeline:
     """Segmentation, transfer and playback (see the module docstring)."""
 
-    def __init__(self, transfer: TransferModel, emotion: str = "angry", strength: float = 1.0,
+    def __init__(self, transfer: GestureModel, emotion: str = "angry", strength: float = 1.0,
                  segmenter: GestureSegmenter | SegmenterConfig | None = None, ring_capacity: int = 8192,
                  blend_s: float = 0.15, max_queued: int = 4, history: int = 100,
                  output_capacity: int | None = None, played_first: bool = True,
                  input_history_frames: int = 36000) -> None:
         self.transfer = transfer
         self._emotion = check_emotion(emotion, tuple(transfer.emotions))
-        self._strength = _check_strength(strength)
+        self._strength = check_strength(strength, "emotion strength")
         self.segmenter = (segmenter if isinstance(segmenter, GestureSegmenter)
                           else GestureSegmenter(segmenter))
         self.input = FrameRing(ring_capacity)
@@ -302,7 +227,7 @@ class Pipeline:
         return self.post(lambda: setattr(self, "_emotion", name))
 
     def set_strength(self, value: float) -> Future:
-        value = _check_strength(value)
+        value = check_strength(value, "emotion strength")
         return self.post(lambda: setattr(self, "_strength", value))
 
     def post(self, command: Callable[[], object]) -> Future:
@@ -336,7 +261,8 @@ class Pipeline:
         angles = np.zeros((60, 27, 3))
         angles[:, 7:27, 0] = 30.0 * np.sin(np.pi * t / t[-1])[:, None]
         try:
-            outputs = transfer_batch(self.transfer, HandMotion(t, angles), self._emotion, self._strength)
+            outputs = self.transfer.transfer_batch(HandMotion(t, angles), self._emotion, self._strength,
+                                                   played_first=False)
             for emotion in outputs:
                 outputs[emotion]  # noqa: B018 (decode every emotion once)
         except Exception as exc:
@@ -483,7 +409,7 @@ class Pipeline:
         emotion, strength = self._emotion, self._strength
         error = ""
         try:
-            outputs = transfer_batch(self.transfer, seg.motion, emotion, strength, self.played_first)
+            outputs = self.transfer.transfer_batch(seg.motion, emotion, strength, self.played_first)
         except Exception as exc:  # a model fault must not take the live path down: pass the hand through
             outputs, error = {}, f"{type(exc).__name__}: {exc}"
             self._errors += 1
@@ -495,12 +421,12 @@ class Pipeline:
         result = GestureResult(seg, outputs, emotion, strength, latency, end_to_ready, error=error,
                                closed_at_s=closed_at_s, closed_host_s=arrival_host_s)
         # the history keeps the recorded input (the GUI draws it beside a replay); the decode of the other
-        # emotions needs only its times (transfer_batch)
+        # emotions needs only the prepared gesture (transfer_batch)
         if result.output is not None:
             clip = self.player.schedule(result.output, play_at_s, seg.index)
             result.play_start_s = clip.start_s if clip else None
             self._transferred += 1
-        if isinstance(outputs, LazyOutputs):
+        if isinstance(outputs, GestureOutputs):
             try:
                 outputs.compute()  # played_first: the other emotions, in one batch, off the latency path
             except Exception:
@@ -636,9 +562,3 @@ def _run_command(command: Callable[[], object], future: Future) -> None:
     except BaseException as exc:  # noqa: BLE001 (handed to whoever sent the command, who reports it)
         future.set_exception(exc)
 
-
-def _check_strength(value: float) -> float:
-    value = float(value) + 0.0  # -0.0 -> 0.0 (shown as "0", not "-0")
-    if not 0.0 <= value <= 1.0:
-        raise BadInput(f"emotion strength must be in [0, 1], got {value}")
-    return value

@@ -5,9 +5,16 @@ The model file is what ``training.export.export_onnx`` writes: inputs ``image`` 
 condition's order), the image shape and the codec's parameters. Anything else is a :class:`BadModel`
 naming the file and the fault.
 
-Strength and mixtures (the paper's future work) interpolate the condition vector:
-``c = (1 - strength) * onehot(source) + strength * sum_e w_e onehot(e)`` with the weights normalised, so
-strength 0 asks the generator for the source emotion (a reconstruction of the input) and 1 for the target.
+Every hand model is a :class:`GestureModel`: three steps, ``encode`` (a gesture -> its image and what
+decoding needs of it), ``transfer_images`` (a batch of images under conditions -> generated images) and
+``decode`` (a generated image -> a motion), and on them the one way a gesture is transferred
+(:meth:`GestureModel.transfer_batch`, used by the live pipeline, replay and the offline transfer alike).
+Test stand-ins implement the same three steps, so everything above them is the code that runs.
+
+Strength and mixtures (the paper's future work) interpolate the condition vector (:func:`mix_condition`,
+hand and body): ``c = (1 - strength) * onehot(source) + strength * sum_e w_e onehot(e)`` with the weights
+normalised, so strength 0 asks for the source emotion (the gesture then passes through unchanged) and 1
+for the target.
 """
 
 from __future__ import annotations
@@ -20,7 +27,8 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from glove_io.errors import BadModel
+from glove_io.errors import BadInput, BadModel
+from glove_io.labels import check_emotion, check_strength
 from glove_io.motion import HandMotion
 from glove_io.skeleton import N_JOINTS
 
@@ -80,6 +88,30 @@ def decode_like(codec, image: np.ndarray, motion: HandMotion, context=None,
                       meta={"key_times": keys.times.tolist()})
 
 
+def mix_condition(emotions: tuple[str, ...], emotion: str | Mapping[str, float], strength: float = 1.0,
+                  source: str = "neutral") -> np.ndarray:
+    """Condition vector (E,) float32: ``(1 - strength) * source + strength * target``; ``emotion`` is a
+    name or a {name: weight} mixture (weights normalised)."""
+    strength = check_strength(strength, "emotion strength")
+    weights = {emotion: 1.0} if isinstance(emotion, str) else dict(emotion)
+    if not weights or any(w < 0 for w in weights.values()) or sum(weights.values()) <= 0:
+        raise BadInput(f"emotion mixture needs non-negative weights with a positive sum: {weights}")
+    total = float(sum(weights.values()))
+    target = np.zeros(len(emotions), np.float32)
+    for name, w in weights.items():
+        target[emotions.index(check_emotion(name, emotions))] += w / total
+    src = np.zeros(len(emotions), np.float32)
+    src[emotions.index(check_emotion(source, emotions))] = 1.0
+    return ((1.0 - strength) * src + strength * target).astype(np.float32)
+
+
+def is_source(emotions: tuple[str, ...], condition: np.ndarray, source: str = "neutral") -> bool:
+    """The condition asks for the source emotion itself (strength 0, or target = source)."""
+    src = np.zeros(len(emotions), np.float32)
+    src[emotions.index(source)] = 1.0
+    return bool(np.allclose(condition, src, rtol=0.0, atol=1e-7))
+
+
 @dataclass
 class PreparedGesture:
     """One input gesture ready for the generator: its image and what decoding needs of it."""
@@ -89,7 +121,164 @@ class PreparedGesture:
     context: object  # realtime.detail.GestureContext, or None when the model decodes from keys alone
 
 
-class EmotionTransfer:
+class GestureOutputs(Mapping):
+    """{emotion: HandMotion} of one gesture, computed on demand: :meth:`compute` runs the model once, in
+    one batch, for the emotions not run yet; a motion is decoded from its image on first use. So only
+    what plays now sits on the latency path."""
+
+    def __init__(self, emotions: tuple[str, ...], run, decode) -> None:
+        self._emotions = emotions
+        self._run = run  # list of emotions -> their output images (one batch)
+        self._decode = decode  # (image, emotion) -> HandMotion
+        self._images: dict[str, np.ndarray] = {}
+        self._done: dict[str, HandMotion] = {}
+
+    def compute(self, emotions: tuple[str, ...] | list[str] | None = None) -> None:
+        todo = [e for e in (emotions or self._emotions) if e not in self._images]
+        if todo:
+            self._images.update(zip(todo, self._run(todo), strict=True))
+
+    def __getitem__(self, emotion: str) -> HandMotion:
+        if emotion not in self._emotions:
+            raise KeyError(emotion)
+        if emotion not in self._done:
+            if emotion not in self._images:
+                self.compute()  # the rest in one batch
+            self._done[emotion] = self._decode(self._images[emotion], emotion)
+        return self._done[emotion]
+
+    def __iter__(self):
+        return iter(self._emotions)
+
+    def __len__(self) -> int:
+        return len(self._emotions)
+
+
+class GestureModel:
+    """A hand model as three steps (``encode``, ``transfer_images``, ``decode``) and, on them, the one
+    per-gesture transfer (:meth:`transfer_batch`) and its conveniences. Subclasses set ``emotions`` (the
+    condition's order) and implement the three steps."""
+
+    emotions: tuple[str, ...]
+
+    def encode(self, motion: HandMotion) -> PreparedGesture:
+        """The gesture's image for the generator, and what decoding needs of the input."""
+        raise NotImplementedError
+
+    def transfer_images(self, images: np.ndarray, conditions: np.ndarray) -> np.ndarray:
+        """Run the generator on a batch: images (B, ...) and conditions (B, E) -> generated images."""
+        raise NotImplementedError
+
+    def decode(self, image: np.ndarray, prepared: PreparedGesture, condition: np.ndarray) -> HandMotion:
+        """A generated image as a motion (times from 0) at the input's rate and hand side."""
+        raise NotImplementedError
+
+    def condition(self, emotion: str | Mapping[str, float], strength: float = 1.0,
+                  source: str = "neutral") -> np.ndarray:
+        """:func:`mix_condition` over this model's emotions."""
+        return mix_condition(self.emotions, emotion, strength, source)
+
+    def output(self, image: np.ndarray, prepared: PreparedGesture, emotion: str | Mapping[str, float],
+               strength: float = 1.0, source: str = "neutral", pass_through: bool = True) -> HandMotion:
+        """The motion for a generated image, labelled; the input itself, unchanged, when the condition is
+        the source emotion (strength 0 passes the gesture through exactly) unless ``pass_through=False``."""
+        condition = self.condition(emotion, strength, source)
+        motion = prepared.motion
+        if pass_through and is_source(self.emotions, condition, source):
+            out = HandMotion(motion.times - motion.times[0], motion.angles.copy(), motion.left_hand,
+                             meta={"passed_through": True})
+        else:
+            out = self.decode(image, prepared, condition)
+        label = emotion if isinstance(emotion, str) else max(emotion, key=emotion.get)
+        out.meta = {**motion.meta, **out.meta, "emotion": label,
+                    "transferred_from": motion.meta.get("emotion")}
+        return out
+
+    def transfer_batch(self, motion: HandMotion, emotion: str, strength: float = 1.0,
+                       played_first: bool = True, source: str = "neutral") -> GestureOutputs:
+        """The gesture in every emotion; ``emotion``'s motion decoded at once, the others on first use.
+
+        The gesture is encoded once. With ``played_first`` only ``emotion`` runs now (a batch of one:
+        about a seventh of the work of five on the shipped model) and the others in one batch when
+        :meth:`GestureOutputs.compute` is called or one of them is used; else all run in one batch.
+        """
+        prepared = self.encode(motion)
+
+        def run(emotions: list[str]) -> np.ndarray:
+            conditions = np.stack([self.condition(e, strength, source) for e in emotions])
+            return self.transfer_images(np.repeat(prepared.image[None], len(emotions), axis=0), conditions)
+
+        def decode(image: np.ndarray, e: str) -> HandMotion:
+            return self.output(image, prepared, e, strength, source)
+
+        outputs = GestureOutputs(tuple(self.emotions), run, decode)
+        outputs.compute([emotion] if played_first else None)
+        outputs[emotion]  # noqa: B018 (decode the one that plays now)
+        return outputs
+
+    def transfer_gesture(self, motion: HandMotion, emotion: str | Mapping[str, float],
+                         strength: float = 1.0, source: str = "neutral", pass_through: bool = True
+                         ) -> HandMotion:
+        """Re-perform one gesture with ``emotion`` (a name or a {name: weight} mixture) at ``strength``.
+        ``pass_through=False`` runs the model even when the condition is the source emotion (to measure
+        the representation's round trip)."""
+        condition = self.condition(emotion, strength, source)
+        prepared = self.encode(motion)
+        if pass_through and is_source(self.emotions, condition, source):
+            return self.output(prepared.image, prepared, emotion, strength, source)
+        image = self.transfer_images(prepared.image[None], condition[None])[0]
+        return self.output(image, prepared, emotion, strength, source, pass_through)
+
+    def transfer_all(self, motion: HandMotion, strength: float = 1.0,
+                     source: str = "neutral") -> dict[str, HandMotion]:
+        """The gesture re-performed in every emotion, in one batch: {emotion: HandMotion}."""
+        outputs = self.transfer_batch(motion, self.emotions[0], strength, played_first=False, source=source)
+        return {e: outputs[e] for e in self.emotions}
+
+
+class CodecModel(GestureModel):
+    """A gesture model whose images are a :class:`realtime.codec.HandGestureCodec`'s, decoded as the
+    ``decoding`` spec says (``detail``: carry what the keys leave out through; ``finger_lag``: {emotion:
+    5 fractions of the gesture's period}). Subclasses provide ``transfer_images`` (ONNX at run time, a
+    torch generator in the evaluation)."""
+
+    def __init__(self, codec, emotions: tuple[str, ...], decoding: dict | None = None) -> None:
+        self._codec = codec
+        self.emotions = tuple(emotions)
+        self._decoding = dict(decoding or {})
+
+    @property
+    def codec(self):
+        return self._codec
+
+    @property
+    def decoding(self) -> dict:
+        return self._decoding
+
+    def finger_lag(self, condition: np.ndarray) -> np.ndarray | None:
+        """The per-finger lag (5,) the condition asks for (mixed like the condition), None if none."""
+        lags = self.decoding.get("finger_lag") or {}
+        if not lags:
+            return None
+        table = np.array([lags.get(e, [0.0] * 5) for e in self.emotions], np.float64)
+        lag = np.asarray(condition, np.float64) @ table
+        return lag if np.any(lag > 0) else None
+
+    def encode(self, motion: HandMotion) -> PreparedGesture:
+        """Key the gesture once: its image, and (models that carry detail) what decoding needs of it."""
+        from realtime.detail import context_of
+
+        keys = self.codec.keyframes(motion)
+        image = self.codec.encode_keyframes(keys)
+        detail = bool(self.decoding.get("detail"))
+        context = context_of(motion.times, motion.angles, keys.indices) if detail else None
+        return PreparedGesture(motion, image, context)
+
+    def decode(self, image: np.ndarray, prepared: PreparedGesture, condition: np.ndarray) -> HandMotion:
+        return decode_like(self.codec, image, prepared.motion, prepared.context, self.finger_lag(condition))
+
+
+class EmotionTransfer(CodecModel):
     """One warmed onnxruntime session for a StarGAN generator, with the codec its metadata describes."""
 
     def __init__(self, model_path: str | Path | None = None, threads: int = 2) -> None:
@@ -108,6 +297,8 @@ class EmotionTransfer:
         self.metadata = _metadata(self.session)
         self._check_model()
         self._codec = None
+        spec = self.metadata.get("decoding")
+        self._decoding = spec if isinstance(spec, dict) else {}
         # Warm up: the first run allocates and picks kernels; do it now, not on the first gesture.
         probe = np.full((len(self.emotions), *self.image_shape), 0.5, np.float32)
         try:
@@ -152,7 +343,8 @@ class EmotionTransfer:
 
     @property
     def codec(self):
-        """The ``realtime.codec.HandGestureCodec`` the model was trained with (from the metadata)."""
+        """The ``realtime.codec.HandGestureCodec`` the model was trained with (from the metadata); read
+        on first use, so an image-only model still loads."""
         if self._codec is None:
             from realtime.codec import HandGestureCodec
 
@@ -168,24 +360,6 @@ class EmotionTransfer:
                 raise BadModel(f"{self.path}: codec image shape {tuple(probe)} does not match the model's "
                                f"{self.image_shape}")
         return self._codec
-
-    def condition(self, emotion: str | Mapping[str, float], strength: float = 1.0,
-                  source: str = "neutral") -> np.ndarray:
-        """Condition vector (E,) float32: ``(1 - strength) * source + strength * target`` mixture."""
-        from glove_io.labels import check_emotion
-
-        if not 0.0 <= float(strength) <= 1.0:
-            raise ValueError(f"strength must be in [0, 1], got {strength}")
-        weights = {emotion: 1.0} if isinstance(emotion, str) else dict(emotion)
-        if not weights or any(w < 0 for w in weights.values()) or sum(weights.values()) <= 0:
-            raise ValueError(f"emotion mixture needs non-negative weights with a positive sum: {weights}")
-        total = float(sum(weights.values()))
-        target = np.zeros(len(self.emotions), np.float32)
-        for name, w in weights.items():
-            target[self.emotions.index(check_emotion(name, self.emotions))] += w / total
-        src = np.zeros(len(self.emotions), np.float32)
-        src[self.emotions.index(check_emotion(source, self.emotions))] = 1.0
-        return ((1.0 - strength) * src + strength * target).astype(np.float32)
 
     def transfer_images(self, images: np.ndarray, conditions: np.ndarray) -> np.ndarray:
         """Run the generator: images (B, 3, k, W) in [0, 1], conditions (B, E) -> images (B, 3, k, W).
@@ -203,87 +377,6 @@ class EmotionTransfer:
             raise ValueError(f"expected images (B, {self.image_shape}) and conditions (B, "
                              f"{len(self.emotions)}), got {images.shape} and {conditions.shape}")
         return self.session.run(None, {"image": images, "condition": conditions})[0]
-
-    @property
-    def decoding(self) -> dict:
-        """How outputs are decoded (metadata ``emoglove.decoding``): ``detail`` (what the keys leave out
-        is carried through) and ``finger_lag`` ({emotion: 5 fractions of the gesture's period})."""
-        spec = self.metadata.get("decoding")
-        return spec if isinstance(spec, dict) else {}
-
-    def finger_lag(self, condition: np.ndarray) -> np.ndarray | None:
-        """The per-finger lag (5,) the condition asks for (mixed like the condition), None if none."""
-        lags = self.decoding.get("finger_lag") or {}
-        if not lags:
-            return None
-        table = np.array([lags.get(e, [0.0] * 5) for e in self.emotions], np.float64)
-        lag = np.asarray(condition, np.float64) @ table
-        return lag if np.any(lag > 0) else None
-
-    def prepare(self, motion: HandMotion) -> PreparedGesture:
-        """Key the gesture once: its image, and (models that carry detail) what decoding needs of it."""
-        from realtime.detail import context_of
-
-        keys = self.codec.keyframes(motion)
-        image = self.codec.encode_keyframes(keys)
-        detail = bool(self.decoding.get("detail"))
-        context = context_of(motion.times, motion.angles, keys.indices) if detail else None
-        return PreparedGesture(motion, image, context)
-
-    def is_identity(self, condition: np.ndarray, source: str = "neutral") -> bool:
-        """The condition asks for the source emotion itself (strength 0, or target = source)."""
-        src = np.zeros(len(self.emotions), np.float32)
-        src[self.emotions.index(source)] = 1.0
-        return bool(np.allclose(condition, src, rtol=0.0, atol=1e-7))
-
-    def decode(self, image: np.ndarray, prepared: PreparedGesture, emotion: str, strength: float = 1.0,
-               source: str = "neutral") -> HandMotion:
-        """The generator's output image for ``prepared`` as a motion; the input itself, unchanged, when
-        the condition is the source emotion (strength 0 passes the gesture through exactly)."""
-        condition = self.condition(emotion, strength, source)
-        motion = prepared.motion
-        if self.is_identity(condition, source):
-            out = HandMotion(motion.times - motion.times[0], motion.angles.copy(), motion.left_hand,
-                             meta={"passed_through": True})
-        else:
-            out = decode_like(self.codec, image, motion, prepared.context, self.finger_lag(condition))
-        label = emotion if isinstance(emotion, str) else max(emotion, key=emotion.get)
-        out.meta = {**motion.meta, **out.meta, "emotion": label,
-                    "transferred_from": motion.meta.get("emotion")}
-        return out
-
-    def _decode(self, image: np.ndarray, motion: HandMotion, emotion: str) -> HandMotion:
-        """Decode from the keys alone (no input context); kept for callers that hold only the timing."""
-        out = decode_like(self.codec, image, motion)
-        out.meta = {**motion.meta, **out.meta, "emotion": emotion,
-                    "transferred_from": motion.meta.get("emotion")}
-        return out
-
-    def transfer_gesture(self, motion: HandMotion, emotion: str | Mapping[str, float],
-                         strength: float = 1.0, source: str = "neutral", pass_through: bool = True
-                         ) -> HandMotion:
-        """Re-perform one gesture with ``emotion`` (a name or a {name: weight} mixture) at ``strength``.
-        ``pass_through=False`` runs the model even when the condition is the source emotion (to measure
-        the representation's round trip)."""
-        cond = self.condition(emotion, strength, source)
-        prepared = self.prepare(motion)
-        if pass_through and self.is_identity(cond, source):
-            return self.decode(prepared.image, prepared, emotion, strength, source)
-        out = self.transfer_images(prepared.image[None], cond[None])[0]
-        if not pass_through:
-            out_motion = decode_like(self.codec, out, motion, prepared.context, self.finger_lag(cond))
-            out_motion.meta = {**motion.meta, **out_motion.meta, "emotion": emotion}
-            return out_motion
-        return self.decode(out, prepared, emotion, strength, source)
-
-    def transfer_all(self, motion: HandMotion, strength: float = 1.0,
-                     source: str = "neutral") -> dict[str, HandMotion]:
-        """The gesture re-performed in every emotion, in one batch: {emotion: HandMotion}."""
-        prepared = self.prepare(motion)
-        conds = np.stack([self.condition(e, strength, source) for e in self.emotions])
-        outs = self.transfer_images(np.repeat(prepared.image[None], len(self.emotions), axis=0), conds)
-        return {e: self.decode(o, prepared, e, strength, source)
-                for e, o in zip(self.emotions, outs, strict=True)}
 
 
 def decode_metadata_value(value: str):

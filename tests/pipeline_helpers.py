@@ -1,9 +1,12 @@
 """Shared pieces for the pipeline tests: a small deterministic stand-in for the emotion model.
 
-``TableOneStandIn`` has the interface of :class:`realtime.transfer.EmotionTransfer` that the pipeline
-uses (``emotions``, ``transfer_all``, ``transfer_gesture``) and changes a gesture the way Table 1 says
-(range scaled about the gesture's mean pose, duration scaled), so pipeline tests do not depend on a
-trained network. Tests that need the real model use ``real_transfer()``.
+``TableOneStandIn`` is a :class:`realtime.transfer.GestureModel` like the ONNX runtime: it implements the
+three model steps (``encode``, ``transfer_images``, ``decode``) and inherits everything above them
+(conditions and strength, pass-through, the lazy batch the pipeline and the offline transfer use), so
+tests run the production code. Its "image" is a placeholder and its generated image is the condition
+itself; decoding changes the gesture the way Table 1 says (range scaled about the gesture's mean pose,
+duration scaled, both mixed like the condition), so pipeline tests do not depend on a trained network.
+Tests that need the real model use ``real_transfer()``.
 """
 
 from __future__ import annotations
@@ -12,25 +15,34 @@ import numpy as np
 
 from glove_io.labels import EMOTIONS
 from glove_io.motion import HandMotion
+from realtime.transfer import GestureModel, PreparedGesture
 
 #: emotion -> (range of motion factor, speed factor)
 TABLE_ONE = {"angry": (1.4, 1.5), "happy": (1.25, 1.2), "neutral": (1.0, 1.0), "sad": (0.6, 0.7),
              "fearful": (0.7, 1.0)}
 
 
-class TableOneStandIn:
-    """Deterministic fake model: range and speed per emotion, interpolated by strength."""
+class TableOneStandIn(GestureModel):
+    """Deterministic fake model: range and speed per emotion, mixed by the condition (so by strength)."""
 
     emotions = EMOTIONS
 
     def __init__(self, factors: dict[str, tuple[float, float]] | None = None) -> None:
         self.factors = dict(factors or TABLE_ONE)
-        self.calls = 0
+        self.calls = 0  # gestures encoded (one per gesture transferred, the warm-up's included)
 
-    def transfer_gesture(self, motion: HandMotion, emotion: str, strength: float = 1.0,
-                         source: str = "neutral") -> HandMotion:
-        amp, speed = self.factors[emotion]
-        amp, speed = 1.0 + strength * (amp - 1.0), 1.0 + strength * (speed - 1.0)
+    def encode(self, motion: HandMotion) -> PreparedGesture:
+        self.calls += 1
+        return PreparedGesture(motion, np.zeros(1, np.float32), None)
+
+    def transfer_images(self, images: np.ndarray, conditions: np.ndarray) -> np.ndarray:
+        return np.array(conditions, dtype=np.float32)
+
+    def decode(self, image: np.ndarray, prepared: PreparedGesture, condition: np.ndarray) -> HandMotion:
+        motion = prepared.motion
+        weights = np.asarray(image, np.float64)  # the condition the stand-in "generated"
+        amp = float(weights @ [self.factors[e][0] for e in self.emotions])
+        speed = float(weights @ [self.factors[e][1] for e in self.emotions])
         rate = motion.rate if motion.rate > 0 else 120.0
         duration = motion.duration / speed
         n = max(2, int(round(duration * rate)) + 1)
@@ -40,12 +52,7 @@ class TableOneStandIn:
         resampled = np.stack([np.interp(t_new, src_t, flat[:, c]) for c in range(flat.shape[1])], axis=1)
         mean = flat.mean(axis=0)
         out = mean + amp * (resampled - mean)
-        return HandMotion(t_new, out.reshape(n, 27, 3), motion.left_hand, meta={"emotion": emotion})
-
-    def transfer_all(self, motion: HandMotion, strength: float = 1.0,
-                     source: str = "neutral") -> dict[str, HandMotion]:
-        self.calls += 1
-        return {e: self.transfer_gesture(motion, e, strength, source) for e in self.emotions}
+        return HandMotion(t_new, out.reshape(n, 27, 3), motion.left_hand)
 
 
 def real_transfer():

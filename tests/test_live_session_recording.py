@@ -286,7 +286,7 @@ def test_bad_model_at_start_is_bad_model_before_anything_is_opened(tmp_path):
     from glove_io.errors import BadModel
 
     class Unusable(TableOneStandIn):
-        def transfer_all(self, motion, strength=1.0, source="neutral"):
+        def transfer_images(self, images, conditions):
             raise ValueError("wrong image shape")
 
     out = tmp_path / "never.mcap"

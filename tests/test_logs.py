@@ -29,10 +29,10 @@ def restore_logging():
 
 def test_a_transfer_fault_in_a_run_is_in_the_log_with_its_traceback(tmp_path, capsys, restore_logging):
     class FailsOnRealGestures(TableOneStandIn):
-        def transfer_all(self, motion, strength=1.0, source="neutral"):
-            if self.calls >= 1:  # the warm-up passes; every gesture then fails
+        def transfer_images(self, images, conditions):
+            if self.calls >= 2:  # the warm-up (the first gesture encoded) passes; every gesture then fails
                 raise RuntimeError("the model fell over")
-            return super().transfer_all(motion, strength, source)
+            return super().transfer_images(images, conditions)
 
     source = tmp_path / "take.mcap"
     save_motion(source, bumps((1.0, 1.0), rest_s=1.2))

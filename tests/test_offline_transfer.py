@@ -57,8 +57,8 @@ def test_boundaries_are_blended_no_jump(session):
     class Shifted(TableOneStandIn):
         """Moves every transferred gesture 20 degrees away: unblended, the hand would jump."""
 
-        def transfer_gesture(self, motion, emotion, strength=1.0, source="neutral"):
-            out = super().transfer_gesture(motion, emotion, strength, source)
+        def decode(self, image, prepared, condition):
+            out = super().decode(image, prepared, condition)
             out.angles += 20.0
             return out
 

@@ -44,7 +44,7 @@ def test_each_gesture_is_transferred_once_in_all_emotions_and_played_after_it():
     model = TableOneStandIn()
     pipe = Pipeline(model, emotion="sad")
     results = pipe.run_motion(motion)
-    assert len(results) == len(truth) == model.calls  # one batch per gesture
+    assert len(results) == len(truth) == model.calls  # each gesture encoded once
     for r, (t0, t1) in zip(results, truth, strict=True):
         assert set(r.outputs) == set(model.emotions)
         assert abs(r.segment.start_s - t0) < 0.1 and abs(r.segment.end_s - t1) < 0.1
@@ -109,7 +109,7 @@ def test_strength_zero_keeps_the_gesture_and_strength_scales_the_change():
 
 def test_a_model_fault_is_counted_and_the_live_pose_still_passes_through():
     class Broken(TableOneStandIn):
-        def transfer_all(self, motion, strength=1.0, source="neutral"):
+        def transfer_images(self, images, conditions):
             raise RuntimeError("onnx exploded")
 
     motion, truth = bump_session()
@@ -193,10 +193,10 @@ def test_feeding_never_waits_for_a_transfer_in_progress():
     inside, release = threading.Event(), threading.Event()
 
     class Stuck(TableOneStandIn):
-        def transfer_all(self, motion, strength=1.0, source="neutral"):
+        def transfer_images(self, images, conditions):
             inside.set()
             release.wait(10)
-            return super().transfer_all(motion, strength, source)
+            return super().transfer_images(images, conditions)
 
     motion, _ = bump_session(durations=(1.0,), rest_s=2.0)
     pipe = Pipeline(Stuck())
@@ -219,7 +219,6 @@ def test_feeding_never_waits_for_a_transfer_in_progress():
 def test_the_batched_lazy_decode_gives_what_transfer_all_gives(tmp_path):
     """With the real runtime (a small random model in the shipped format): one batch, the played emotion
     decoded at once and the others on first use, equal to EmotionTransfer.transfer_all."""
-    from realtime.pipeline import transfer_batch
     from realtime.transfer import EmotionTransfer
     from tests.pipeline_helpers import small_onnx_model
 
@@ -229,7 +228,7 @@ def test_the_batched_lazy_decode_gives_what_transfer_all_gives(tmp_path):
     assert any(np.abs(expected[e].angles[:len(motion)] - motion.angles[:len(expected[e])]).max() > 0.1
                for e in expected)  # the model does change the gesture
     for played_first in (False, True):
-        got = transfer_batch(transfer, motion, "sad", 0.6, played_first)
+        got = transfer.transfer_batch(motion, "sad", 0.6, played_first)
         assert set(got) == set(expected)
         for emotion in expected:
             np.testing.assert_allclose(got[emotion].angles, expected[emotion].angles, atol=1e-3)

@@ -56,7 +56,7 @@ def test_condition_interpolates_strength_and_mixtures(tmp_path):
     assert mix[i["happy"]] == pytest.approx(0.75) and mix[i["fearful"]] == pytest.approx(0.25)
     with pytest.raises(BadInput, match="unknown emotion"):
         et.condition("bored")
-    with pytest.raises(ValueError, match="strength"):
+    with pytest.raises(BadInput, match="strength"):
         et.condition("sad", 1.5)
 
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from glove_io.bvh import BvhMotion, forward_kinematics
 from glove_io.errors import BadInput, BadModel
-from glove_io.labels import BODY_EMOTIONS, check_emotion
+from glove_io.labels import BODY_EMOTIONS
 from realtime.body.representation import (
     GROUND_AXES,
     BodyCodec,
@@ -45,6 +45,7 @@ from realtime.body.representation import (
     spline_positions,
 )
 from realtime.body.skeletons import SkeletonMap, map_skeleton
+from realtime.transfer import mix_condition
 
 DEFAULT_BODY_MODEL = Path(__file__).resolve().parent.parent / "models" / "body_stargan.onnx"
 WINDOW_FRAMES = 30
@@ -135,14 +136,8 @@ class BodyTransfer:
         return model
 
     def condition(self, emotion: str, strength: float = 1.0) -> np.ndarray:
-        """(E,) float32: ``(1 - strength) * source + strength * emotion``."""
-        check_emotion(emotion, self.emotions)
-        if not 0.0 <= strength <= 1.0:
-            raise BadInput(f"strength must be in [0, 1], got {strength}")
-        c = np.zeros(len(self.emotions), np.float32)
-        c[self.emotions.index(self.source)] += 1.0 - strength
-        c[self.emotions.index(emotion)] += strength
-        return c
+        """(E,) float32: ``(1 - strength) * source + strength * emotion`` (the hand's mixing)."""
+        return mix_condition(self.emotions, emotion, strength, self.source)
 
     def generate(self, images: np.ndarray, condition: np.ndarray) -> np.ndarray:
         """Generated images for (n, 3, k, 2J) ``images`` under one condition (E,), per :attr:`mode`."""
