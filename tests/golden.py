@@ -1,10 +1,13 @@
-"""Replay-mode regression: the sample sessions in ``recordings/`` and their golden outputs.
+"""Regression: the sample sessions in ``recordings/`` and their golden outputs, live and offline.
 
 Each sample session is replayed through the whole pipeline (segmenter -> keyframes -> motion image ->
 ONNX -> reconstruction -> playback) as fast as possible, and the result is compared with its golden file:
 the gestures found (frame indices and reason exactly, times within ``TOLERANCE_S``), the transferred
 output of every gesture (frame count exactly, duration within ``TOLERANCE_S``, every angle within
-``TOLERANCE_DEG``), and the model and recording the golden file was made from (their SHA-256).
+``TOLERANCE_DEG``), and the model and recording the golden file was made from (their SHA-256). The same
+session also goes through the whole-file transfer (``emoglove transfer``: ``realtime.offline.transfer_file``
+into an MCAP file, read back), and its output (frame count, duration, each gesture's span in the input and
+the output, every angle) is compared the same way.
 
 Regenerate after an intended change (a new model, a retuned segmenter)::
 
@@ -19,11 +22,13 @@ import argparse
 import hashlib
 import json
 import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from glove_io.motion import HandMotion
 from realtime.headless import ReplayResult, replay_recording
 from realtime.pipeline import LIVE_MODEL_THREADS
 from realtime.segmenter import SegmenterConfig
@@ -32,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1] / "recordings"
 GOLDEN_DIR = ROOT / "golden"
 TOLERANCE_DEG = 0.05  # ONNX on another CPU may round differently; far below anything visible
 TOLERANCE_S = 0.001
-FORMAT = "emoglove-golden-1"
+FORMAT = "emoglove-golden-2"  # 2: with the whole-file transfer
 
 
 @dataclass(frozen=True)
@@ -88,9 +93,23 @@ def replay_sample(sample: Sample, transfer, root: Path = ROOT, segmenter: Segmen
                             segmenter, **kwargs)
 
 
-def golden_of(sample: Sample, result: ReplayResult, model_sha: str, root: Path = ROOT
-              ) -> tuple[dict, dict[str, np.ndarray]]:
-    """The golden record of one replay: a JSON-able summary and the output angles (centidegrees)."""
+def transfer_sample(sample: Sample, transfer, root: Path = ROOT) -> HandMotion:
+    """The sample session through the whole-file transfer (what ``emoglove transfer`` writes), read back."""
+    from glove_io.recording import load_motion
+    from realtime.offline import transfer_file
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / f"{sample.name}.mcap"
+        summary = transfer_file(recording_path(sample, root), out, sample.target, sample.strength, transfer)
+        motion = load_motion(out)
+    motion.meta["segments"] = summary.meta["segments"]
+    return motion
+
+
+def golden_of(sample: Sample, result: ReplayResult, transferred: HandMotion, model_sha: str,
+              root: Path = ROOT) -> tuple[dict, dict[str, np.ndarray]]:
+    """The golden record of one replay and one whole-file transfer: a JSON-able summary and the output
+    angles (centidegrees)."""
     gestures, arrays = [], {}
     for g in result.gestures:
         out = g.output
@@ -103,7 +122,10 @@ def golden_of(sample: Sample, result: ReplayResult, model_sha: str, root: Path =
                "recording_sha256": sha256(recording_path(sample, root)), "model_sha256": model_sha,
                "emotion": sample.target, "strength": sample.strength,
                "segmenter": result.segmenter.as_dict(), "frames": len(result.motion),
-               "tolerance_deg": TOLERANCE_DEG, "tolerance_s": TOLERANCE_S, "gestures": gestures}
+               "tolerance_deg": TOLERANCE_DEG, "tolerance_s": TOLERANCE_S, "gestures": gestures,
+               "transfer": {"frames": len(transferred), "duration_s": transferred.duration,
+                            "segments": transferred.meta["segments"]}}
+    arrays["transfer"] = np.round(transferred.flat * 100.0).astype(np.int32)
     return summary, arrays
 
 
@@ -140,6 +162,8 @@ def compare(summary: dict, arrays: dict[str, np.ndarray], golden: dict,
         diffs.append(f"{len(got)} gestures found != golden {len(want)}: {spans[0]} vs golden {spans[1]}")
         return diffs
     tol_s, tol_deg = golden["tolerance_s"], golden["tolerance_deg"]
+    diffs += _compare_transfer(summary["transfer"], arrays["transfer"], golden.get("transfer"),
+                               golden_arrays.get("transfer"), tol_s, tol_deg)
     for g, w in zip(got, want, strict=True):
         i = w["index"]
         for key in ("start_frame", "end_frame", "reason", "output_frames"):
@@ -157,11 +181,34 @@ def compare(summary: dict, arrays: dict[str, np.ndarray], golden: dict,
     return diffs
 
 
+def _compare_transfer(got: dict, angles: np.ndarray, want: dict | None, want_angles: np.ndarray | None,
+                      tol_s: float, tol_deg: float) -> list[str]:
+    """What differs between a whole-file transfer and its golden record."""
+    if want is None or want_angles is None:
+        return ["transfer: no golden whole-file transfer (regenerate the golden files)"]
+    if got["frames"] != want["frames"]:
+        return [f"transfer: frames {got['frames']} != golden {want['frames']}"]
+    diffs = []
+    if abs(got["duration_s"] - want["duration_s"]) > tol_s:
+        diffs.append(f"transfer: duration {got['duration_s']:.4f} != golden {want['duration_s']:.4f} s")
+    if len(got["segments"]) != len(want["segments"]):
+        diffs.append(f"transfer: {len(got['segments'])} gestures != golden {len(want['segments'])}")
+    else:
+        for g, w in zip(got["segments"], want["segments"], strict=True):
+            worst = max(abs(g[k] - w[k]) for k in w if k.endswith("_s"))
+            if worst > tol_s:
+                diffs.append(f"transfer: gesture {w['index']} span differs by up to {worst:.4f} s")
+    worst = float(np.abs(angles.astype(np.int64) - want_angles).max()) / 100.0 if angles.size else 0.0
+    if worst > tol_deg:
+        diffs.append(f"transfer: output angles differ by up to {worst:.3f} deg (tolerance {tol_deg} deg)")
+    return diffs
+
+
 def check_sample(sample: Sample, transfer, model_sha: str, root: Path = ROOT, golden_dir: Path = GOLDEN_DIR,
                  segmenter: SegmenterConfig | None = None, block: int | None = None) -> list[str]:
-    """Replay one sample and compare it with its golden files; the list of differences."""
+    """Replay and transfer one sample and compare them with its golden files; the list of differences."""
     result = replay_sample(sample, transfer, root, segmenter, block)
-    summary, arrays = golden_of(sample, result, model_sha, root)
+    summary, arrays = golden_of(sample, result, transfer_sample(sample, transfer, root), model_sha, root)
     golden, golden_arrays = read_golden(sample, golden_dir)
     return compare(summary, arrays, golden, golden_arrays)
 
@@ -186,7 +233,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB)")
         for sample in SAMPLES:
             result = replay_sample(sample, transfer, args.root)
-            summary, arrays = golden_of(sample, result, model_sha, args.root)
+            transferred = transfer_sample(sample, transfer, args.root)
+            summary, arrays = golden_of(sample, result, transferred, model_sha, args.root)
             write_golden(sample, summary, arrays, golden_dir)
             print(f"wrote {golden_dir / sample.name}.json/.npz: {len(result.gestures)} gestures -> "
                   f"{sample.target}")

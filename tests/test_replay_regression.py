@@ -1,5 +1,6 @@
-"""Replay-mode regression: the sample sessions in recordings/ through the whole pipeline against their
-golden files, and proof that the comparison notices a changed segmenter or model.
+"""Regression: the sample sessions in recordings/ through the whole live pipeline (replay) and the
+whole-file transfer (``emoglove transfer``) against their golden files, and proof that the comparison
+notices a changed segmenter or model.
 
 The machinery tests make golden files in a temporary folder from a small random model in the shipped
 format (so they run whatever the shipped model is); ``test_samples_match_the_golden_files`` checks the
@@ -29,7 +30,8 @@ def workspace(tmp_path_factory):
     sha = golden.sha256(model)
     for sample in golden.SAMPLES:
         result = golden.replay_sample(sample, transfer, root)
-        summary, arrays = golden.golden_of(sample, result, sha, root)
+        transferred = golden.transfer_sample(sample, transfer, root)
+        summary, arrays = golden.golden_of(sample, result, transferred, sha, root)
         golden.write_golden(sample, summary, arrays, root / "golden")
     return root, model, transfer, sha
 
@@ -98,7 +100,8 @@ def test_a_changed_model_fails_the_comparison_visibly(workspace, tmp_path):
     diffs = golden.check_sample(sample, EmotionTransfer(perturbed), golden.sha256(perturbed), root,
                                 root / "golden")
     assert any(d.startswith("model_sha256") for d in diffs)
-    assert any("output angles differ" in d or "output_" in d for d in diffs), diffs
+    assert any(d.startswith("gesture") and ("angles differ" in d or "output_" in d) for d in diffs), diffs
+    assert any(d.startswith("transfer:") for d in diffs), diffs  # the whole-file transfer noticed it too
 
 
 def test_the_golden_command_regenerates_and_checks(workspace):
