@@ -35,7 +35,7 @@ import torch
 
 from glove_io.labels import ACTIONS, EMOTIONS
 from glove_io.motion import HandMotion
-from realtime.transfer import decode_like
+from realtime.transfer import CodecModel, decode_like
 from training.baselines import PCABaseline
 from training.classifiers import accuracy, action_classifier, confusion_matrix, emotion_classifier, resample
 from training.data import build_dataset, make_codec, phase_aligned_targets, synthetic_motions
@@ -132,19 +132,16 @@ def _neutral_references(motions: Sequence[HandMotion], judged: Sequence[HandMoti
     return [neutral[m.meta["pair"]] for m in motions]
 
 
-def _context(codec, motion: HandMotion, spec: EvalSpec, transfer):
-    """The input's decoding context where the setup (or the model file) carries the detail through."""
-    from realtime.detail import context_of
+class FoldModel(CodecModel):
+    """A fold's torch generator behind the runtime's model protocol (encode -> batch -> decode), so the
+    evaluation decodes exactly as the shipped runtime does."""
 
-    detail = (transfer.decoding if transfer is not None else (spec.decoding or {})).get("detail")
-    return context_of(motion.times, motion.angles, codec.keyframes(motion).indices) if detail else None
+    def __init__(self, generator: Generator, codec, emotions: Sequence[str], decoding: dict | None) -> None:
+        super().__init__(codec, tuple(emotions), decoding)
+        self.generator = generator
 
-
-def _finger_lag(spec: EvalSpec, transfer, target: str) -> np.ndarray | None:
-    if transfer is not None:
-        return transfer.finger_lag(transfer.condition(target))
-    lags = (spec.decoding or {}).get("finger_lag") or {}
-    return np.asarray(lags[target], np.float64) if target in lags else None
+    def transfer_images(self, images: np.ndarray, conditions: np.ndarray) -> np.ndarray:
+        return translate(self.generator, images, conditions)
 
 
 def _fold_generator(spec: EvalSpec, action: str, data, cache_dir: Path | None, progress: bool) -> Generator:
@@ -193,6 +190,117 @@ def _save_cached(path: Path, state: dict, log: list) -> None:
             tmp.unlink(missing_ok=True)
 
 
+@dataclass
+class _Judges:
+    """The classifiers that judge every motion, fitted on captured motions seen through one codec."""
+
+    codec: object
+    emotion: object  # relative to the performance's neutral reference
+    emotion_absolute: object
+    action: object
+
+    def see(self, motions: Sequence[HandMotion]) -> list[HandMotion]:
+        return _round_trip(self.codec, motions)
+
+
+@dataclass
+class _Runs:
+    """Every (input, target) transfer of an evaluation: the rows, each method's outputs, the truths."""
+
+    rows: list[dict] = field(default_factory=list)
+    outputs: dict[str, list[HandMotion]] = field(
+        default_factory=lambda: {"stargan": [], "identity": [], "pca": []})
+    truths: list[HandMotion] = field(default_factory=list)
+    examples: dict = field(default_factory=dict)
+
+
+def _fit_judges(judge: Sequence[HandMotion], spec: EvalSpec, emotions: Sequence[str]) -> _Judges:
+    """Judges of captured motions only, seen through the shipped keyframe representation."""
+    codec = make_codec(judge, spec.k, "angles+velocity")
+    judged = _round_trip(codec, judge)
+    labels = [m.meta["emotion"] for m in judge]
+    return _Judges(codec,
+                   emotion_classifier(emotions).fit(judged, labels, _neutral_references(judge, judged)),
+                   emotion_classifier(emotions, relative=False).fit(judged, labels),
+                   action_classifier(spec.actions).fit(judged, [m.meta["action"] for m in judge]))
+
+
+def _transfer_fold(model: CodecModel, pca: PCABaseline, inputs: Sequence[HandMotion], targets: Sequence[str],
+                   by_key: dict, judges: _Judges, runs: _Runs, keep_examples: bool) -> None:
+    """Every input of one fold to every target, by the model (its own protocol: encode, one batch per
+    target, decode) and the PCA baseline; appended to ``runs``."""
+    emotions = list(model.emotions)
+    prepared = [model.encode(m) for m in inputs]
+    x = np.clip(np.stack([p.image for p in prepared]).astype(np.float32), 0, 1)
+    judged_inputs = judges.see(inputs)
+    for t in targets:
+        src = [emotions.index(SOURCE)] * len(inputs)
+        trg = [emotions.index(t)] * len(inputs)
+        conds = np.eye(len(emotions), dtype=np.float32)[trg]
+        g_img = model.transfer_images(x, conds)
+        p_img = pca.transfer(x, src, trg)
+        for i, m in enumerate(inputs):
+            truth = by_key[(m.meta["action"], m.meta["performer"], m.meta["seed"], t)]
+            out_g = model.decode(g_img[i], prepared[i], conds[i])
+            out_p = decode_like(model.codec, p_img[i], m)
+            runs.outputs["stargan"].append(out_g)
+            runs.outputs["pca"].append(out_p)
+            runs.outputs["identity"].append(m)  # the unchanged input, as it was captured
+            runs.truths.append(truth)
+            runs.rows.append({"action": m.meta["action"], "target": t, "input": m, "truth": truth,
+                              "reference": judged_inputs[i]})
+            per_action = runs.examples.setdefault(m.meta["action"], {}) if keep_examples else {}
+            if keep_examples and t not in per_action:  # the first performance of each action
+                per_action[t] = {"input": m, "output": out_g, "truth": truth, "pca": out_p}
+
+
+def _scores(runs: _Runs, test: Sequence[HandMotion], judges: _Judges, emotions: Sequence[str],
+            targets: Sequence[str]) -> dict:
+    """The figures of a set of runs: captured, each method's and the ground truth's."""
+    target_labels = [r["target"] for r in runs.rows]
+    action_labels = [r["action"] for r in runs.rows]
+    references = [r["reference"] for r in runs.rows]
+    truth_judged = judges.see(runs.truths)
+    cap_pred = judges.emotion.predict(truth_judged, references)
+    all_judged = judges.see(test)
+    all_pred = judges.emotion.predict(all_judged, _neutral_references(test, all_judged))
+    result: dict = {"captured": {
+        "emotion_accuracy": accuracy(target_labels, cap_pred),
+        "emotion_accuracy_absolute": accuracy(target_labels, judges.emotion_absolute.predict(truth_judged)),
+        "emotion_accuracy_5": accuracy([m.meta["emotion"] for m in test], all_pred),
+        "action_accuracy": accuracy([m.meta["action"] for m in test], judges.action.predict(all_judged)),
+        "confusion": _confusion(target_labels, cap_pred, emotions, targets),
+    }}
+    in_durations = np.array([r["input"].duration for r in runs.rows])
+    per_target = {t: np.array(target_labels) == t for t in targets}
+    for name, outs in runs.outputs.items():
+        judged_out = judges.see(outs)
+        e_pred = judges.emotion.predict(judged_out, references)
+        errors = np.array([gt_error_deg(o, t) for o, t in zip(outs, runs.truths, strict=True)])
+        ratios = np.array([o.duration for o in outs]) / in_durations
+        result["transferred" if name == "stargan" else name] = {
+            "emotion_accuracy": accuracy(target_labels, e_pred),
+            "emotion_accuracy_absolute": accuracy(target_labels, judges.emotion_absolute.predict(judged_out)),
+            "action_accuracy": accuracy(action_labels, judges.action.predict(judged_out)),
+            "gt_error_deg": float(errors.mean()),
+            "gt_error_deg_per_emotion": {t: float(errors[sel].mean()) for t, sel in per_target.items()},
+            "duration_ratio": {t: float(np.exp(np.log(ratios[sel]).mean())) for t, sel in per_target.items()},
+            "confusion": _confusion(target_labels, e_pred, emotions, targets),
+        }
+    gt_ratios = np.array([t.duration for t in runs.truths]) / in_durations
+    result["ground_truth"] = {"duration_ratio": {
+        t: float(np.exp(np.log(gt_ratios[sel]).mean())) for t, sel in per_target.items()}}
+    tr, cap = result["transferred"], result["captured"]
+    result["targets_met"] = {
+        "emotion_accuracy>=0.85": tr["emotion_accuracy"] >= 0.85,
+        "within_0.05_of_captured": tr["emotion_accuracy"] >= cap["emotion_accuracy"] - 0.05,
+        "action_accuracy>=0.90": tr["action_accuracy"] >= 0.90,
+        "gt_error<0.7*identity": tr["gt_error_deg"] < 0.7 * result["identity"]["gt_error_deg"],
+        "gt_error<pca": tr["gt_error_deg"] < result["pca"]["gt_error_deg"],
+    }
+    return result
+
+
 def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool = True,
              keep_examples: bool = False, model_path: str | Path | None = None) -> dict:
     """Run the leave-one-action-out evaluation; returns the figures as a JSON-ready dict.
@@ -208,20 +316,10 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
     train = synthetic_motions(spec.actions, emotions, spec.performers, spec.train_seeds, progress=progress)
     test = synthetic_motions(spec.actions, emotions, spec.performers, spec.test_seeds, progress=progress)
     judge = synthetic_motions(spec.actions, emotions, spec.performers, spec.judge_seeds, progress=progress)
-
-    # Judges: captured motions only, seen through the shipped keyframe representation.
-    judge_codec = make_codec(judge, spec.k, "angles+velocity")
-    judged = _round_trip(judge_codec, judge)
-    emo_clf = emotion_classifier(emotions).fit(judged, [m.meta["emotion"] for m in judge],
-                                               _neutral_references(judge, judged))
-    emo_abs = emotion_classifier(emotions, relative=False).fit(judged, [m.meta["emotion"] for m in judge])
-    act_clf = action_classifier(spec.actions).fit(judged, [m.meta["action"] for m in judge])
+    judges = _fit_judges(judge, spec, emotions)
 
     by_key = {(m.meta["action"], m.meta["performer"], m.meta["seed"], m.meta["emotion"]): m for m in test}
-    rows: list[dict] = []  # one per (input, target)
-    outputs: dict[str, list[HandMotion]] = {"stargan": [], "identity": [], "pca": []}
-    truths: list[HandMotion] = []
-    examples: dict = {}
+    runs = _Runs()
     folds = spec.actions
     it = folds
     if progress:
@@ -240,88 +338,26 @@ def evaluate(spec: EvalSpec, cache_dir: str | Path | None = None, progress: bool
             codec = make_codec(fold_train, spec.k, spec.layout, spec.norm_mode, spec.margin,
                                spec.cover_limits)
             data = build_dataset(fold_train, codec, emotions)
-            gen = _fold_generator(spec, action, data, cache, progress)
+            model = FoldModel(_fold_generator(spec, action, data, cache, progress), codec, emotions,
+                              spec.decoding)
         else:
-            codec = transfer.codec
-            data = build_dataset(fold_train, codec, emotions)
+            model, data = transfer, build_dataset(fold_train, transfer.codec, emotions)
         pca = PCABaseline().fit(np.clip(data.images, 0, 1), data.labels, len(emotions))
         inputs = [m for m in test if m.meta["action"] in (action, *(spec.actions if action is None else ()))
                   and m.meta["emotion"] == SOURCE]
-        x = np.clip(np.stack([codec.encode(m) for m in inputs]).astype(np.float32), 0, 1)
-        contexts = [_context(codec, m, spec, transfer) for m in inputs]
-        judged_inputs = _round_trip(judge_codec, inputs)
-        for t in targets:
-            src = [emotions.index(SOURCE)] * len(inputs)
-            trg = [emotions.index(t)] * len(inputs)
-            conds = np.eye(len(emotions), dtype=np.float32)[trg]
-            g_img = translate(gen, x, conds) if transfer is None else transfer.transfer_images(x, conds)
-            p_img = pca.transfer(x, src, trg)
-            for i, m in enumerate(inputs):
-                truth = by_key[(m.meta["action"], m.meta["performer"], m.meta["seed"], t)]
-                out_g = decode_like(codec, g_img[i], m, contexts[i], _finger_lag(spec, transfer, t))
-                out_p = decode_like(codec, p_img[i], m)
-                outputs["stargan"].append(out_g)
-                outputs["pca"].append(out_p)
-                outputs["identity"].append(m)  # the unchanged input, as it was captured
-                truths.append(truth)
-                rows.append({"action": m.meta["action"], "target": t, "input": m, "truth": truth,
-                             "reference": judged_inputs[i]})
-                per_action = examples.setdefault(m.meta["action"], {}) if keep_examples else {}
-                if keep_examples and t not in per_action:  # the first performance of each action
-                    per_action[t] = {"input": m, "output": out_g, "truth": truth, "pca": out_p}
+        _transfer_fold(model, pca, inputs, targets, by_key, judges, runs, keep_examples)
 
-    target_labels = [r["target"] for r in rows]
-    action_labels = [r["action"] for r in rows]
     result: dict = {"setup": spec.name, "config": spec.config.to_dict(), "layout": spec.layout,
                     "norm_mode": spec.norm_mode, "k": spec.k,
                     "emotions": list(emotions), "targets": targets,
-                    "protocol": {"folds": len(folds), "inputs_per_fold": len(rows) // max(len(folds), 1)
-                                 // len(targets), "transfers": len(rows),
+                    "protocol": {"folds": len(folds), "inputs_per_fold": len(runs.rows) // max(len(folds), 1)
+                                 // len(targets), "transfers": len(runs.rows),
                                  "performers": list(spec.performers), "train_seeds": list(spec.train_seeds),
                                  "test_seeds": list(spec.test_seeds), "judge_seeds": list(spec.judge_seeds),
                                  "fold_iterations": spec.config.iterations, "pairs": spec.use_pairs,
                                  "aligned_pairs": spec.aligned_pairs, "margin": spec.margin,
                                  "model": None if model_path is None else str(model_path)}}
-    references = [r["reference"] for r in rows]
-    truth_judged = _round_trip(judge_codec, truths)
-    cap_pred = emo_clf.predict(truth_judged, references)
-    cap_abs = emo_abs.predict(truth_judged)
-    all_judged = _round_trip(judge_codec, test)
-    all_pred = emo_clf.predict(all_judged, _neutral_references(test, all_judged))
-    result["captured"] = {
-        "emotion_accuracy": accuracy(target_labels, cap_pred),
-        "emotion_accuracy_absolute": accuracy(target_labels, cap_abs),
-        "emotion_accuracy_5": accuracy([m.meta["emotion"] for m in test], all_pred),
-        "action_accuracy": accuracy([m.meta["action"] for m in test], act_clf.predict(all_judged)),
-        "confusion": _confusion(target_labels, cap_pred, emotions, targets),
-    }
-    in_durations = np.array([r["input"].duration for r in rows])
-    for name, outs in outputs.items():
-        judged_out = _round_trip(judge_codec, outs)
-        e_pred = emo_clf.predict(judged_out, references)
-        errors = np.array([gt_error_deg(o, t) for o, t in zip(outs, truths, strict=True)])
-        ratios = np.array([o.duration for o in outs]) / in_durations
-        per_target = {t: np.array(target_labels) == t for t in targets}
-        result["transferred" if name == "stargan" else name] = {
-            "emotion_accuracy": accuracy(target_labels, e_pred),
-            "emotion_accuracy_absolute": accuracy(target_labels, emo_abs.predict(judged_out)),
-            "action_accuracy": accuracy(action_labels, act_clf.predict(judged_out)),
-            "gt_error_deg": float(errors.mean()),
-            "gt_error_deg_per_emotion": {t: float(errors[sel].mean()) for t, sel in per_target.items()},
-            "duration_ratio": {t: float(np.exp(np.log(ratios[sel]).mean())) for t, sel in per_target.items()},
-            "confusion": _confusion(target_labels, e_pred, emotions, targets),
-        }
-    gt_ratios = np.array([t.duration for t in truths]) / in_durations
-    result["ground_truth"] = {"duration_ratio": {
-        t: float(np.exp(np.log(gt_ratios[np.array(target_labels) == t]).mean())) for t in targets}}
-    tr, cap = result["transferred"], result["captured"]
-    result["targets_met"] = {
-        "emotion_accuracy>=0.85": tr["emotion_accuracy"] >= 0.85,
-        "within_0.05_of_captured": tr["emotion_accuracy"] >= cap["emotion_accuracy"] - 0.05,
-        "action_accuracy>=0.90": tr["action_accuracy"] >= 0.90,
-        "gt_error<0.7*identity": tr["gt_error_deg"] < 0.7 * result["identity"]["gt_error_deg"],
-        "gt_error<pca": tr["gt_error_deg"] < result["pca"]["gt_error_deg"],
-    }
+    result.update(_scores(runs, test, judges, emotions, targets))
     if keep_examples:
-        result["_examples"] = examples
+        result["_examples"] = runs.examples
     return result
