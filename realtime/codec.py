@@ -15,18 +15,18 @@ Hand (27 joints x 3 angles, degrees)::
     image = codec.encode_keyframes(keys)         # the same image, when the key times are needed too
     out = codec.decode(image, key_times=keys.times)   # "angles" layout: keep the input's timing
 
-Any skeleton (J joints x 3 values; the body uses positions)::
+Any joint count (J joints x 3 Euler angles; the full body has its own position codec,
+:class:`realtime.body.representation.BodyCodec`)::
 
-    codec = GestureCodec(n_joints=J, k=13, layout="positions+velocity").fit_values([(times, pos), ...])
-    image = codec.encode_values(times, pos)      # (3, 13, 2J)
-    times, pos = codec.decode_values(image, rate=30.0)
+    codec = GestureCodec(n_joints=J, k=13).fit_values([(times, angles), ...])
+    image = codec.encode_values(times, angles)   # (3, 13, 2J)
+    times, angles = codec.decode_values(image, rate=30.0)
 
 Layouts (columns W of the image; planes are x, y, z; rows are keyframes):
 - ``"angles"`` (W = J): the paper's hand layout, no timing; decode takes ``key_times``, else spreads the keys
   evenly over ``duration`` (else the fitted data set's median duration);
 - ``"angles+velocity"`` (W = 2J, default for the hand): angle columns then Eq. 3 velocity columns, so
-  speed transfers; durations come back from the velocities (Eq. 6, least squares);
-- ``"positions"`` / ``"positions+velocity"``: the same for values that are not angles (no unwrapping).
+  speed transfers; durations come back from the velocities (Eq. 6, least squares).
 Timing rule in decode: given ``key_times`` win; else a given ``duration`` (velocity layouts keep their
 rhythm, rescaled to it); else velocities; else the default duration.
 
@@ -61,8 +61,7 @@ from realtime.motion_image import (
 from realtime.reconstruct import DEFAULT_SPLINE, SPLINE_KINDS, reconstruct
 from realtime.timing import durations_from_velocities, keyframe_velocities, times_from_durations
 
-LAYOUTS = ("angles", "angles+velocity", "positions", "positions+velocity")
-HAND_LAYOUTS = ("angles", "angles+velocity")
+LAYOUTS = ("angles", "angles+velocity")
 DEFAULT_HAND_SPEED_DEG_S = 720.0
 DEFAULT_DURATION_S = 1.5
 CODEC_FORMAT = "emoglove-gesture-codec"
@@ -89,7 +88,7 @@ class GestureCodec:
         self,
         n_joints: int,
         k: int = 9,
-        layout: str = "positions+velocity",
+        layout: str = "angles+velocity",
         normalization: Normalization | None = None,
         norm_mode: str = "group",
         keyframe_method: str = "optimal",
@@ -128,11 +127,6 @@ class GestureCodec:
         return self.layout.endswith("+velocity")
 
     @property
-    def angular(self) -> bool:
-        """Values are angles in degrees (unwrapped before keyframing and interpolation)."""
-        return self.layout.startswith("angles")
-
-    @property
     def width(self) -> int:
         """Image columns W: J, or 2J with velocity columns."""
         return self.n_joints * (2 if self.has_velocity else 1)
@@ -154,9 +148,7 @@ class GestureCodec:
     def keyframes_of(self, times: np.ndarray, values: np.ndarray) -> Keyframes:
         """Keyframes of a motion given as times (N,) and values (N, J, 3)."""
         t, v = self._check_motion(times, values)
-        flat = v.reshape(len(v), -1)
-        if self.angular:
-            flat = unwrap_degrees(flat, axis=0)
+        flat = unwrap_degrees(v.reshape(len(v), -1), axis=0)  # angles, unwrapped before keyframing
         idx = select_keyframes(flat, self.k, self.keyframe_method, times=t)
         return Keyframes(idx, t[idx], flat[idx].reshape(self.k, self.n_joints, 3))
 
@@ -219,7 +211,7 @@ class GestureCodec:
     def reconstruct(self, keys: Keyframes, rate: float = 120.0) -> tuple[np.ndarray, np.ndarray]:
         """The spline through ``keys`` at ``rate`` Hz: (times (M,), values (M, J, 3))."""
         flat = keys.values.reshape(len(keys.values), -1)
-        times, out = reconstruct(keys.times, flat, rate, self.spline, self.angular)
+        times, out = reconstruct(keys.times, flat, rate, self.spline, angular=True)
         return times, out.reshape(len(times), self.n_joints, 3)
 
     def _key_times(self, feats, values, start_time, key_times, duration) -> np.ndarray:
@@ -340,8 +332,6 @@ class HandGestureCodec(GestureCodec):
         spline: str = DEFAULT_SPLINE,
         default_duration_s: float = DEFAULT_DURATION_S,
     ) -> None:
-        if layout not in HAND_LAYOUTS:
-            raise ValueError(f"hand layout must be one of {HAND_LAYOUTS}, got {layout!r}")
         super().__init__(N_JOINTS, k, layout, normalization, norm_mode, keyframe_method, spline,
                          limits=np.array(JOINT_LIMITS_DEG), default_duration_s=default_duration_s)
 

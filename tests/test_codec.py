@@ -148,28 +148,6 @@ def test_unfitted_generic_codec_refuses_to_encode():
         codec.encode_values(np.arange(20) / 30.0, np.zeros((20, 4, 3)))
 
 
-def test_generic_codec_for_body_positions():
-    """J joints with positions (mm) and velocity columns: the body path's use."""
-    rng = np.random.default_rng(9)
-
-    def clip(seconds, seed):
-        t = np.arange(int(seconds * 30) + 1) / 30.0
-        r = np.random.default_rng(seed)
-        freq, phase = r.uniform(0.2, 1, (5, 3)), r.uniform(0, 6, (5, 3))
-        return t, 300 * np.sin(2 * np.pi * freq * t[:, None, None] + phase)
-
-    codec = GestureCodec(n_joints=5, k=13, layout="positions+velocity", norm_mode="channel")
-    t, pos = clip(3.0, 42)
-    codec.fit_values([clip(rng.uniform(2, 4), s) for s in range(5)] + [(t, pos)])
-    img = codec.encode_values(t, pos)
-    assert img.shape == (3, 13, 10)
-    times, out = codec.decode_values(img, rate=30.0, start_time=1.0)
-    assert times[0] == 1.0 and times[-1] - times[0] == pytest.approx(3.0, rel=0.01)
-    assert out.shape == (len(times), 5, 3)
-    again = GestureCodec.from_dict(json.loads(json.dumps(codec.to_dict())))
-    assert type(again) is GestureCodec and np.array_equal(again.encode_values(t, pos), img)
-
-
 def test_fit_on_the_synthetic_corpus():
     synth = pytest.importorskip("glove_io.synth")
     motions = [synth.generate_gesture(a, e, seed=0) for a in ("gripping", "pointing")

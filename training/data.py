@@ -256,7 +256,7 @@ def phase_aligned_targets(data: MotionDataset) -> np.ndarray:
     flats = []
     for m in data.motions:
         flat = np.asarray(m.angles, np.float64).reshape(len(m), -1)
-        flats.append(unwrap_degrees(flat, axis=0) if codec.angular else flat)
+        flats.append(unwrap_degrees(flat, axis=0))
     for i, m in enumerate(data.motions):
         keys = codec.keyframes(m)
         t0, dur = float(m.times[0]), float(m.times[-1] - m.times[0])
