@@ -42,6 +42,7 @@ import numpy as np
 
 from glove_io.bvh import BvhMotion
 from glove_io.errors import BadInput, BadModel
+from realtime import kselect
 from realtime.keyframes import select_keyframes
 from realtime.motion_image import Normalization, features_to_image, fit_normalization, image_to_features
 from realtime.reconstruct import spline_through
@@ -174,16 +175,15 @@ def reconstruction_error(positions: np.ndarray, frame_time: float, k: int) -> fl
 
 
 def choose_k(windows: list[np.ndarray], frame_time: float, ks: range, tolerance: float) -> tuple[int, dict]:
-    """Smallest k in ``ks`` whose mean reconstruction error over ``windows`` is within ``tolerance``.
-
-    Returns (k, {k: mean error}); the largest k if none is within tolerance.
-    """
+    """The hand's rule (:func:`realtime.kselect.choose_k`: the smallest k within ``tolerance``, else the
+    lowest error) on the mean :func:`reconstruction_error` over ``windows``, measured k by k until one
+    is within tolerance. Returns (k, {k: mean error})."""
     curve = {}
     for k in ks:
         curve[k] = float(np.mean([reconstruction_error(w, frame_time, k) for w in windows]))
         if curve[k] <= tolerance:
-            return k, curve
-    return max(ks), curve
+            break
+    return kselect.choose_k(curve, curve.values(), tolerance), curve
 
 
 # --- the image codec (Eq. 4 / Eq. 5) -------------------------------------------------------------
