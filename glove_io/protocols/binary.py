@@ -30,6 +30,7 @@ import numpy as np
 from glove_io.frame import Frame
 from glove_io.protocols.crc import CRC_INIT
 from glove_io.skeleton import N_CHANNELS, N_JOINTS
+from glove_io.timebase import Unwrapper
 
 SYNC = b"\xa5\x5a"
 PROTOCOL_VERSION = 1
@@ -69,8 +70,7 @@ class BinaryDecoder:
         self._clock = clock
         self._buf = bytearray()
         self._last_seq: int | None = None
-        self._last_time32: int | None = None
-        self._time_wraps = 0
+        self._device_clock = Unwrapper(32)  # the u32 microsecond clock wraps about every 71.6 minutes
         self.frames = 0
         self.crc_errors = 0  # sync word found, full candidate, CRC wrong
         self.bad_version = 0  # CRC right, version we do not speak
@@ -138,21 +138,19 @@ class BinaryDecoder:
         now = self._clock()
         unpack = _HEADER.unpack_from
         buf = self._buf
-        last_seq, last_time32, wraps = self._last_seq, self._last_time32, self._time_wraps
+        last_seq = self._last_seq
+        headers = [unpack(buf, i + 2) for i in starts]
+        device_times = self._device_clock(np.array([h[3] for h in headers], dtype=np.int64)).tolist()
         frames = []
-        for k, i in enumerate(starts):
-            _version, flags, seq, time32 = unpack(buf, i + 2)
+        for k, (_version, flags, seq, _time32) in enumerate(headers):
             if last_seq is not None:  # sequence gaps, mod 65536
                 gap = (seq - last_seq - 1) % _SEQ_MOD
                 if gap >= _SEQ_MOD // 2:  # went backwards: a restarted device or a repeat, not a loss
                     self.seq_resets += 1
                 else:
                     self.dropped += gap
-            if last_time32 is not None and time32 < last_time32 and last_time32 - time32 > _TIME_MOD // 2:
-                wraps += 1  # the u32 microsecond clock wrapped (every ~71.6 min)
-            last_seq, last_time32 = seq, time32
-            device_time = wraps * _TIME_MOD + time32
-            frames.append(Frame(angles[k], seq, device_time, now, bool(flags & FLAG_LEFT_HAND)))
-        self._last_seq, self._last_time32, self._time_wraps = last_seq, last_time32, wraps
+            last_seq = seq
+            frames.append(Frame(angles[k], seq, device_times[k], now, bool(flags & FLAG_LEFT_HAND)))
+        self._last_seq = last_seq
         self.frames += len(frames)
         return frames

@@ -41,7 +41,6 @@ from glove_io.skeleton import N_CHANNELS, N_JOINTS
 from glove_io.timebase import TimeBase
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
-_U32 = 1 << 32
 
 
 class RecordingWriter:
