@@ -16,6 +16,26 @@ from glove_io.skeleton import JOINT_NAMES
 from training.classifiers import resample
 
 CURVE_JOINTS = ("index_proximal", "middle_intermediate", "thumb_proximal", "wrist")
+#: the curve plots are the report's bulk (seven of them): a low resolution keeps the folder small
+CURVES_DPI = 64
+#: plots are stored with this many colours (a palette PNG: a third of the bytes, nothing visible lost)
+PLOT_COLOURS = 64
+
+
+def save_plot(fig, path: Path, dpi: int) -> Path:
+    """``fig`` as a palette PNG of :data:`PLOT_COLOURS` colours at ``path``; closes it."""
+    import io
+
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    buf.seek(0)
+    with Image.open(buf) as image:
+        image.convert("RGB").quantize(PLOT_COLOURS, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
+    return path
 
 
 def write_report(result: dict, directory: str | Path) -> list[Path]:
@@ -49,10 +69,7 @@ def write_report(result: dict, directory: str | Path) -> list[Path]:
         ax.set_xlabel("judged as")
         ax.set_title(f"{title}\naccuracy {100 * result[key]['emotion_accuracy']:.1f} %", fontsize=9)
     axes[0].set_ylabel("target emotion")
-    path = out / f"confusion_{result['setup']}.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    written.append(save_plot(fig, out / f"confusion_{result['setup']}.png", 110))
 
     ratios = {"ground truth": result["ground_truth"]["duration_ratio"],
               "StarGAN": result["transferred"]["duration_ratio"], "PCA": result["pca"]["duration_ratio"]}
@@ -65,10 +82,7 @@ def write_report(result: dict, directory: str | Path) -> list[Path]:
     ax.set_ylabel("duration / neutral input")
     ax.set_title("Does speed transfer? (geometric mean over test gestures)", fontsize=9)
     ax.legend(fontsize=8)
-    path = out / f"duration_ratio_{result['setup']}.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    written.append(save_plot(fig, out / f"duration_ratio_{result['setup']}.png", 110))
 
     for action, per_target in (result.get("_examples") or {}).items():
         fig, axes = plt.subplots(len(CURVE_JOINTS), len(per_target), figsize=(3.0 * len(per_target),
@@ -91,10 +105,7 @@ def write_report(result: dict, directory: str | Path) -> list[Path]:
                 ax.tick_params(labelsize=7)
         axes[0, 0].legend(fontsize=7)
         fig.suptitle(f"{action}: neutral input -> each emotion ({result['setup']})", fontsize=10)
-        path = out / f"curves_{result['setup']}_{action}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        written.append(path)
+        written.append(save_plot(fig, out / f"curves_{result['setup']}_{action}.png", CURVES_DPI))
     return written
 
 
