@@ -396,6 +396,144 @@ def _dist_info() -> tuple[int, int]:
     return 0, 1
 
 
+def _check_training_data(images: np.ndarray, labels: np.ndarray, config: StarGANConfig
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    images = np.asarray(images, dtype=np.float32)
+    labels = np.asarray(labels, dtype=np.int64)
+    if images.ndim != 4 or tuple(images.shape[1:]) != tuple(config.image_shape):
+        raise ValueError(f"images must be (N, {config.image_shape}), got {images.shape}")
+    if len(labels) != len(images) or labels.min() < 0 or labels.max() >= config.n_labels:
+        raise ValueError(f"labels must be {len(images)} integers in [0, {config.n_labels})")
+    return images, labels
+
+
+def _initial_networks(images: np.ndarray, labels: np.ndarray, config: StarGANConfig,
+                      pairs: np.ndarray | None, pair_targets: np.ndarray | None,
+                      timing: ImageTiming | None) -> tuple[Generator, Discriminator]:
+    """Seeded networks, the generator's priors (label shift, timing) fitted to the data."""
+    torch.manual_seed(config.seed)  # same initial weights on every rank
+    np.random.seed(config.seed)
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    gen, disc = Generator(config), Discriminator(config)
+    if config.label_shift:
+        gen.init_shift(images, labels, np.asarray(pairs) if pairs is not None else None,
+                       pair_targets if pairs is not None else None)
+    if config.timing_prior:
+        if timing is None:
+            raise ValueError("timing_prior needs the codec's timing (a layout with velocities)")
+        targets = pair_targets
+        if targets is None and pairs is not None:
+            pairs_arr = np.asarray(pairs)
+            targets = images[np.where(pairs_arr >= 0, pairs_arr, np.arange(len(images))[:, None])]
+        gen.init_timing(timing, images, labels, targets)
+    return gen, disc
+
+
+def _draw_targets(idx: np.ndarray, pairs: np.ndarray | None, n_labels: int,
+                  rng: np.random.Generator) -> np.ndarray:
+    """A target label per sample: with ``pairs``, one whose ground-truth version exists (else any)."""
+    if pairs is None:
+        return rng.integers(0, n_labels, len(idx))
+    y_trg = np.empty(len(idx), dtype=np.int64)
+    for b, i in enumerate(idx):
+        ok = np.flatnonzero(pairs[i] >= 0)
+        y_trg[b] = rng.choice(ok) if len(ok) else rng.integers(0, n_labels)
+    return y_trg
+
+
+def _critic_step(d_model: nn.Module, g_model: nn.Module, d_opt, config: StarGANConfig,
+                 x_real: torch.Tensor, y_org: torch.Tensor, c_trg: torch.Tensor) -> dict[str, float]:
+    out_src, out_cls = d_model(x_real)
+    d_real = -out_src.mean()
+    d_cls = F.cross_entropy(out_cls, y_org)
+    with torch.no_grad():
+        x_fake = g_model(x_real, c_trg)
+    out_src_f, _ = d_model(x_fake)
+    d_fake = out_src_f.mean()
+    d_gp = _gradient_penalty(d_model, x_real, x_fake)
+    d_loss = d_real + d_fake + config.lambda_cls * d_cls + config.lambda_gp * d_gp
+    d_opt.zero_grad(set_to_none=True)
+    d_loss.backward()
+    d_opt.step()
+    return {"d_real": d_real.item(), "d_fake": d_fake.item(), "d_cls": d_cls.item(), "d_gp": d_gp.item()}
+
+
+def _generator_step(d_model: nn.Module, g_model: nn.Module, g_opt, config: StarGANConfig,
+                    x_real: torch.Tensor, c_org: torch.Tensor, c_trg: torch.Tensor, y_trg: torch.Tensor,
+                    pair_target: tuple[torch.Tensor, torch.Tensor] | None) -> dict[str, float]:
+    """Adversarial, classification and reconstruction losses, plus (``pair_target``: the ground-truth
+    images and their mask) the pair loss."""
+    losses = {}
+    x_fake = g_model(x_real, c_trg)
+    out_src, out_cls = d_model(x_fake)
+    g_fake = -out_src.mean()
+    g_cls = F.cross_entropy(out_cls, y_trg)
+    x_rec = g_model(x_fake, c_org)
+    g_rec = (x_real - x_rec).abs().mean()
+    g_loss = g_fake + config.lambda_rec * g_rec + config.lambda_cls * g_cls
+    if pair_target is not None:
+        x_tgt, mask = pair_target
+        g_pair = ((x_fake - x_tgt).abs() * mask).mean()
+        g_loss = g_loss + config.lambda_pair * g_pair
+        losses["g_pair"] = g_pair.item()
+    g_opt.zero_grad(set_to_none=True)
+    # the critic's gradients from this step are discarded by its zero_grad next step
+    g_loss.backward()
+    g_opt.step()
+    losses.update(g_fake=g_fake.item(), g_cls=g_cls.item(), g_rec=g_rec.item())
+    return losses
+
+
+def _pair_target(x_all: torch.Tensor, targets_all: torch.Tensor | None, pairs: np.ndarray, idx: np.ndarray,
+                 y_trg: np.ndarray, quantize: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """The pair loss's target images for a batch, and the mask of samples that have one."""
+    tgt = np.array([pairs[i, t] if pairs[i, t] >= 0 else i for i, t in zip(idx, y_trg, strict=True)])
+    mask = torch.from_numpy((pairs[idx, y_trg] >= 0).astype(np.float32))[:, None, None, None]
+    x_tgt = x_all[tgt] if targets_all is None else targets_all[idx, y_trg]
+    if quantize and targets_all is not None:
+        x_tgt = torch.round(x_tgt * 255.0) / 255.0
+    return x_tgt, mask
+
+
+class _LossLog:
+    """Running means of the losses, one row every ``log_every`` iterations, and the progress bar."""
+
+    def __init__(self, config: StarGANConfig, show: bool) -> None:
+        self.config = config
+        self.rows: list[dict] = []
+        self._running: dict[str, list[float]] = {}
+        self._t0 = time.perf_counter()
+        self.bar = None
+        if show:
+            from glove_io.progress import progress_bar
+
+            self.bar = progress_bar(total=config.iterations, desc="train stargan", unit="it", leave=False)
+
+    @property
+    def seconds(self) -> float:
+        return time.perf_counter() - self._t0
+
+    def add(self, it: int, losses: dict[str, float]) -> None:
+        for k, v in losses.items():
+            self._running.setdefault(k, []).append(v)
+        if it % self.config.log_every == 0 or it == self.config.iterations:
+            row = {"iteration": it, "seconds": round(self.seconds, 2)}
+            row.update({k: float(np.mean(v)) for k, v in self._running.items()})
+            self._running.clear()
+            self.rows.append(row)
+            if self.bar is not None:
+                self.bar.set_postfix(d=f"{row['d_real'] + row['d_fake']:.2f}",
+                                     rec=f"{row.get('g_rec', 0):.3f}")
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def train_stargan(
     images: np.ndarray,
     labels: np.ndarray,
@@ -418,32 +556,10 @@ def train_stargan(
     the networks are wrapped in DistributedDataParallel and each rank draws its own batches; rank 0 keeps
     the log. Returns the trained networks (eval mode) and the loss log (one dict per ``log_every``).
     """
-    images = np.asarray(images, dtype=np.float32)
-    labels = np.asarray(labels, dtype=np.int64)
-    if images.ndim != 4 or tuple(images.shape[1:]) != tuple(config.image_shape):
-        raise ValueError(f"images must be (N, {config.image_shape}), got {images.shape}")
-    if len(labels) != len(images) or labels.min() < 0 or labels.max() >= config.n_labels:
-        raise ValueError(f"labels must be {len(images)} integers in [0, {config.n_labels})")
+    images, labels = _check_training_data(images, labels, config)
     rank, world = _dist_info()
-    torch.manual_seed(config.seed)  # same initial weights on every rank
-    np.random.seed(config.seed)
-    if config.threads:
-        torch.set_num_threads(config.threads)
-    torch.use_deterministic_algorithms(True, warn_only=True)
+    gen, disc = _initial_networks(images, labels, config, pairs, pair_targets, timing)
     rng = np.random.default_rng(config.seed + 1000 * rank)
-
-    gen, disc = Generator(config), Discriminator(config)
-    if config.label_shift:
-        gen.init_shift(images, labels, np.asarray(pairs) if pairs is not None else None,
-                       pair_targets if pairs is not None else None)
-    if config.timing_prior:
-        if timing is None:
-            raise ValueError("timing_prior needs the codec's timing (a layout with velocities)")
-        targets = pair_targets
-        if targets is None and pairs is not None:
-            pairs_arr = np.asarray(pairs)
-            targets = images[np.where(pairs_arr >= 0, pairs_arr, np.arange(len(images))[:, None])]
-        gen.init_timing(timing, images, labels, targets)
     if world > 1:  # each rank its own gradient-penalty draws; weights stay rank 0's (DDP broadcasts)
         torch.manual_seed(config.seed + 1000 * rank + 1)
     g_model: nn.Module = gen
@@ -460,91 +576,29 @@ def train_stargan(
         x_all = torch.round(x_all * 255.0) / 255.0
     y_all = torch.from_numpy(labels)
     use_pairs = pairs is not None and config.lambda_pair > 0
-    if use_pairs:
-        pairs = np.asarray(pairs, dtype=np.int64)
+    pairs = np.asarray(pairs, dtype=np.int64) if use_pairs else None
     targets_all = None if pair_targets is None else torch.from_numpy(np.asarray(pair_targets, np.float32))
-    n_labels = config.n_labels
-    eye = torch.eye(n_labels)
-    log: list[dict] = []
-    running: dict[str, list[float]] = {}
-    bar = None
-    if progress and rank == 0:
-        from glove_io.progress import progress_bar
-
-        bar = progress_bar(total=config.iterations, desc="train stargan", unit="it", leave=False)
-    t0 = time.perf_counter()
+    eye = torch.eye(config.n_labels)
+    log = _LossLog(config, progress and rank == 0)
     gen.train()
     disc.train()
     for it in range(1, config.iterations + 1):
         idx = rng.integers(0, len(x_all), config.batch_size)
         x_real, y_org = x_all[idx], y_all[idx]
-        if use_pairs:
-            # target: a label whose ground-truth version exists (falls back to any label)
-            y_trg_np = np.empty(len(idx), dtype=np.int64)
-            for b, i in enumerate(idx):
-                ok = np.flatnonzero(pairs[i] >= 0)
-                y_trg_np[b] = rng.choice(ok) if len(ok) else rng.integers(0, n_labels)
-            y_trg = torch.from_numpy(y_trg_np)
-        else:
-            y_trg = torch.from_numpy(rng.integers(0, n_labels, len(idx)))
+        y_trg_np = _draw_targets(idx, pairs, config.n_labels, rng)
+        y_trg = torch.from_numpy(y_trg_np)
         c_org, c_trg = eye[y_org], eye[y_trg]
-
-        # Discriminator (critic) step.
-        out_src, out_cls = d_model(x_real)
-        d_real = -out_src.mean()
-        d_cls = F.cross_entropy(out_cls, y_org)
-        with torch.no_grad():
-            x_fake = g_model(x_real, c_trg)
-        out_src_f, _ = d_model(x_fake)
-        d_fake = out_src_f.mean()
-        d_gp = _gradient_penalty(d_model, x_real, x_fake)
-        d_loss = d_real + d_fake + config.lambda_cls * d_cls + config.lambda_gp * d_gp
-        d_opt.zero_grad(set_to_none=True)
-        d_loss.backward()
-        d_opt.step()
-        losses = {"d_real": d_real.item(), "d_fake": d_fake.item(), "d_cls": d_cls.item(),
-                  "d_gp": d_gp.item()}
-
-        # Generator step every n_critic critic steps.
-        if it % config.n_critic == 0:
-            x_fake = g_model(x_real, c_trg)
-            out_src, out_cls = d_model(x_fake)
-            g_fake = -out_src.mean()
-            g_cls = F.cross_entropy(out_cls, y_trg)
-            x_rec = g_model(x_fake, c_org)
-            g_rec = (x_real - x_rec).abs().mean()
-            g_loss = g_fake + config.lambda_rec * g_rec + config.lambda_cls * g_cls
-            if use_pairs:
-                tgt = np.array([pairs[i, t] if pairs[i, t] >= 0 else i
-                                for i, t in zip(idx, y_trg_np, strict=True)])
-                mask = torch.from_numpy((pairs[idx, y_trg_np] >= 0).astype(np.float32))[:, None, None, None]
-                x_tgt = x_all[tgt] if targets_all is None else targets_all[idx, y_trg_np]
-                if config.quantize_input and targets_all is not None:
-                    x_tgt = torch.round(x_tgt * 255.0) / 255.0
-                g_pair = ((x_fake - x_tgt).abs() * mask).mean()
-                g_loss = g_loss + config.lambda_pair * g_pair
-                losses["g_pair"] = g_pair.item()
-            g_opt.zero_grad(set_to_none=True)
-            # the critic's gradients from this step are discarded by its zero_grad next step
-            g_loss.backward()
-            g_opt.step()
-            losses.update(g_fake=g_fake.item(), g_cls=g_cls.item(), g_rec=g_rec.item())
-        for k, v in losses.items():
-            running.setdefault(k, []).append(v)
-        if it % config.log_every == 0 or it == config.iterations:
-            row = {"iteration": it, "seconds": round(time.perf_counter() - t0, 2)}
-            row.update({k: float(np.mean(v)) for k, v in running.items()})
-            running.clear()
-            log.append(row)
-            if bar is not None:
-                bar.set_postfix(d=f"{row['d_real'] + row['d_fake']:.2f}", rec=f"{row.get('g_rec', 0):.3f}")
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
+        losses = _critic_step(d_model, g_model, d_opt, config, x_real, y_org, c_trg)
+        if it % config.n_critic == 0:  # a generator step every n_critic critic steps
+            pair_target = (None if pairs is None else
+                           _pair_target(x_all, targets_all, pairs, idx, y_trg_np, config.quantize_input))
+            losses.update(_generator_step(d_model, g_model, g_opt, config, x_real, c_org, c_trg, y_trg,
+                                          pair_target))
+        log.add(it, losses)
+    log.close()
     gen.eval()
     disc.eval()
-    return TrainResult(gen, disc, log, time.perf_counter() - t0)
+    return TrainResult(gen, disc, log.rows, log.seconds)
 
 
 def translate(generator: Generator, images: np.ndarray, conditions: np.ndarray) -> np.ndarray:
