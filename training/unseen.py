@@ -142,8 +142,8 @@ def _rates(rows: Sequence[dict], key: str) -> dict[str, float]:
 
 def judge_model(transfer, gestures: Sequence[HandMotion] | None = None, keep_outputs: bool = False,
                 progress: bool = False) -> dict:
-    """Transfer every unseen gesture to every target (and to neutral) with ``transfer`` (an object with
-    ``transfer_gesture(motion, emotion)``) and judge the results. JSON-ready, plus ``_outputs`` when
+    """Transfer every unseen gesture to every target (and to neutral) with ``transfer`` (a
+    :class:`realtime.transfer.GestureModel`) and judge the results. JSON-ready, plus ``_outputs`` when
     ``keep_outputs`` ({(kind, performer): {emotion: HandMotion}})."""
     gestures = unseen_benchmark() if gestures is None else list(gestures)
     rows: list[dict] = []
@@ -158,8 +158,7 @@ def judge_model(transfer, gestures: Sequence[HandMotion] | None = None, keep_out
         kind = g.meta["kind"]
         neutral = transfer.transfer_gesture(g, "neutral")
         # the representation's own round trip: the model run on the neutral condition, no pass-through
-        through = (transfer.transfer_gesture(g, "neutral", pass_through=False)
-                   if hasattr(transfer, "prepare") else neutral)
+        through = transfer.transfer_gesture(g, "neutral", pass_through=False)
         rms = round_trip_rms_deg(g, through)
         round_trip[kind] = max(round_trip.get(kind, 0.0), rms)
         kept = {"neutral": neutral}
