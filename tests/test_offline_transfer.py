@@ -53,6 +53,30 @@ def test_rests_pass_through_and_the_time_axis_follows_the_new_durations(session)
             (s["input_end_s"] - s["input_start_s"]) / 0.7, rel=0.02)
 
 
+def test_offline_and_live_transfer_a_gesture_alike_and_differ_only_in_where_it_goes(session, model_file):
+    """The same per-gesture step (real runtime, small model): the gestures the live pipeline plays after
+    themselves are, offline, in their place: same spans in the input, same durations, and between the
+    blends the same angles (the offline clip is the live one resampled at the input's rate)."""
+    from realtime.pipeline import Pipeline
+    from realtime.playback import sample_motion
+    from realtime.transfer import EmotionTransfer
+
+    transfer = EmotionTransfer(model_file)
+    live = Pipeline(transfer, emotion="happy", strength=0.7).run_motion(session)
+    out = transfer_motion(session, "happy", strength=0.7, transfer=transfer, blend_s=0.15)
+    spans = out.meta["segments"]
+    assert len(live) == len(spans) == len(ACTION_SET)
+    for result, span in zip(live, spans, strict=True):
+        clip = result.output
+        assert span["input_start_s"] == pytest.approx(result.segment.start_s, abs=1e-9)
+        assert span["input_end_s"] == pytest.approx(result.segment.end_s, abs=1e-9)
+        assert span["output_end_s"] - span["output_start_s"] == pytest.approx(clip.duration, abs=1e-9)
+        inside = (out.times > span["output_start_s"] + 0.15) & (out.times < span["output_end_s"] - 0.15)
+        assert inside.sum() > 10
+        expected = sample_motion(clip, out.times[inside] - span["output_start_s"])
+        np.testing.assert_allclose(out.angles[inside].reshape(-1, 81), expected, atol=1e-9)
+
+
 def test_boundaries_are_blended_no_jump(session):
     class Shifted(TableOneStandIn):
         """Moves every transferred gesture 20 degrees away: unblended, the hand would jump."""
