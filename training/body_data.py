@@ -134,7 +134,7 @@ def cut_windows(clip: BodyClip, lengths: tuple[int, ...], stride: int) -> list[t
     return out
 
 
-def window_features(positions: np.ndarray, frame_time: float) -> np.ndarray:
+def emotion_cues(positions: np.ndarray, frame_time: float) -> np.ndarray:
     """Classifier features: emotion cues of one window of body-joint positions (L, J, 3), joint 0 the hips.
 
     Per joint: log mean speed (world), log mean speed relative to the hips, log mean acceleration
@@ -157,6 +157,6 @@ def window_features(positions: np.ndarray, frame_time: float) -> np.ndarray:
 
 def clip_features(positions: np.ndarray, frame_time: float, length: int = FEATURE_WINDOW,
                   stride: int = FEATURE_STRIDE) -> np.ndarray:
-    """:func:`window_features` of every window of a clip (n_windows, D)."""
-    return np.stack([window_features(positions[a:b], frame_time)
+    """:func:`emotion_cues` of every window of a clip (n_windows, D): the classifier's features."""
+    return np.stack([emotion_cues(positions[a:b], frame_time)
                      for a, b in window_starts(len(positions), length, stride)])
