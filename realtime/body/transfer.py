@@ -36,8 +36,7 @@ import numpy as np
 
 from glove_io.bvh import BvhMotion, forward_kinematics
 from glove_io.errors import BadInput, BadModel
-from glove_io.labels import check_emotion
-from realtime.body.clips import BODY_EMOTIONS
+from glove_io.labels import BODY_EMOTIONS
 from realtime.body.representation import (
     GROUND_AXES,
     BodyCodec,
@@ -46,6 +45,7 @@ from realtime.body.representation import (
     spline_positions,
 )
 from realtime.body.skeletons import SkeletonMap, map_skeleton
+from realtime.transfer import mix_condition
 
 DEFAULT_BODY_MODEL = Path(__file__).resolve().parent.parent / "models" / "body_stargan.onnx"
 WINDOW_FRAMES = 30
@@ -100,6 +100,9 @@ def split_windows(n_frames: int, window_frames: int = WINDOW_FRAMES) -> list[tup
 class BodyTransfer:
     """The body model: a generator (ONNX by default) and its :class:`BodyCodec`."""
 
+    #: the training data's attribution (the model's ``emoglove.data_attribution``), kept with outputs
+    attribution: str = ""
+
     def __init__(self, codec: BodyCodec, generator: Generator, emotions: tuple[str, ...] = BODY_EMOTIONS,
                  source: str = "neutral", mode: str = "delta") -> None:
         if mode not in OUTPUT_MODES:
@@ -128,17 +131,13 @@ class BodyTransfer:
         if codec.image_shape != runtime.image_shape:
             raise BadModel(f"{path}: codec image {codec.image_shape} is not the model's "
                            f"{runtime.image_shape}")
-        return cls(codec, runtime.transfer_images, runtime.emotions, mode=mode)
+        model = cls(codec, runtime.transfer_images, runtime.emotions, mode=mode)
+        model.attribution = str(runtime.metadata.get("data_attribution", ""))
+        return model
 
     def condition(self, emotion: str, strength: float = 1.0) -> np.ndarray:
-        """(E,) float32: ``(1 - strength) * source + strength * emotion``."""
-        check_emotion(emotion, self.emotions)
-        if not 0.0 <= strength <= 1.0:
-            raise BadInput(f"strength must be in [0, 1], got {strength}")
-        c = np.zeros(len(self.emotions), np.float32)
-        c[self.emotions.index(self.source)] += 1.0 - strength
-        c[self.emotions.index(emotion)] += strength
-        return c
+        """(E,) float32: ``(1 - strength) * source + strength * emotion`` (the hand's mixing)."""
+        return mix_condition(self.emotions, emotion, strength, self.source)
 
     def generate(self, images: np.ndarray, condition: np.ndarray) -> np.ndarray:
         """Generated images for (n, 3, k, 2J) ``images`` under one condition (E,), per :attr:`mode`."""
