@@ -12,7 +12,6 @@ bvhio is the independent reader.
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import bvhio
@@ -25,6 +24,7 @@ from realtime.body.skeletons import REFERENCE, map_skeleton, parse_name, resampl
 from realtime.body.transfer import BodyTransfer
 from tests.body_skeleton_helpers import NAMINGS, synthetic_skeleton
 from tests.bvh_helpers import bvhio_positions
+from tests.cli_helpers import emoglove
 
 WALK = Path(__file__).parent / "fixtures" / "body" / "bandai" / "data" / "dataset-1_walk_normal_001.bvh"
 MODEL = tuple(REFERENCE)
@@ -133,8 +133,7 @@ def test_a_skeleton_that_cannot_be_mapped_is_refused_naming_what_it_needs(captur
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "emoglove", "body", *args], capture_output=True, text=True,
-                          timeout=300)
+    return emoglove("body", *args, timeout=300)
 
 
 def test_cli_transfers_a_folder_of_every_naming_and_bvhio_reads_the_fk(

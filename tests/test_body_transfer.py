@@ -9,7 +9,6 @@ independent BVH reader.
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import bvhio
@@ -23,6 +22,7 @@ from realtime.body.output import write_result
 from realtime.body.representation import BodyCodec, body_joints, keyframe_window
 from realtime.body.transfer import DEFAULT_BODY_MODEL, BodyTransfer, split_windows
 from tests.bvh_helpers import bvhio_positions
+from tests.cli_helpers import emoglove
 from training.body_data import load_dataset
 
 FIXTURES = Path(__file__).parent / "fixtures" / "body"
@@ -143,8 +143,7 @@ def test_bad_inputs(codec: BodyCodec) -> None:
 
 # --- the shipped model and the CLI ------------------------------------------------------------------
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "emoglove", "body", *args], capture_output=True, text=True,
-                          timeout=120)
+    return emoglove("body", *args, timeout=120)
 
 
 def test_shipped_model_is_there_with_its_attribution() -> None:

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import re
 import socket
-import subprocess
-import sys
 import threading
 import time
 
@@ -18,6 +16,7 @@ from pythonosc.osc_bundle import OscBundle
 from glove_io.recording import load_motion, read_recording
 from realtime.playback import blend_weights, sample_motion
 from tests import golden
+from tests.cli_helpers import emoglove
 from tests.pipeline_helpers import small_onnx_model
 
 
@@ -26,9 +25,7 @@ def model_file(tmp_path_factory):
     return small_onnx_model(tmp_path_factory.mktemp("model") / "small.onnx")
 
 
-def _cli(*args, timeout=180):
-    return subprocess.run([sys.executable, "-m", "emoglove", *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout)
+_cli = emoglove
 
 
 @pytest.fixture(scope="module")

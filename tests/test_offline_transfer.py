@@ -5,8 +5,6 @@ Structure tests use the Table-1 stand-in; the file and CLI tests run the real on
 small random model exported in the shipped format; the Table-1 test needs the shipped model.
 """
 
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,6 +14,7 @@ from glove_io.labels import ACTIONS
 from glove_io.recording import load_motion, save_motion
 from glove_io.synth import generate_session
 from realtime.offline import find_gestures, transfer_file, transfer_folder, transfer_motion
+from tests.cli_helpers import emoglove
 from tests.pipeline_helpers import TableOneStandIn, real_transfer, small_onnx_model
 
 ACTION_SET = ["gripping", "patting", "pointing"]
@@ -122,8 +121,7 @@ def test_the_same_recording_transferred_twice_is_byte_identical(tmp_path, sessio
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "emoglove", *map(str, args)], capture_output=True,
-                          text=True, timeout=240)
+    return emoglove(*args, timeout=240)
 
 
 def test_cli_transfer_twice_gives_byte_identical_files(tmp_path, session, model_file):

@@ -13,6 +13,7 @@ import pytest
 from glove_io.recording import read_recording
 from realtime.headless import replay_recording, run_live
 from tests import golden
+from tests.cli_helpers import emoglove
 from tests.pipeline_helpers import TableOneStandIn, small_onnx_model
 
 
@@ -21,9 +22,7 @@ def model_file(tmp_path_factory):
     return small_onnx_model(tmp_path_factory.mktemp("model") / "small.onnx")
 
 
-def _cli(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "emoglove", *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout)
+_cli = emoglove
 
 
 def test_run_prints_stats_and_records_segments_and_transferred_output(tmp_path, model_file):

@@ -23,6 +23,7 @@ import pytest
 
 from glove_io.recording import read_recording, save_motion
 from realtime.transfer import DEFAULT_MODEL
+from tests.cli_helpers import emoglove
 from tests.test_live_session_recording import bumps
 
 BODY_MODEL = DEFAULT_MODEL.parent / "body_stargan.onnx"  # a real ONNX model, but not a hand model
@@ -34,8 +35,7 @@ def _env():
 
 
 def _cli(*args, timeout=180):
-    return subprocess.run([sys.executable, "-m", "emoglove", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, env=_env())
+    return emoglove(*args, timeout=timeout, env=_env())
 
 
 def _popen(*args):

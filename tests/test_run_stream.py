@@ -4,8 +4,6 @@ server and dispatcher on loopback) and to LSL at once; a target that cannot be o
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 import threading
 import uuid
 
@@ -14,6 +12,7 @@ from pythonosc.dispatcher import Dispatcher
 from pythonosc.osc_server import BlockingOSCUDPServer
 
 from realtime.outputs.humanoid import bone_names
+from tests.cli_helpers import emoglove
 from tests.pipeline_helpers import small_onnx_model
 
 
@@ -22,9 +21,7 @@ def model_file(tmp_path_factory):
     return small_onnx_model(tmp_path_factory.mktemp("model") / "small.onnx")
 
 
-def _cli(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "emoglove", *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout)
+_cli = emoglove
 
 
 def test_run_streams_every_frame_to_a_vmc_receiver_and_lsl(model_file):
