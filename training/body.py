@@ -55,7 +55,7 @@ from realtime.body.clips import (
 )
 from realtime.body.metrics import clip_features, mean_joint_speed
 from realtime.body.representation import BodyCodec, body_joints, choose_k, keyframe_window
-from realtime.body.transfer import DEFAULT_BODY_MODEL, OUTPUT_MODES, BodyTransfer
+from realtime.body.transfer import DEFAULT_BODY_MODEL, OUTPUT_MODES, STILL_SPEED, BodyPrior, BodyTransfer
 from training.stargan import StarGANConfig
 
 
@@ -135,12 +135,13 @@ class BodyModel:
     seconds: float = 0.0
     n_samples: int = 0
     labels: tuple[str, ...] = BODY_EMOTIONS
+    prior: BodyPrior | None = None
 
-    def transfer(self, mode: str = "delta") -> BodyTransfer:
+    def transfer(self, mode: str | None = None, prior: BodyPrior | None = None) -> BodyTransfer:
         from training.stargan import translate
 
         return BodyTransfer(self.codec, lambda im, c: translate(self.generator, im, c), self.labels,
-                            mode=mode)
+                            mode=mode, prior=prior or self.prior)
 
 
 def labelled_clips(clips: Sequence[BodyClip], where: str | None = None) -> list[BodyClip]:
@@ -261,7 +262,10 @@ def train_body(clips: Sequence[BodyClip], config: BodyTrainConfig, progress: boo
         log = log + train_speed_stage(generator, data.images, data.labels, data.pairs, data.codec,
                                       BODY_EMOTIONS.index("neutral"), config, progress)
         seconds += time.perf_counter() - t0
-    return BodyModel(generator, data.codec, k_table, log, seconds, len(data.images), config.labels)
+    from training.body_prior import estimate_body_prior
+
+    return BodyModel(generator, data.codec, k_table, log, seconds, len(data.images), config.labels,
+                     estimate_body_prior(train))
 
 
 def generator_from_onnx(path: str | Path, gan: StarGANConfig):
@@ -301,6 +305,8 @@ def export_body_model(model: BodyModel, path: str | Path, config: BodyTrainConfi
                                          "k_per_content": {c: v["k"] for c, v in model.k_table.items()},
                                          "samples": model.n_samples, "seconds": round(model.seconds, 1)},
             "data_attribution": DATASET_ATTRIBUTION}
+    if model.prior is not None:
+        meta["body_prior"] = model.prior.to_dict()
     export_onnx(model.generator, path, meta)
     write_attribution(path.with_name(path.stem + "_ATTRIBUTION.md"), contents, config.labels)
     return path
@@ -355,13 +361,17 @@ def evaluate_body(
     progress: bool = True,
     modes: Sequence[str] = OUTPUT_MODES,
     cache_dir: str | Path | None = None,
+    transfer_options: dict | None = None,
 ) -> dict:
     """Leave-content-out evaluation (module docstring); returns a JSON-ready report.
 
     Every output mode of :class:`BodyTransfer` ("delta", the default, and the paper's "raw") is measured
     with the same trained models; the top-level figures are the first mode's. ``cache_dir`` keeps each
-    fold's model (ONNX) so a re-run measures again without training again.
+    fold's model (ONNX) so a re-run measures again without training again. Each fold's body prior is
+    estimated from its training contents (:mod:`training.body_prior`), as training stores it.
+    ``transfer_options``: :class:`BodyTransfer` attributes to set (``prior_pose``, ``gate_speed``).
     """
+    from training.body_prior import estimate_body_prior
     from training.classifiers import confusion_matrix
 
     default_train = train_fn is None
@@ -378,6 +388,7 @@ def evaluate_body(
         train = [c for c in labelled if c.content != content]
         held = {c.emotion: c for c in labelled if c.content == content and c.emotion in BODY_EMOTIONS}
         model = _cached_fold(train_fn, train, content, cache_dir, config, resume=default_train)
+        prior = estimate_body_prior(train)
         neutral = held["neutral"]
         real_speed = {e: _speed(held[e].positions, joints, ft) for e in BODY_EMOTIONS}
         # Classifier trained on the real takes of the other contents only, on features relative to the
@@ -396,7 +407,9 @@ def evaluate_body(
                        "real_judged": {e: judge(held[e].positions) for e in BODY_EMOTIONS},
                        "identity_judged": judge(neutral.positions)}
         for mode in modes:
-            bt = model.transfer(mode)
+            bt = model.transfer(mode, prior=prior)
+            for name, value in (transfer_options or {}).items():
+                setattr(bt, name, value)
             outputs = {e: bt.transfer(neutral.motion, e) for e in BODY_EMOTIONS}
             tr_speed = {e: _speed(outputs[e].positions, joints, ft) for e in BODY_EMOTIONS}
             directions = {}
@@ -477,10 +490,10 @@ class _OnnxFold:
 
     def __init__(self, path: Path, seconds: float) -> None:
         self.path, self.seconds = path, seconds
-        self.codec = BodyTransfer.from_onnx(path).codec
+        self.codec = BodyTransfer.from_onnx(path, threads=1, mode="delta").codec
 
-    def transfer(self, mode: str = "delta") -> BodyTransfer:
-        return BodyTransfer.from_onnx(self.path, mode=mode)
+    def transfer(self, mode: str | None = None, prior: BodyPrior | None = None) -> BodyTransfer:
+        return BodyTransfer.from_onnx(self.path, threads=1, mode=mode, prior=prior)
 
 
 def _config_tag(d: dict) -> str:
@@ -507,10 +520,6 @@ def _cached_fold(train_fn, train, content: str, cache_dir, config: BodyTrainConf
         path.with_suffix(".seconds").write_text(str(model.seconds))
     return _OnnxFold(path, float(path.with_suffix(".seconds").read_text()))
 
-
-#: A take whose mean joint speed is under this (cm/s) is nearly still (bow and bye, 4-8 cm/s, against
-#: 60-450 for the walks and runs); its transferred versions should stay under it too.
-STILL_SPEED = 20.0
 
 
 def _order(speeds: dict[str, float]) -> list[str]:

@@ -29,15 +29,17 @@ Steps (:meth:`BodyTransfer.transfer`):
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 
 from glove_io.bvh import BvhMotion, forward_kinematics
 from glove_io.errors import BadInput, BadModel
 from glove_io.labels import check_emotion
 from realtime.body.clips import BODY_EMOTIONS
+from realtime.body.metrics import mean_joint_speed
 from realtime.body.representation import (
     GROUND_AXES,
     BodyCodec,
@@ -49,7 +51,18 @@ from realtime.body.skeletons import SkeletonMap, map_skeleton
 
 DEFAULT_BODY_MODEL = Path(__file__).resolve().parent.parent / "models" / "body_stargan.onnx"
 WINDOW_FRAMES = 30
-OUTPUT_MODES = ("delta", "relative", "posture", "raw")
+OUTPUT_MODES = ("prior", "delta", "relative", "posture", "raw")
+#: A take whose mean joint speed is under this (cm/s) is nearly still (bow and bye, 4-8 cm/s, against
+#: 60-450 for the walks and runs).
+STILL_SPEED = 20.0
+#: The range prior's per-joint gains, and the speed prior's ratios, are kept within these.
+GAIN_RANGE = (0.5, 2.0)
+SPEED_RATIO_RANGE = (0.3, 3.0)
+#: The range prior scales each joint's motion about its own moving mean over this many seconds.
+MOTION_MEAN_S = 1.0
+
+#: The network's part of the "prior" output: its pose change per key, averaged per window, or none.
+PRIOR_POSE = ("keys", "posture", "none")
 
 GENERATOR_BATCH = 64  # windows per generator call (progress on long takes, bounded memory)
 
@@ -86,6 +99,85 @@ class BodyTransferResult:
         return float(np.linalg.norm(self.fitted_model_positions - self.model_positions, axis=-1).mean())
 
 
+def _moving_mean(x: np.ndarray, frames: int) -> np.ndarray:
+    return uniform_filter1d(x, size=max(1, min(frames, len(x))), axis=0, mode="nearest")
+
+
+def joint_motion_rms(positions: np.ndarray, frame_time: float = 1 / 30) -> np.ndarray:
+    """(J-1,) RMS distance of each joint (relative to the hips) from its own moving mean (1 s)."""
+    rel = positions[:, 1:] - positions[:, :1]
+    dev = rel - _moving_mean(rel, int(round(MOTION_MEAN_S / frame_time)) | 1)
+    return np.sqrt((dev ** 2).sum(axis=-1).mean(axis=0))
+
+
+def relative_heights(positions: np.ndarray) -> np.ndarray:
+    """(J-1,) each joint's mean height above the hips."""
+    return (positions[:, 1:, 1] - positions[:, :1, 1]).mean(axis=0)
+
+
+@dataclass
+class BodyPrior:
+    """Per-emotion speed, posture and range priors (estimated by ``training.body_prior``).
+
+    ``emotions[e]``: ``speed`` (``{"form": "constant", "log_ratio"}`` or ``{"form": "by_speed",
+    "slope", "intercept", "still_log_ratio"}``: the log ratio of the emotion's mean joint speed to the
+    neutral one, given the input's), ``height`` (J-1 cm, the change of each joint's height above the
+    hips) and ``gain`` (J-1, the change of each joint's motion about its moving mean).
+    """
+
+    emotions: dict[str, dict]
+    source: str = "neutral"
+    contents: list[str] = field(default_factory=list)
+
+    @staticmethod
+    def log_ratio(speed_model: dict, speed: float) -> float:
+        """The speed model's log ratio for an input of mean joint speed ``speed`` (cm/s)."""
+        if speed_model["form"] == "constant":
+            return float(speed_model["log_ratio"])
+        if speed < STILL_SPEED:
+            return float(speed_model["still_log_ratio"])
+        return float(speed_model["intercept"] + speed_model["slope"] * np.log(max(speed, 1e-6)))
+
+    def speed_ratio(self, emotion: str, speed: float, strength: float = 1.0) -> float:
+        """How much faster ``emotion`` plays an input of mean joint speed ``speed``."""
+        if emotion == self.source or emotion not in self.emotions:
+            return 1.0
+        r = np.exp(strength * self.log_ratio(self.emotions[emotion]["speed"], speed))
+        return float(np.clip(r, *SPEED_RATIO_RANGE))
+
+    def apply_pose(self, positions: np.ndarray, emotion: str, strength: float, frame_time: float,
+                   gate: float = 1.0) -> np.ndarray:
+        """Model-joint positions (F, J, 3) with the emotion's height shifts and range gains.
+
+        ``gate`` (0..1) scales the log gains: the input's own motion energy, so a nearly still input
+        does not gain motion it does not have.
+        """
+        if emotion == self.source or emotion not in self.emotions or strength == 0:
+            return positions
+        e = self.emotions[emotion]
+        hips = positions[:, :1]
+        rel = positions[:, 1:] - hips
+        mean = _moving_mean(rel, int(round(MOTION_MEAN_S / frame_time)) | 1)
+        gain = np.exp(strength * gate * np.log(np.clip(np.asarray(e["gain"], float), *GAIN_RANGE)))
+        out = mean + (rel - mean) * gain[None, :, None]
+        out[:, :, 1] += strength * np.asarray(e["height"], float)[None]
+        return np.concatenate([hips, out + hips], axis=1)
+
+    def to_dict(self) -> dict:
+        return {"source": self.source, "contents": list(self.contents), "emotions": self.emotions}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> BodyPrior:
+        try:
+            emotions = {str(k): {"speed": dict(v["speed"]), "height": list(v["height"]),
+                                 "gain": list(v["gain"]), **{x: y for x, y in v.items()
+                                                             if x not in ("speed", "height", "gain")}}
+                        for k, v in d["emotions"].items()}
+            return cls(emotions, str(d.get("source", "neutral")), list(d.get("contents", [])))
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise BadModel(f"bad body prior ({exc})") from None
+
+
 def split_windows(n_frames: int, window_frames: int = WINDOW_FRAMES) -> list[tuple[int, int]]:
     """Consecutive (start, stop) windows sharing boundary frames; the last absorbs a short remainder."""
     if n_frames <= int(1.5 * window_frames):
@@ -101,19 +193,33 @@ class BodyTransfer:
     """The body model: a generator (ONNX by default) and its :class:`BodyCodec`."""
 
     def __init__(self, codec: BodyCodec, generator: Generator, emotions: tuple[str, ...] = BODY_EMOTIONS,
-                 source: str = "neutral", mode: str = "delta") -> None:
+                 source: str = "neutral", mode: str | None = None, prior: BodyPrior | None = None,
+                 prior_pose: str = "posture", gate_speed: float | None = None) -> None:
+        if mode is None:  # the default: the prior output where the model has a prior
+            mode = "prior" if prior is not None else "delta"
         if mode not in OUTPUT_MODES:
             raise ValueError(f"mode must be one of {OUTPUT_MODES}, got {mode!r}")
+        if mode == "prior" and prior is None:
+            raise BadModel("the \"prior\" output needs the model's body prior (metadata "
+                           "emoglove.body_prior); this model has none: use another --mode")
+        if prior_pose not in PRIOR_POSE:
+            raise ValueError(f"prior_pose must be one of {PRIOR_POSE}, got {prior_pose!r}")
         self.codec = codec
         self.generator = generator
         self.emotions = tuple(emotions)
         self.source = source
         self.mode = mode
+        self.prior = prior
+        self.prior_pose = prior_pose
+        self.gate_speed = gate_speed
 
     @classmethod
     def from_onnx(cls, model_path: str | Path | None = None, threads: int = 2,
-                  mode: str = "delta") -> BodyTransfer:
-        """Load a body model (default: the shipped ``realtime/models/body_stargan.onnx``)."""
+                  mode: str | None = None, prior: BodyPrior | None = None) -> BodyTransfer:
+        """Load a body model (default: the shipped ``realtime/models/body_stargan.onnx``).
+
+        ``mode`` None: "prior" if the model carries a body prior (or one is given), else "delta".
+        """
         from realtime.transfer import EmotionTransfer
 
         path = Path(model_path) if model_path is not None else DEFAULT_BODY_MODEL
@@ -128,7 +234,15 @@ class BodyTransfer:
         if codec.image_shape != runtime.image_shape:
             raise BadModel(f"{path}: codec image {codec.image_shape} is not the model's "
                            f"{runtime.image_shape}")
-        return cls(codec, runtime.transfer_images, runtime.emotions, mode=mode)
+        if prior is None and runtime.metadata.get("body_prior") is not None:
+            try:
+                prior = BodyPrior.from_dict(runtime.metadata["body_prior"])
+            except BadModel as exc:
+                raise BadModel(f"{path}: {exc}") from None
+        if mode == "prior" and prior is None:
+            raise BadModel(f"{path}: no body prior in the metadata (emoglove.body_prior), which the "
+                           "\"prior\" output needs: use --mode delta, or a model trained by this version")
+        return cls(codec, runtime.transfer_images, runtime.emotions, mode=mode, prior=prior)
 
     def condition(self, emotion: str, strength: float = 1.0) -> np.ndarray:
         """(E,) float32: ``(1 - strength) * source + strength * emotion``."""
@@ -150,7 +264,10 @@ class BodyTransfer:
                                          np.concatenate([np.repeat(condition[None], n, 0),
                                                          np.repeat(src[None], n, 0)])))
         delta = both[:n] - both[n:]
-        if self.mode == "posture":  # one pose shift per window and joint: no key-to-key jitter
+        if self.mode == "prior" and self.prior_pose == "none":
+            delta[:] = 0.0
+        # one pose shift per window and joint: no key-to-key jitter
+        if self.mode == "posture" or (self.mode == "prior" and self.prior_pose == "posture"):
             j = self.codec.n_joints
             delta[:, :, :, :j] = delta[:, :, :, :j].mean(axis=2, keepdims=True)
         return images + delta
@@ -216,6 +333,9 @@ class BodyTransfer:
         for img, w in zip(outputs, inputs, strict=True):
             if self.mode == "relative":
                 windows.append(self.codec.decode_relative(img, w))
+            elif self.mode == "prior":  # the network's pose change on the input's own timing
+                pos, _ = self.codec.decode_keys(img)
+                windows.append(KeyedWindow(pos, w.velocities, w.times, w.origin))
             else:
                 windows.append(self.codec.decode(img, w.origin, w.duration / (self.codec.k - 1)))
             tick()
@@ -225,12 +345,28 @@ class BodyTransfer:
         t_out = np.minimum(t_out, key_t[-1])
         raw = spline_positions(key_pos, key_t, t_out)
         src = np.interp(t_out, key_t, key_src)
+        if self.mode == "prior":
+            raw, src = self._apply_prior(raw, src, t_out, mean_joint_speed(model_in, ft), emotion,
+                                         strength, ft)
         # The reference: the same pipeline through the input's own keys, at the matching input time.
         ref_pos, _, ref_src = _chain(inputs, key_frames)
         reference = spline_positions(ref_pos, ref_src * ft, src * ft)
         out, fitted = skeleton.write_back(reference, raw, src, ft)
         return BodyTransferResult(out, fitted, raw, src, emotion, skeleton.mapped_joints, skeleton,
                                   skeleton.to_model(*forward_kinematics(out)))
+
+
+    def _apply_prior(self, raw: np.ndarray, src: np.ndarray, t_out: np.ndarray, speed: float, emotion: str,
+                     strength: float, ft: float) -> tuple[np.ndarray, np.ndarray]:
+        """The prior's time warp (the whole clip plays ``r`` times faster) and its pose change."""
+        r = self.prior.speed_ratio(emotion, speed, strength)
+        if r != 1.0 and t_out[-1] > 0:
+            n = max(2, int(np.floor(t_out[-1] / (r * ft) + 1e-3)) + 1)
+            at = np.minimum(np.arange(n) * ft * r, t_out[-1])
+            raw = spline_positions(raw, t_out, at)
+            src = np.interp(at, t_out, src)
+        gate = 1.0 if self.gate_speed is None else speed / (speed + self.gate_speed)
+        return self.prior.apply_pose(raw, emotion, strength, ft, gate), src
 
 
 def _chain(windows: list[KeyedWindow], key_frames: list[np.ndarray]) -> tuple[np.ndarray, ...]:
