@@ -122,8 +122,8 @@ class _IdentityModel:
         self.codec = build_samples(clips, 8, config).codec
         self.seconds = 0.0
 
-    def transfer(self, mode: str = "delta") -> BodyTransfer:
-        return BodyTransfer(self.codec, lambda im, c: im, mode=mode)
+    def transfer(self, mode: str = "delta", prior=None) -> BodyTransfer:
+        return BodyTransfer(self.codec, lambda im, c: im, mode=mode, prior=prior)
 
 
 @pytest.mark.skipif(not SHARED.is_dir(), reason="shared Bandai clips not present")
@@ -143,7 +143,14 @@ def test_evaluation_report_on_the_shared_clips() -> None:
     assert max(speeds) - min(speeds) < 0.05 * walk["real_speed"]["neutral"]
     assert walk["real_order"] == ["angry", "happy", "neutral", "sad"]  # the paper's ordering, on real walks
     assert report["direction_agreement"]["of"] == 6
-    assert set(report["modes"]) == {"delta", "relative", "posture", "raw"}
+    assert set(report["modes"]) == {"prior", "delta", "relative", "posture", "raw"}
+    # Each fold's prior comes from its training contents only.
+    assert all(c not in v["body_prior"]["contents"] and len(v["body_prior"]["contents"]) == 6
+               for c, v in report["per_content"].items())
+    # The prior output changes speed the way the other contents' real takes do: sad slower, still bow still.
+    prior = report["modes"]["prior"]
+    assert walk["prior"]["transferred_speed"]["sad"] < 0.8 * walk["real_speed"]["neutral"]
+    assert prior["nearly_still"]["bow"]["stays_still"]
     delta = report["modes"]["delta"]
     assert set(delta["direction_agreement"]["by_emotion"]) == {"angry", "happy", "sad"}
     assert list(delta["nearly_still"]) == ["bow"] and delta["nearly_still"]["bow"]["stays_still"]  # identity

@@ -312,6 +312,32 @@ def export_body_model(model: BodyModel, path: str | Path, config: BodyTrainConfi
     return path
 
 
+def add_body_prior(path: str | Path = DEFAULT_BODY_MODEL, dataset: str | Path = DEFAULT_DATASET) -> BodyPrior:
+    """Store the body prior of an exported model's own training contents in it; weights unchanged.
+
+    For a model exported before the prior existed (``train_body`` estimates it for new ones): the
+    contents named in its ``training`` metadata, read from ``dataset``.
+    """
+    import onnx
+
+    from training.body_prior import estimate_body_prior
+    from training.export import read_metadata
+
+    contents = read_metadata(path).get("training", {}).get("contents")
+    if not contents:
+        raise BadInput(f"{path}: no training contents in the metadata")
+    clips = [c for c in labelled_clips(load_dataset(dataset), where=str(dataset)) if c.content in contents]
+    prior = estimate_body_prior(clips)
+    model = onnx.load(str(path))
+    for i in reversed(range(len(model.metadata_props))):
+        if model.metadata_props[i].key == "emoglove.body_prior":
+            del model.metadata_props[i]
+    entry = model.metadata_props.add()
+    entry.key, entry.value = "emoglove.body_prior", json.dumps(prior.to_dict())
+    onnx.save(model, str(path))
+    return prior
+
+
 def write_attribution(path: Path, contents: Sequence[str], labels: Sequence[str] = BODY_EMOTIONS) -> Path:
     styles = ["normal" if s == "neutral" else s for s in labels]
     path.write_text(
@@ -405,7 +431,9 @@ def evaluate_body(
                        "real_speed": {e: round(v, 2) for e, v in real_speed.items()},
                        "real_order": _order(real_speed),
                        "real_judged": {e: judge(held[e].positions) for e in BODY_EMOTIONS},
-                       "identity_judged": judge(neutral.positions)}
+                       "identity_judged": judge(neutral.positions),
+                       "body_prior": {"contents": prior.contents, "speed_form": {
+                           e: v["speed"]["form"] for e, v in prior.emotions.items()}}}
         for mode in modes:
             bt = model.transfer(mode, prior=prior)
             for name, value in (transfer_options or {}).items():

@@ -8,7 +8,8 @@ stored in the model's metadata (:class:`realtime.body.transfer.BodyPrior` applie
 - **speed**: the ratio of the emotional take's mean joint speed to the same content's neutral take's,
   per emotion, in one of two forms: ``constant`` (the median log ratio over the training contents) or
   ``by_speed`` (for moving contents, the log ratio linear in the log neutral speed: a sprint has less
-  room to speed up than a walk; a nearly still content takes the median of the nearly still ones). Per
+  room to speed up than a walk; a nearly still content takes the median of the nearly still ones),
+  never beyond the largest change the emotion made to a training content (``bounds``). Per
   emotion the form is chosen by leave-content-out *within* the training contents (the form whose
   held-in predictions have the speed direction right more often; ties by the smaller log error), so a
   held-out content is never used to choose.
@@ -33,11 +34,13 @@ SPEED_FORMS = ("constant", "by_speed")
 
 def _fit_form(form: str, x: np.ndarray, y: np.ndarray) -> dict:
     """One speed model from log neutral speeds ``x`` and log ratios ``y`` of the training contents."""
+    bounds = [float(y.min()), float(y.max())]
     if form == "constant" or len(x) < 2:
-        return {"form": "constant", "log_ratio": float(np.median(y))}
+        return {"form": "constant", "log_ratio": float(np.median(y)), "bounds": bounds}
     still = x < np.log(STILL_SPEED)
     moving = ~still
-    out = {"form": "by_speed", "still_log_ratio": float(np.median(y[still] if still.any() else y))}
+    out = {"form": "by_speed", "still_log_ratio": float(np.median(y[still] if still.any() else y)),
+           "bounds": bounds}
     if moving.sum() >= 3 and np.ptp(x[moving]) > 1e-6:
         slope, icpt = np.polyfit(x[moving], y[moving], 1)
     else:
@@ -47,7 +50,12 @@ def _fit_form(form: str, x: np.ndarray, y: np.ndarray) -> dict:
 
 
 def _choose_form(x: np.ndarray, y: np.ndarray) -> tuple[str, dict]:
-    """The form with the most right speed directions under leave-one-content-out of the training ones."""
+    """The form with the most right speed directions under leave-one-content-out of the training ones.
+
+    Fewer than three contents: the constant form (nothing to hold out against).
+    """
+    if len(x) < 3:
+        return "constant", {}
     scores = {}
     for form in SPEED_FORMS:
         right, err = 0, 0.0

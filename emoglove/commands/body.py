@@ -39,9 +39,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="output .bvh, .npz or .csv (a folder when IN is one)")
     t.add_argument("--strength", type=strength, default=1.0, metavar="F",
                    help="emotion strength 0..1 (default 1)")
-    t.add_argument("--mode", default="delta", choices=("delta", "relative", "posture", "raw"),
-                   help="output: delta (default), relative (a change of each window's own motion: nearly "
-                        "still takes stay still), posture, or raw (the paper's); see docs/body.md")
+    t.add_argument("--mode", default=None, choices=("prior", "delta", "relative", "posture", "raw"),
+                   help="output: prior (default where the model has one: the per-emotion speed, posture "
+                        "and range priors over the network's pose change), delta, relative (a change of "
+                        "each window's own motion), posture, or raw (the paper's); see docs/body.md")
     t.add_argument("--model", default=None, metavar="M.onnx", help="body model (default: the shipped one)")
     add_overwrite_argument(t)
     t.set_defaults(_body=_transfer)

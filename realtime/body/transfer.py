@@ -121,8 +121,8 @@ class BodyPrior:
 
     ``emotions[e]``: ``speed`` (``{"form": "constant", "log_ratio"}`` or ``{"form": "by_speed",
     "slope", "intercept", "still_log_ratio"}``: the log ratio of the emotion's mean joint speed to the
-    neutral one, given the input's), ``height`` (J-1 cm, the change of each joint's height above the
-    hips) and ``gain`` (J-1, the change of each joint's motion about its moving mean).
+    neutral one, given the input's, within ``bounds``), ``height`` (J-1 cm, the change of each joint's
+    height above the hips) and ``gain`` (J-1, the change of each joint's motion about its moving mean).
     """
 
     emotions: dict[str, dict]
@@ -133,10 +133,13 @@ class BodyPrior:
     def log_ratio(speed_model: dict, speed: float) -> float:
         """The speed model's log ratio for an input of mean joint speed ``speed`` (cm/s)."""
         if speed_model["form"] == "constant":
-            return float(speed_model["log_ratio"])
-        if speed < STILL_SPEED:
-            return float(speed_model["still_log_ratio"])
-        return float(speed_model["intercept"] + speed_model["slope"] * np.log(max(speed, 1e-6)))
+            r = float(speed_model["log_ratio"])
+        elif speed < STILL_SPEED:
+            r = float(speed_model["still_log_ratio"])
+        else:
+            r = float(speed_model["intercept"] + speed_model["slope"] * np.log(max(speed, 1e-6)))
+        lo, hi = speed_model.get("bounds", (-np.inf, np.inf))
+        return float(np.clip(r, lo, hi))
 
     def speed_ratio(self, emotion: str, speed: float, strength: float = 1.0) -> float:
         """How much faster ``emotion`` plays an input of mean joint speed ``speed``."""
