@@ -11,10 +11,11 @@ stored in the model's metadata (:class:`realtime.body.transfer.BodyPrior` applie
   room to speed up than a walk; a nearly still content takes the median of the nearly still ones),
   never beyond the largest change the emotion made to a training content (``bounds``). Per
   emotion the form is chosen by leave-content-out *within* the training contents (the form whose
-  held-in predictions have the speed direction right more often; ties by the smaller log error), so a
+  held-in predictions have the speed direction right more often; ties by the smaller log error, to
+  0.01, then the constant form), so a
   held-out content is never used to choose.
 - **posture**: per joint, the mean change of its height above the hips (cm).
-- **range**: per joint, the geometric mean ratio of its motion about its own 1 s moving mean (RMS,
+- **range**: per joint, the geometric mean ratio of its motion about its own 3 s moving mean (RMS,
   relative to the hips), within :data:`GAIN_RANGE`.
 """
 
@@ -64,8 +65,8 @@ def _choose_form(x: np.ndarray, y: np.ndarray) -> tuple[str, dict]:
             p = BodyPrior.log_ratio(_fit_form(form, x[keep], y[keep]), float(np.exp(x[i])))
             right += int(np.sign(p) == np.sign(y[i]))
             err += abs(p - y[i])
-        scores[form] = (right, -err)
-    best = max(SPEED_FORMS, key=lambda f: scores[f])
+        scores[form] = (right, -round(err, 2))
+    best = max(SPEED_FORMS, key=lambda f: scores[f])  # an exact tie: the constant form
     return best, {f: {"right": s[0], "of": len(x), "log_error": round(-s[1], 3)} for f, s in scores.items()}
 
 

@@ -58,8 +58,9 @@ STILL_SPEED = 20.0
 #: The range prior's per-joint gains, and the speed prior's ratios, are kept within these.
 GAIN_RANGE = (0.5, 2.0)
 SPEED_RATIO_RANGE = (0.3, 3.0)
-#: The range prior scales each joint's motion about its own moving mean over this many seconds.
-MOTION_MEAN_S = 1.0
+#: The range prior scales each joint's motion about its own moving mean over this many seconds: several
+#: gait cycles, so a take replayed faster keeps its range (a 1 s mean would follow a slow gait).
+MOTION_MEAN_S = 3.0
 
 #: The network's part of the "prior" output: its pose change per key, averaged per window, or none.
 PRIOR_POSE = ("keys", "posture", "none")
@@ -104,7 +105,7 @@ def _moving_mean(x: np.ndarray, frames: int) -> np.ndarray:
 
 
 def joint_motion_rms(positions: np.ndarray, frame_time: float = 1 / 30) -> np.ndarray:
-    """(J-1,) RMS distance of each joint (relative to the hips) from its own moving mean (1 s)."""
+    """(J-1,) RMS distance of each joint (relative to the hips) from its own moving mean (3 s)."""
     rel = positions[:, 1:] - positions[:, :1]
     dev = rel - _moving_mean(rel, int(round(MOTION_MEAN_S / frame_time)) | 1)
     return np.sqrt((dev ** 2).sum(axis=-1).mean(axis=0))
@@ -364,8 +365,9 @@ class BodyTransfer:
         """The prior's time warp (the whole clip plays ``r`` times faster) and its pose change."""
         r = self.prior.speed_ratio(emotion, speed, strength)
         if r != 1.0 and t_out[-1] > 0:
-            n = max(2, int(np.floor(t_out[-1] / (r * ft) + 1e-3)) + 1)
-            at = np.minimum(np.arange(n) * ft * r, t_out[-1])
+            # whole frames from the first pose to the last (the ratio rounded to them)
+            n = max(2, int(round(t_out[-1] / (r * ft))) + 1)
+            at = np.linspace(0.0, t_out[-1], n)
             raw = spline_positions(raw, t_out, at)
             src = np.interp(at, t_out, src)
         gate = 1.0 if self.gate_speed is None else speed / (speed + self.gate_speed)
