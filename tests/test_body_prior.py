@@ -1,4 +1,4 @@
-"""The body prior (training.body_prior, realtime.body.transfer.BodyPrior) and the "prior" output.
+"""The body prior (training.body_prior, realtime.body.prior) and the "prior" output.
 
 Estimation is checked on clips whose emotional takes are the neutral take replayed faster or slower (so
 the true speed ratio is known), the output through the real pipeline with an identity generator (the
@@ -16,8 +16,9 @@ from glove_io.bvh import forward_kinematics, read_bvh
 from glove_io.errors import BadModel
 from realtime.body.clips import BodyClip, load_dataset
 from realtime.body.metrics import mean_joint_speed
+from realtime.body.prior import BodyPrior
 from realtime.body.representation import BodyCodec, body_joints, keyframe_window
-from realtime.body.transfer import BodyPrior, BodyTransfer
+from realtime.body.transfer import BodyTransfer
 from training.body_prior import estimate_body_prior
 
 BANDAI = Path(__file__).parent / "fixtures" / "body" / "bandai"

@@ -54,8 +54,9 @@ from realtime.body.clips import (
     window_starts,
 )
 from realtime.body.metrics import clip_features, mean_joint_speed
+from realtime.body.prior import STILL_SPEED, BodyPrior
 from realtime.body.representation import BodyCodec, body_joints, choose_k, keyframe_window
-from realtime.body.transfer import DEFAULT_BODY_MODEL, OUTPUT_MODES, STILL_SPEED, BodyPrior, BodyTransfer
+from realtime.body.transfer import DEFAULT_BODY_MODEL, OUTPUT_MODES, BodyTransfer
 from training.stargan import StarGANConfig
 
 

@@ -3,7 +3,7 @@
 The network, trained on six or seven contents, does not carry an emotion's speed change to a content it
 never saw (docs/body.md). As the hand model does (explicit per-emotion priors on timing and detail), the
 body model therefore carries explicit priors, estimated from the training contents' real takes only and
-stored in the model's metadata (:class:`realtime.body.transfer.BodyPrior` applies them):
+stored in the model's metadata (:class:`realtime.body.prior.BodyPrior` applies them):
 
 - **speed**: the ratio of the emotional take's mean joint speed to the same content's neutral take's,
   per emotion, in one of two forms: ``constant`` (the median log ratio over the training contents) or
@@ -27,8 +27,8 @@ import numpy as np
 
 from realtime.body.clips import BODY_EMOTIONS, BodyClip
 from realtime.body.metrics import mean_joint_speed
+from realtime.body.prior import GAIN_RANGE, STILL_SPEED, BodyPrior, joint_motion_rms, relative_heights
 from realtime.body.representation import body_joints
-from realtime.body.transfer import GAIN_RANGE, STILL_SPEED, BodyPrior, joint_motion_rms, relative_heights
 
 SPEED_FORMS = ("constant", "by_speed")
 

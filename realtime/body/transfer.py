@@ -14,7 +14,11 @@ Steps (:meth:`BodyTransfer.transfer`):
    model leaves several cm of it, which would otherwise show as jitter and extra speed). ``"raw"`` is
    the paper's ``G(x, target)``. Strength 0 is then exactly the input. ``"posture"`` is ``"delta"`` with
    the position part of the change averaged over each window's keys (a posture shift per joint and
-   window; the velocities, and with them the timing, change key by key).
+   window; the velocities, and with them the timing, change key by key). ``"prior"`` (the default
+   where the model carries a :class:`realtime.body.prior.BodyPrior`) is the posture change on the
+   input's own key timing, and step 4's spline is then replayed at the prior's speed ratio for the
+   emotion (one time warp for the clip, from its mean joint speed) with the prior's height shifts and
+   range gains per joint.
 4. Each output image gives key positions and, from its velocities, key durations (Eq. 6). Windows are
    chained: window n+1 starts where window n's output hips ended (so a faster gait travels further),
    and the pose jump at the boundary is faded out over the next window's keys. One spline
@@ -29,17 +33,17 @@ Steps (:meth:`BodyTransfer.transfer`):
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
 
 from glove_io.bvh import BvhMotion, forward_kinematics
 from glove_io.errors import BadInput, BadModel
 from glove_io.labels import check_emotion
 from realtime.body.clips import BODY_EMOTIONS
 from realtime.body.metrics import mean_joint_speed
+from realtime.body.prior import BodyPrior
 from realtime.body.representation import (
     GROUND_AXES,
     BodyCodec,
@@ -52,16 +56,6 @@ from realtime.body.skeletons import SkeletonMap, map_skeleton
 DEFAULT_BODY_MODEL = Path(__file__).resolve().parent.parent / "models" / "body_stargan.onnx"
 WINDOW_FRAMES = 30
 OUTPUT_MODES = ("prior", "delta", "relative", "posture", "raw")
-#: A take whose mean joint speed is under this (cm/s) is nearly still (bow and bye, 4-8 cm/s, against
-#: 60-450 for the walks and runs).
-STILL_SPEED = 20.0
-#: The range prior's per-joint gains, and the speed prior's ratios, are kept within these.
-GAIN_RANGE = (0.5, 2.0)
-SPEED_RATIO_RANGE = (0.3, 3.0)
-#: The range prior scales each joint's motion about its own moving mean over this many seconds: several
-#: gait cycles, so a take replayed faster keeps its range (a 1 s mean would follow a slow gait).
-MOTION_MEAN_S = 3.0
-
 #: The network's part of the "prior" output: its pose change per key, averaged per window, or none.
 PRIOR_POSE = ("keys", "posture", "none")
 
@@ -98,88 +92,6 @@ class BodyTransferResult:
         that detail plus what the skeleton cannot follow.
         """
         return float(np.linalg.norm(self.fitted_model_positions - self.model_positions, axis=-1).mean())
-
-
-def _moving_mean(x: np.ndarray, frames: int) -> np.ndarray:
-    return uniform_filter1d(x, size=max(1, min(frames, len(x))), axis=0, mode="nearest")
-
-
-def joint_motion_rms(positions: np.ndarray, frame_time: float = 1 / 30) -> np.ndarray:
-    """(J-1,) RMS distance of each joint (relative to the hips) from its own moving mean (3 s)."""
-    rel = positions[:, 1:] - positions[:, :1]
-    dev = rel - _moving_mean(rel, int(round(MOTION_MEAN_S / frame_time)) | 1)
-    return np.sqrt((dev ** 2).sum(axis=-1).mean(axis=0))
-
-
-def relative_heights(positions: np.ndarray) -> np.ndarray:
-    """(J-1,) each joint's mean height above the hips."""
-    return (positions[:, 1:, 1] - positions[:, :1, 1]).mean(axis=0)
-
-
-@dataclass
-class BodyPrior:
-    """Per-emotion speed, posture and range priors (estimated by ``training.body_prior``).
-
-    ``emotions[e]``: ``speed`` (``{"form": "constant", "log_ratio"}`` or ``{"form": "by_speed",
-    "slope", "intercept", "still_log_ratio"}``: the log ratio of the emotion's mean joint speed to the
-    neutral one, given the input's, within ``bounds``), ``height`` (J-1 cm, the change of each joint's
-    height above the hips) and ``gain`` (J-1, the change of each joint's motion about its moving mean).
-    """
-
-    emotions: dict[str, dict]
-    source: str = "neutral"
-    contents: list[str] = field(default_factory=list)
-
-    @staticmethod
-    def log_ratio(speed_model: dict, speed: float) -> float:
-        """The speed model's log ratio for an input of mean joint speed ``speed`` (cm/s)."""
-        if speed_model["form"] == "constant":
-            r = float(speed_model["log_ratio"])
-        elif speed < STILL_SPEED:
-            r = float(speed_model["still_log_ratio"])
-        else:
-            r = float(speed_model["intercept"] + speed_model["slope"] * np.log(max(speed, 1e-6)))
-        lo, hi = speed_model.get("bounds", (-np.inf, np.inf))
-        return float(np.clip(r, lo, hi))
-
-    def speed_ratio(self, emotion: str, speed: float, strength: float = 1.0) -> float:
-        """How much faster ``emotion`` plays an input of mean joint speed ``speed``."""
-        if emotion == self.source or emotion not in self.emotions:
-            return 1.0
-        r = np.exp(strength * self.log_ratio(self.emotions[emotion]["speed"], speed))
-        return float(np.clip(r, *SPEED_RATIO_RANGE))
-
-    def apply_pose(self, positions: np.ndarray, emotion: str, strength: float, frame_time: float,
-                   gate: float = 1.0) -> np.ndarray:
-        """Model-joint positions (F, J, 3) with the emotion's height shifts and range gains.
-
-        ``gate`` (0..1) scales the log gains: the input's own motion energy, so a nearly still input
-        does not gain motion it does not have.
-        """
-        if emotion == self.source or emotion not in self.emotions or strength == 0:
-            return positions
-        e = self.emotions[emotion]
-        hips = positions[:, :1]
-        rel = positions[:, 1:] - hips
-        mean = _moving_mean(rel, int(round(MOTION_MEAN_S / frame_time)) | 1)
-        gain = np.exp(strength * gate * np.log(np.clip(np.asarray(e["gain"], float), *GAIN_RANGE)))
-        out = mean + (rel - mean) * gain[None, :, None]
-        out[:, :, 1] += strength * np.asarray(e["height"], float)[None]
-        return np.concatenate([hips, out + hips], axis=1)
-
-    def to_dict(self) -> dict:
-        return {"source": self.source, "contents": list(self.contents), "emotions": self.emotions}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> BodyPrior:
-        try:
-            emotions = {str(k): {"speed": dict(v["speed"]), "height": list(v["height"]),
-                                 "gain": list(v["gain"]), **{x: y for x, y in v.items()
-                                                             if x not in ("speed", "height", "gain")}}
-                        for k, v in d["emotions"].items()}
-            return cls(emotions, str(d.get("source", "neutral")), list(d.get("contents", [])))
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            raise BadModel(f"bad body prior ({exc})") from None
 
 
 def split_windows(n_frames: int, window_frames: int = WINDOW_FRAMES) -> list[tuple[int, int]]:
