@@ -19,6 +19,9 @@ evaluation shows it better (docs/body.md); then the speed stage (:mod:`training.
 paper either: a per-emotion velocity-scale prior and generator-only steps matching each window's speed
 to its phase-paired real window's; 16/21 direction agreements on held-out contents against 14/21 without).
 ``BodyTrainConfig.paper()`` / ``--paper`` is the paper's losses (no pairs, no speed stage, Adam 1e-4).
+Every trained model also carries the body prior of its training contents (:mod:`training.body_prior`:
+per-emotion speed, posture and range), which the default "prior" output applies over the network's
+per-window pose change; on held-out contents that output is the one that meets the targets (docs/body.md).
 
 Evaluation (leave-content-out, as the paper holds whole motion types out): for each labelled content,
 a model trained without it transfers the content's neutral take to every emotion. Figures per content:
