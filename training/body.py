@@ -19,6 +19,9 @@ evaluation shows it better (docs/body.md); then the speed stage (:mod:`training.
 paper either: a per-emotion velocity-scale prior and generator-only steps matching each window's speed
 to its phase-paired real window's; 16/21 direction agreements on held-out contents against 14/21 without).
 ``BodyTrainConfig.paper()`` / ``--paper`` is the paper's losses (no pairs, no speed stage, Adam 1e-4).
+Every trained model also carries the body prior of its training contents (:mod:`training.body_prior`:
+per-emotion speed, posture and range), which the default "prior" output applies over the network's
+per-window pose change; on held-out contents that output is the one that meets the targets (docs/body.md).
 
 Evaluation (leave-content-out, as the paper holds whole motion types out): for each labelled content,
 a model trained without it transfers the content's neutral take to every emotion. Figures per content:
@@ -45,6 +48,7 @@ import numpy as np
 from glove_io.errors import BadInput
 from glove_io.labels import BODY_EMOTIONS
 from realtime.body.metrics import mean_joint_speed
+from realtime.body.prior import STILL_SPEED, BodyPrior
 from realtime.body.representation import BodyCodec, body_joints, choose_k, keyframe_window
 from realtime.body.transfer import DEFAULT_BODY_MODEL, OUTPUT_MODES, BodyTransfer
 from training.body_data import (
@@ -136,12 +140,13 @@ class BodyModel:
     seconds: float = 0.0
     n_samples: int = 0
     labels: tuple[str, ...] = BODY_EMOTIONS
+    prior: BodyPrior | None = None
 
-    def transfer(self, mode: str = "delta") -> BodyTransfer:
+    def transfer(self, mode: str | None = None, prior: BodyPrior | None = None) -> BodyTransfer:
         from training.stargan import translate
 
         return BodyTransfer(self.codec, lambda im, c: translate(self.generator, im, c), self.labels,
-                            mode=mode)
+                            mode=mode, prior=prior or self.prior)
 
 
 def labelled_clips(clips: Sequence[BodyClip], where: str | None = None) -> list[BodyClip]:
@@ -262,7 +267,10 @@ def train_body(clips: Sequence[BodyClip], config: BodyTrainConfig, progress: boo
         log = log + train_speed_stage(generator, data.images, data.labels, data.pairs, data.codec,
                                       BODY_EMOTIONS.index("neutral"), config, progress)
         seconds += time.perf_counter() - t0
-    return BodyModel(generator, data.codec, k_table, log, seconds, len(data.images), config.labels)
+    from training.body_prior import estimate_body_prior
+
+    return BodyModel(generator, data.codec, k_table, log, seconds, len(data.images), config.labels,
+                     estimate_body_prior(train))
 
 
 def generator_from_onnx(path: str | Path, gan: StarGANConfig):
@@ -302,9 +310,37 @@ def export_body_model(model: BodyModel, path: str | Path, config: BodyTrainConfi
                                          "k_per_content": {c: v["k"] for c, v in model.k_table.items()},
                                          "samples": model.n_samples, "seconds": round(model.seconds, 1)},
             "data_attribution": DATASET_ATTRIBUTION}
+    if model.prior is not None:
+        meta["body_prior"] = model.prior.to_dict()
     export_onnx(model.generator, path, meta)
     write_attribution(path.with_name(path.stem + "_ATTRIBUTION.md"), contents, config.labels)
     return path
+
+
+def add_body_prior(path: str | Path = DEFAULT_BODY_MODEL, dataset: str | Path = DEFAULT_DATASET) -> BodyPrior:
+    """Store the body prior of an exported model's own training contents in it; weights unchanged.
+
+    For a model exported before the prior existed (``train_body`` estimates it for new ones): the
+    contents named in its ``training`` metadata, read from ``dataset``.
+    """
+    import onnx
+
+    from training.body_prior import estimate_body_prior
+    from training.export import read_metadata
+
+    contents = read_metadata(path).get("training", {}).get("contents")
+    if not contents:
+        raise BadInput(f"{path}: no training contents in the metadata")
+    clips = [c for c in labelled_clips(load_dataset(dataset), where=str(dataset)) if c.content in contents]
+    prior = estimate_body_prior(clips)
+    model = onnx.load(str(path))
+    for i in reversed(range(len(model.metadata_props))):
+        if model.metadata_props[i].key == "emoglove.body_prior":
+            del model.metadata_props[i]
+    entry = model.metadata_props.add()
+    entry.key, entry.value = "emoglove.body_prior", json.dumps(prior.to_dict())
+    onnx.save(model, str(path))
+    return prior
 
 
 def write_attribution(path: Path, contents: Sequence[str], labels: Sequence[str] = BODY_EMOTIONS) -> Path:
@@ -356,13 +392,17 @@ def evaluate_body(
     progress: bool = True,
     modes: Sequence[str] = OUTPUT_MODES,
     cache_dir: str | Path | None = None,
+    transfer_options: dict | None = None,
 ) -> dict:
     """Leave-content-out evaluation (module docstring); returns a JSON-ready report.
 
     Every output mode of :class:`BodyTransfer` ("delta", the default, and the paper's "raw") is measured
     with the same trained models; the top-level figures are the first mode's. ``cache_dir`` keeps each
-    fold's model (ONNX) so a re-run measures again without training again.
+    fold's model (ONNX) so a re-run measures again without training again. Each fold's body prior is
+    estimated from its training contents (:mod:`training.body_prior`), as training stores it.
+    ``transfer_options``: :class:`BodyTransfer` attributes to set (``prior_pose``, ``gate_speed``).
     """
+    from training.body_prior import estimate_body_prior
     from training.classifiers import confusion_matrix
 
     default_train = train_fn is None
@@ -379,6 +419,7 @@ def evaluate_body(
         train = [c for c in labelled if c.content != content]
         held = {c.emotion: c for c in labelled if c.content == content and c.emotion in BODY_EMOTIONS}
         model = _cached_fold(train_fn, train, content, cache_dir, config, resume=default_train)
+        prior = estimate_body_prior(train)
         neutral = held["neutral"]
         real_speed = {e: _speed(held[e].positions, joints, ft) for e in BODY_EMOTIONS}
         # Classifier trained on the real takes of the other contents only, on features relative to the
@@ -395,9 +436,13 @@ def evaluate_body(
                        "real_speed": {e: round(v, 2) for e, v in real_speed.items()},
                        "real_order": _order(real_speed),
                        "real_judged": {e: judge(held[e].positions) for e in BODY_EMOTIONS},
-                       "identity_judged": judge(neutral.positions)}
+                       "identity_judged": judge(neutral.positions),
+                       "body_prior": {"contents": prior.contents, "speed_form": {
+                           e: v["speed"]["form"] for e, v in prior.emotions.items()}}}
         for mode in modes:
-            bt = model.transfer(mode)
+            bt = model.transfer(mode, prior=prior)
+            for name, value in (transfer_options or {}).items():
+                setattr(bt, name, value)
             outputs = {e: bt.transfer(neutral.motion, e) for e in BODY_EMOTIONS}
             tr_speed = {e: _speed(outputs[e].positions, joints, ft) for e in BODY_EMOTIONS}
             directions = {}
@@ -478,10 +523,10 @@ class _OnnxFold:
 
     def __init__(self, path: Path, seconds: float) -> None:
         self.path, self.seconds = path, seconds
-        self.codec = BodyTransfer.from_onnx(path).codec
+        self.codec = BodyTransfer.from_onnx(path, threads=1, mode="delta").codec
 
-    def transfer(self, mode: str = "delta") -> BodyTransfer:
-        return BodyTransfer.from_onnx(self.path, mode=mode)
+    def transfer(self, mode: str | None = None, prior: BodyPrior | None = None) -> BodyTransfer:
+        return BodyTransfer.from_onnx(self.path, threads=1, mode=mode, prior=prior)
 
 
 def _config_tag(d: dict) -> str:
@@ -508,10 +553,6 @@ def _cached_fold(train_fn, train, content: str, cache_dir, config: BodyTrainConf
         path.with_suffix(".seconds").write_text(str(model.seconds))
     return _OnnxFold(path, float(path.with_suffix(".seconds").read_text()))
 
-
-#: A take whose mean joint speed is under this (cm/s) is nearly still (bow and bye, 4-8 cm/s, against
-#: 60-450 for the walks and runs); its transferred versions should stay under it too.
-STILL_SPEED = 20.0
 
 
 def _order(speeds: dict[str, float]) -> list[str]:

@@ -14,7 +14,11 @@ Steps (:meth:`BodyTransfer.transfer`):
    model leaves several cm of it, which would otherwise show as jitter and extra speed). ``"raw"`` is
    the paper's ``G(x, target)``. Strength 0 is then exactly the input. ``"posture"`` is ``"delta"`` with
    the position part of the change averaged over each window's keys (a posture shift per joint and
-   window; the velocities, and with them the timing, change key by key).
+   window; the velocities, and with them the timing, change key by key). ``"prior"`` (the default
+   where the model carries a :class:`realtime.body.prior.BodyPrior`) is the posture change on the
+   input's own key timing, and step 4's spline is then replayed at the prior's speed ratio for the
+   emotion (one time warp for the clip, from its mean joint speed) with the prior's height shifts and
+   range gains per joint.
 4. Each output image gives key positions and, from its velocities, key durations (Eq. 6). Windows are
    chained: window n+1 starts where window n's output hips ended (so a faster gait travels further),
    and the pose jump at the boundary is faded out over the next window's keys. One spline
@@ -37,6 +41,8 @@ import numpy as np
 from glove_io.bvh import BvhMotion, forward_kinematics
 from glove_io.errors import BadInput, BadModel
 from glove_io.labels import BODY_EMOTIONS
+from realtime.body.metrics import mean_joint_speed
+from realtime.body.prior import BodyPrior
 from realtime.body.representation import (
     GROUND_AXES,
     BodyCodec,
@@ -49,7 +55,9 @@ from realtime.transfer import mix_condition
 
 DEFAULT_BODY_MODEL = Path(__file__).resolve().parent.parent / "models" / "body_stargan.onnx"
 WINDOW_FRAMES = 30
-OUTPUT_MODES = ("delta", "relative", "posture", "raw")
+OUTPUT_MODES = ("prior", "delta", "relative", "posture", "raw")
+#: The network's part of the "prior" output: its pose change per key, averaged per window, or none.
+PRIOR_POSE = ("keys", "posture", "none")
 
 GENERATOR_BATCH = 64  # windows per generator call (progress on long takes, bounded memory)
 
@@ -104,19 +112,33 @@ class BodyTransfer:
     attribution: str = ""
 
     def __init__(self, codec: BodyCodec, generator: Generator, emotions: tuple[str, ...] = BODY_EMOTIONS,
-                 source: str = "neutral", mode: str = "delta") -> None:
+                 source: str = "neutral", mode: str | None = None, prior: BodyPrior | None = None,
+                 prior_pose: str = "posture", gate_speed: float | None = None) -> None:
+        if mode is None:  # the default: the prior output where the model has a prior
+            mode = "prior" if prior is not None else "delta"
         if mode not in OUTPUT_MODES:
             raise ValueError(f"mode must be one of {OUTPUT_MODES}, got {mode!r}")
+        if mode == "prior" and prior is None:
+            raise BadModel("the \"prior\" output needs the model's body prior (metadata "
+                           "emoglove.body_prior); this model has none: use another --mode")
+        if prior_pose not in PRIOR_POSE:
+            raise ValueError(f"prior_pose must be one of {PRIOR_POSE}, got {prior_pose!r}")
         self.codec = codec
         self.generator = generator
         self.emotions = tuple(emotions)
         self.source = source
         self.mode = mode
+        self.prior = prior
+        self.prior_pose = prior_pose
+        self.gate_speed = gate_speed
 
     @classmethod
     def from_onnx(cls, model_path: str | Path | None = None, threads: int = 2,
-                  mode: str = "delta") -> BodyTransfer:
-        """Load a body model (default: the shipped ``realtime/models/body_stargan.onnx``)."""
+                  mode: str | None = None, prior: BodyPrior | None = None) -> BodyTransfer:
+        """Load a body model (default: the shipped ``realtime/models/body_stargan.onnx``).
+
+        ``mode`` None: "prior" if the model carries a body prior (or one is given), else "delta".
+        """
         from realtime.transfer import EmotionTransfer
 
         path = Path(model_path) if model_path is not None else DEFAULT_BODY_MODEL
@@ -131,7 +153,15 @@ class BodyTransfer:
         if codec.image_shape != runtime.image_shape:
             raise BadModel(f"{path}: codec image {codec.image_shape} is not the model's "
                            f"{runtime.image_shape}")
-        model = cls(codec, runtime.transfer_images, runtime.emotions, mode=mode)
+        if prior is None and runtime.metadata.get("body_prior") is not None:
+            try:
+                prior = BodyPrior.from_dict(runtime.metadata["body_prior"])
+            except BadModel as exc:
+                raise BadModel(f"{path}: {exc}") from None
+        if mode == "prior" and prior is None:
+            raise BadModel(f"{path}: no body prior in the metadata (emoglove.body_prior), which the "
+                           "\"prior\" output needs: use --mode delta, or a model trained by this version")
+        model = cls(codec, runtime.transfer_images, runtime.emotions, mode=mode, prior=prior)
         model.attribution = str(runtime.metadata.get("data_attribution", ""))
         return model
 
@@ -149,7 +179,10 @@ class BodyTransfer:
                                          np.concatenate([np.repeat(condition[None], n, 0),
                                                          np.repeat(src[None], n, 0)])))
         delta = both[:n] - both[n:]
-        if self.mode == "posture":  # one pose shift per window and joint: no key-to-key jitter
+        if self.mode == "prior" and self.prior_pose == "none":
+            delta[:] = 0.0
+        # one pose shift per window and joint: no key-to-key jitter
+        if self.mode == "posture" or (self.mode == "prior" and self.prior_pose == "posture"):
             j = self.codec.n_joints
             delta[:, :, :, :j] = delta[:, :, :, :j].mean(axis=2, keepdims=True)
         return images + delta
@@ -215,6 +248,9 @@ class BodyTransfer:
         for img, w in zip(outputs, inputs, strict=True):
             if self.mode == "relative":
                 windows.append(self.codec.decode_relative(img, w))
+            elif self.mode == "prior":  # the network's pose change on the input's own timing
+                pos, _ = self.codec.decode_keys(img)
+                windows.append(KeyedWindow(pos, w.velocities, w.times, w.origin))
             else:
                 windows.append(self.codec.decode(img, w.origin, w.duration / (self.codec.k - 1)))
             tick()
@@ -224,12 +260,29 @@ class BodyTransfer:
         t_out = np.minimum(t_out, key_t[-1])
         raw = spline_positions(key_pos, key_t, t_out)
         src = np.interp(t_out, key_t, key_src)
+        if self.mode == "prior":
+            raw, src = self._apply_prior(raw, src, t_out, mean_joint_speed(model_in, ft), emotion,
+                                         strength, ft)
         # The reference: the same pipeline through the input's own keys, at the matching input time.
         ref_pos, _, ref_src = _chain(inputs, key_frames)
         reference = spline_positions(ref_pos, ref_src * ft, src * ft)
         out, fitted = skeleton.write_back(reference, raw, src, ft)
         return BodyTransferResult(out, fitted, raw, src, emotion, skeleton.mapped_joints, skeleton,
                                   skeleton.to_model(*forward_kinematics(out)))
+
+
+    def _apply_prior(self, raw: np.ndarray, src: np.ndarray, t_out: np.ndarray, speed: float, emotion: str,
+                     strength: float, ft: float) -> tuple[np.ndarray, np.ndarray]:
+        """The prior's time warp (the whole clip plays ``r`` times faster) and its pose change."""
+        r = self.prior.speed_ratio(emotion, speed, strength)
+        if r != 1.0 and t_out[-1] > 0:
+            # whole frames from the first pose to the last (the ratio rounded to them)
+            n = max(2, int(round(t_out[-1] / (r * ft))) + 1)
+            at = np.linspace(0.0, t_out[-1], n)
+            raw = spline_positions(raw, t_out, at)
+            src = np.interp(at, t_out, src)
+        gate = 1.0 if self.gate_speed is None else speed / (speed + self.gate_speed)
+        return self.prior.apply_pose(raw, emotion, strength, ft, gate), src
 
 
 def _chain(windows: list[KeyedWindow], key_frames: list[np.ndarray]) -> tuple[np.ndarray, ...]:
