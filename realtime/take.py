@@ -89,13 +89,17 @@ class TakePlayer:
         if len(index.hands) > 1:  # :meth:`open` asks which hand; no preview of either before that
             index.close()
             return None
-        first = index.read_chunk(0)
-        motion = HandMotion(first.times, first.angles, first.left_hand, meta={"source": str(path)})
-        take = cls(motion, gestures=[], source=str(path))
-        take.complete, take._index = False, index
-        take.duration = index.duration_s
-        take.add_frames(index.read_chunk(len(index) - 1))  # the last frames: End shows the real end
-        take.add_frames(index.frames_at(at_s))
+        try:
+            first = index.read_chunk(0)
+            motion = HandMotion(first.times, first.angles, first.left_hand, meta={"source": str(path)})
+            take = cls(motion, gestures=[], source=str(path))
+            take.complete, take._index = False, index
+            take.duration = index.duration_s
+            take.add_frames(index.read_chunk(len(index) - 1))  # the last frames: End shows the real end
+            take.add_frames(index.frames_at(at_s))
+        except BaseException:
+            index.close()  # a damaged chunk: the caller reads the file whole (and says what is wrong)
+            raise
         take.seek(at_s)
         return take
 

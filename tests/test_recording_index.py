@@ -82,3 +82,34 @@ def test_a_two_hand_file_previews_the_hand_the_full_read_gives(tmp_path):
             where = np.searchsorted(full.times - full.times[0], part.times - index.first_time_s)
             np.testing.assert_allclose(full.angles[where], part.angles, atol=1e-9)
     assert TakePlayer.preview(path) is None  # opening it asks which hand first
+
+
+def _open_handles(path) -> int:
+    """File descriptors of this process open on ``path``."""
+    import os
+
+    target = os.path.realpath(path)
+    fds = os.listdir("/proc/self/fd")
+    return sum(1 for fd in fds if os.path.realpath(f"/proc/self/fd/{fd}") == target)
+
+
+def test_a_damaged_chunk_the_summary_lists_is_a_bad_recording_and_the_file_is_let_go(tmp_path):
+    from mcap.reader import SeekingReader
+
+    from glove_io.errors import BadRecording
+
+    motion, _ = perform(20.0, performer=1, seed=4, rate=120.0)
+    path = tmp_path / "damaged.mcap"
+    save_motion(path, motion)
+    with open(path, "rb") as f:
+        first = min(SeekingReader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    data = bytearray(path.read_bytes())
+    middle = first.chunk_start_offset + first.chunk_length // 2
+    data[middle: middle + 64] = bytes(64)  # the compressed frames of the first chunk, zeroed
+    path.write_bytes(bytes(data))
+    with pytest.raises(BadRecording, match=f"chunk at byte {first.chunk_start_offset}"):
+        RecordingIndex.open(path)
+    assert _open_handles(path) == 0
+    with pytest.raises(BadRecording):
+        TakePlayer.preview(path)
+    assert _open_handles(path) == 0

@@ -29,7 +29,7 @@ from mcap.stream_reader import StreamReader
 
 from glove_io.errors import BadRecording
 from glove_io.recording import mcap_schema as ms
-from glove_io.recording.mcap_io import FrameChunk, RecordingReader, _chunk_records
+from glove_io.recording.mcap_io import _READ_FAULTS, FrameChunk, RecordingReader, _chunk_records
 
 log = logging.getLogger(__name__)
 
@@ -61,6 +61,14 @@ class RecordingIndex:
         order instead). Raises :class:`BadRecording` for a file that is not an emoglove recording."""
         reader = RecordingReader(path, hand=hand)
         try:
+            return cls._from_summary(reader, path)
+        except BaseException:
+            reader.close()  # a damaged chunk or record the summary points at: let go of the file
+            raise
+
+    @classmethod
+    def _from_summary(cls, reader: RecordingReader, path: str | os.PathLike) -> RecordingIndex | None:
+        try:
             summary = SeekingReader(reader._file, validate_crcs=True).get_summary()
             metadata = list(SeekingReader(reader._file).iter_metadata()) if summary else []
         except (McapError, OSError, ValueError, EOFError) as exc:
@@ -80,7 +88,6 @@ class RecordingIndex:
             reader._pick_hand()
         channel = reader._frames_channel
         if channel is None:
-            reader.close()
             raise BadRecording(f"{path}: no {ms.FRAMES_TOPIC} channel: not an emoglove recording")
         chunks = sorted((c for c in summary.chunk_indexes if channel in c.message_index_offsets),
                         key=lambda c: c.message_start_time)
@@ -140,7 +147,7 @@ class RecordingIndex:
             if not isinstance(record, Chunk):
                 raise McapError(f"found {type(record).__name__}")
             inner = _chunk_records(record)
-        except (McapError, StopIteration, ValueError) as exc:
+        except (*_READ_FAULTS, StopIteration) as exc:  # zstd, struct: a damaged chunk's bytes
             raise BadRecording(f"{reader.path}: the chunk at byte {index.chunk_start_offset} that the "
                                f"summary lists is damaged ({exc})") from None
         channel = reader._frames_channel
