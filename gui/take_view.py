@@ -352,6 +352,7 @@ class TakeWorkspace(QWidget):
         self.take = take
         self.variants = None
         self.variants_key = None
+        self._pending = self._pending_key = None  # variants of the old take's selection: not this one's
         self._fill = None
         self.bar.set_take(take.duration, [(g.start_s, g.end_s) for g in take.gestures])
         take.speed = self.speed_box.value()
@@ -410,6 +411,9 @@ class TakeWorkspace(QWidget):
     def _variants_due(self) -> None:
         """(Re)compute the variants of the current selection on the worker, if they are not current."""
         if self.take is None or not self.emotions_shown:
+            return
+        if not self.take.complete:  # a preview holds only the frames read so far: a clip would miss some
+            self.message.emit(f"still reading {Path(self.take.source).name}: emotions once it is read")
             return
         selection = self.take.selection()
         if selection is None:

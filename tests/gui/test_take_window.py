@@ -171,3 +171,33 @@ def test_a_long_take_shows_at_once_and_seeks_while_it_is_read(open_window, qtbot
     qtbot.waitUntil(lambda: ws.take.complete, timeout=60000)
     assert ws.take.position_s == pytest.approx(37.25)  # the whole take keeps the playhead
     assert len(ws.take.times) == len(motion) and ws.take.gestures
+
+
+def test_no_variants_from_a_preview_and_the_whole_take_gets_its_own(qtbot, tmp_path, transfer_model):
+    """In and out points set on a preview (only some frames read) are kept, but the emotions view waits
+    for the whole take: variants of a clip with frames missing must never show (or be exported)."""
+    from glove_io.synth.stream import perform
+    from gui.hand_view_2d import HandView2D, hand_row, link_cameras
+    from gui.take_view import TakeWorkspace
+    from realtime.take import TakePlayer
+
+    motion, _ = perform(60.0, performer=1, seed=3, rate=120.0)
+    path = tmp_path / "long.mcap"
+    save_motion(path, motion)
+    ws = TakeWorkspace(HandView2D, hand_row, link_cameras, lambda: transfer_model)
+    qtbot.addWidget(ws)
+    preview = TakePlayer.preview(path)
+    ws.set_take(preview)
+    for t, mark in ((20.0, "set_in"), (23.0, "set_out")):
+        ws.seek(t)
+        ws._do(lambda take, mark=mark: getattr(take, mark)())
+        qtbot.waitUntil(lambda: (ws.tick(0.0), ws.drawn_frame_s is not None)[1], timeout=5000)  # read there
+    assert not preview.has_frame_at(21.5)  # the frames between the two points are not read
+    ws.emotions_button.setChecked(True)
+    assert ws._pending is None and ws.variants is None  # nothing transferred from the preview
+    whole = TakePlayer.open(path)
+    ws.set_take(whole)
+    assert (whole.in_s, whole.out_s) == (20.0, 23.0)
+    assert ws.wait_for_variants(30.0)
+    assert len(ws.variants.input) == len(whole.clip(20.0, 23.0))
+    ws.shutdown()
