@@ -694,9 +694,22 @@ def wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
     loop = QEventLoop()
     check = QTimer()
     check.setInterval(5)
-    check.timeout.connect(lambda: loop.quit() if condition() or time.monotonic() >= deadline else None)
+    failed: list[BaseException] = []
+
+    def poll() -> None:
+        try:
+            done = condition() or time.monotonic() >= deadline
+        except Exception as exc:  # noqa: BLE001 (raised below: raised in a slot, it would not stop the loop)
+            failed.append(exc)
+            done = True
+        if done:
+            loop.quit()
+
+    check.timeout.connect(poll)
     check.start()
     if not condition():
         loop.exec()
     check.stop()
+    if failed:
+        raise failed[0]
     return condition()

@@ -321,3 +321,24 @@ def test_gesture_list_does_not_jump_while_a_row_is_picked(qtbot):
     with qtbot.waitSignal(table.replay_requested) as signal:
         table.cellClicked.emit(5, 0)
     assert signal.args == [5]
+
+
+def test_wait_until_runs_the_event_loop_and_a_failing_condition_raises(qtbot):
+    from PySide6.QtCore import QTimer
+
+    from gui.app import wait_until
+
+    fired = []
+    QTimer.singleShot(20, lambda: fired.append(True))
+    assert wait_until(lambda: bool(fired), 5.0)  # the timer fired inside the loop
+    assert not wait_until(lambda: False, 0.05)
+    calls = []
+
+    def broken() -> bool:
+        calls.append(1)
+        if len(calls) > 1:  # the first check, before the loop, passes; one inside it fails
+            raise KeyError("no take")
+        return False
+
+    with pytest.raises(KeyError, match="no take"):
+        wait_until(broken, 30.0)
