@@ -81,7 +81,13 @@ def test_3d_view_draws_a_solid_hand(qtbot):
     qtbot.waitUntil(view.isExposed, timeout=3000)
     view.set_pose(flexed_pose(50))
     np.testing.assert_allclose(view.mesh.joints, view.hand.joints)  # the mesh follows the pose
-    np.testing.assert_allclose(view.positions[0], view.mesh.vertices)  # what is uploaded is the mesh
+    from gui.hand_mesh import HandMesh
+
+    alone = HandMesh()  # the mesh of that pose, made apart from the view
+    alone.update(flexed_pose(50))
+    assert view._renderer.positions is view.positions  # the array each paint uploads ...
+    np.testing.assert_allclose(view.positions[0], alone.vertices, atol=1e-3)  # ... holds this pose's mesh
+    np.testing.assert_allclose(view.normals[0], alone.normals, atol=1e-4)
     before = view.frames_drawn
     view.request_redraw()
     qtbot.waitUntil(lambda: view.frames_drawn > before, timeout=3000)
