@@ -1,17 +1,17 @@
-"""The 3D hand views: pyqtgraph.opengl drawing solid, shaded hands (:mod:`gui.hand_mesh`), one or several
-side by side in one window (:class:`HandsView3D`, :func:`hand_row`).
+"""The 3D hand views: solid, shaded hands (:mod:`gui.hand_mesh`), one or several side by side in one
+window (:class:`HandsView3D`, :func:`hand_row`), drawn by :class:`gui.gl_hands.HandsRenderer`.
 
-Items are made once; each frame only their vertex data is replaced (no new items per frame). The mesh
-brings its own exact normals (pyqtgraph's estimate loops over vertices in Python, milliseconds a pose).
-A faint line skeleton (the "ghost") can be drawn over the solid hand, to compare an output with its
-input. Two views can share one camera with :func:`link_cameras`.
+Buffers are made once; each frame only the hands' vertex data is uploaded (all hands at once). The mesh
+brings its own exact normals (no per-frame normal estimation). A faint line skeleton (the "ghost") can be
+drawn over the solid hand, to compare an output with its input. Two views can share one camera with
+:func:`link_cameras`.
 
 Why a QOpenGLWindow in a window container and not ``GLViewWidget`` (a QOpenGLWidget): once a
 QOpenGLWidget is in a window, Qt composes the *whole* window through OpenGL on every repaint; under
 a software renderer (Mesa llvmpipe, Xvfb) that cost grows with the window and held a 1400x860 window
 to 20-40 frames/s. A native GL child window (pyqtgraph's ``GLViewMixin``, the same camera and items
 as ``GLViewWidget``) redraws only itself, and measured about three times faster. Put
-:attr:`HandView3D.widget` in layouts. pyqtgraph caches shader programs per process, so all GL views
+:attr:`HandsView3D.widget` in layouts. pyqtgraph caches shader programs per process, so all GL views
 must share contexts: set ``Qt.AA_ShareOpenGLContexts`` before the QApplication is made
 (``gui.app.make_application`` does).
 """
