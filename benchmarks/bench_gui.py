@@ -120,7 +120,8 @@ def bench_takes(seconds: float = 5) -> dict:
                 return {"gui_take_error": f"the frame at {SEEK_S} s was not shown: {window.message}"}
             view.grab_image()
             open_seek_s = time.monotonic() - t0
-            wait_until(lambda: ws.take.complete, 120.0)
+            if not wait_until(lambda: ws.take.complete, 120.0):  # a timed-out wait is not a figure
+                return {"gui_take_error": f"the take was not read whole in 120 s: {window.message}"}
             open_full_s = time.monotonic() - t0
             rss_open = _rss_mb() - rss_before
             ws = window.take_workspace
