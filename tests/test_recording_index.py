@@ -78,6 +78,7 @@ def test_a_two_hand_file_previews_the_hand_the_full_read_gives(tmp_path):
         full = load_motion(path, hand=hand)
         with RecordingIndex.open(path, hand=hand) as index:
             assert index.hands == ["left", "right"] and index.left_hand == (hand == "left")
+            assert index.duration_s == pytest.approx(full.duration, abs=1e-9)  # one chunk, first and last
             part = index.frames_at(10.0)
             where = np.searchsorted(full.times - full.times[0], part.times - index.first_time_s)
             np.testing.assert_allclose(full.angles[where], part.angles, atol=1e-9)
@@ -113,3 +114,36 @@ def test_a_damaged_chunk_the_summary_lists_is_a_bad_recording_and_the_file_is_le
     with pytest.raises(BadRecording):
         TakePlayer.preview(path)
     assert _open_handles(path) == 0
+
+
+def test_a_take_whose_glove_clock_restarted_has_no_index_and_is_read_whole(tmp_path):
+    """A glove that rebooted mid-take: timed on from the first chunk, the frames after the restart would
+    show at the wrong times (the full read repairs the step in order), so there is no preview."""
+    from glove_io.motion import HandMotion
+
+    motion, _ = perform(60.0, performer=1, seed=3, rate=120.0)
+    t = motion.times - motion.times[0]
+    device_us = np.round(t * 1e6).astype(np.int64) + 5_000_000
+    after = t > 30.0
+    device_us[after] -= device_us[after][0] - 1000  # the device clock starts again near 0 at 30 s
+    path = tmp_path / "rebooted.mcap"
+    save_motion(path, HandMotion(motion.times, motion.angles, motion.left_hand, device_time_us=device_us))
+    full = load_motion(path)
+    assert full.duration == pytest.approx(t[-1], abs=0.1)  # the full read places every frame
+    assert RecordingIndex.open(path) is None
+    assert TakePlayer.preview(path) is None
+    assert _open_handles(path) == 0
+
+
+def test_after_a_long_scrub_the_first_frames_are_still_the_full_reads(long_take):
+    """The index forgets chunks it read long ago; the first one, where its time base starts, it keeps."""
+    path, full = long_take
+    t = full.times - full.times[0]
+    with RecordingIndex.open(path) as index:
+        for i in range(100, 180):  # more chunks than the index keeps
+            index.read_chunk(i)
+        part = index.frames_at(0.3)  # the second chunk and the first
+        times = part.times - index.first_time_s
+        where = np.searchsorted(t, times)
+        np.testing.assert_allclose(t[where], times, atol=1e-9)
+        np.testing.assert_allclose(full.angles[where], part.angles, atol=1e-9)

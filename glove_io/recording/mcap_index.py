@@ -10,7 +10,10 @@ uses, carried on from the first chunk as if the frames in between had been lost)
 device clock they equal the full read's; for host-stamped sources, and wherever the full read repaired
 a time stamp in between, they can differ by a few milliseconds: use the full read for anything exact.
 A file without a summary (cut off by a crash) has no index: :meth:`RecordingIndex.open` returns None
-and callers read it in order.
+and callers read it in order. So does a file whose device clock restarted (a glove that rebooted
+mid-take): timed on from the first chunk, the frames after the restart would land at the wrong times
+(the full read repairs the step in order), so a chunk whose times leave its frames' host clock by more
+than :data:`CLOCK_AGREEMENT_S` is refused.
 """
 
 from __future__ import annotations
@@ -33,6 +36,13 @@ from glove_io.recording.mcap_io import _READ_FAULTS, FrameChunk, RecordingReader
 
 log = logging.getLogger(__name__)
 
+#: how far a chunk's times may drift from its frames' host clock (device clocks drift ~0.1 ms a second)
+CLOCK_AGREEMENT_S = 1.0
+
+
+class _Unplaceable(BadRecording):
+    """A chunk the index cannot time as the full read would (its clock restarted before it)."""
+
 
 class RecordingIndex:
     """See the module docstring. ``duration_s`` (first to last frame), ``left_hand`` and ``frames``
@@ -49,11 +59,13 @@ class RecordingIndex:
         first = self._decode(0, base=None)
         self._base = copy.deepcopy(reader.timebase)  # the time base as the first chunk leaves it
         self.first_time_s = float(first.times[0])
+        self._first_host_s = float(first.host_time_s[0])
         self.left_hand = first.left_hand
+        self._first = first
+        self._cache[0] = first  # before the last is read: in a one-chunk file it is the first
         last = self.read_chunk(len(chunks) - 1)
         self.duration_s = float(last.times[-1]) - self.first_time_s
         self._first_log_s = chunks[0].message_start_time * 1e-9
-        self._cache[0] = first
 
     @classmethod
     def open(cls, path: str | os.PathLike, hand: str | None = None) -> RecordingIndex | None:
@@ -62,6 +74,10 @@ class RecordingIndex:
         reader = RecordingReader(path, hand=hand)
         try:
             return cls._from_summary(reader, path)
+        except _Unplaceable as exc:
+            log.info("%s", exc)
+            reader.close()
+            return None
         except BaseException:
             reader.close()  # a damaged chunk or record the summary points at: let go of the file
             raise
@@ -123,8 +139,14 @@ class RecordingIndex:
         if i in cache:
             return cache[i]
         chunk = self._decode(i, base=self._base)
+        drift = np.abs((chunk.times - self.first_time_s) - (chunk.host_time_s - self._first_host_s))
+        if len(drift) and float(drift.max()) > CLOCK_AGREEMENT_S:
+            raise _Unplaceable(f"{self._reader.path}: the frames in the chunk at byte "
+                               f"{self._chunks[i].chunk_start_offset} are {float(drift.max()):.1f} s off "
+                               "the host clock (the device clock restarted?): read the file in order")
         if len(cache) > 64:  # a scrub over a long take must not keep it all
             cache.clear()
+            cache[0] = self._first  # the time base starts in it: decoded again, it would be timed on
         cache[i] = chunk
         return chunk
 
