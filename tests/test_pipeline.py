@@ -216,15 +216,16 @@ def test_feeding_never_waits_for_a_transfer_in_progress():
     assert pipe.stats().frames_processed == pipe.input.written and pipe.stats().frames_lost == 0
 
 
-def test_the_batched_lazy_decode_gives_what_transfer_all_gives(tmp_path):
+def test_the_batched_lazy_decode_gives_what_one_gesture_at_a_time_gives(tmp_path):
     """With the real runtime (a small random model in the shipped format): one batch, the played emotion
-    decoded at once and the others on first use, equal to EmotionTransfer.transfer_all."""
+    decoded at once and the others on first use, equal to each emotion transferred by itself
+    (``transfer_gesture``: its own batch of one; ``transfer_all`` is ``transfer_batch`` itself)."""
     from realtime.transfer import EmotionTransfer
     from tests.pipeline_helpers import small_onnx_model
 
     transfer = EmotionTransfer(small_onnx_model(tmp_path / "small.onnx"))
     motion, _ = bump_session(durations=(1.2,), rest_s=0.2)
-    expected = transfer.transfer_all(motion, strength=0.6)
+    expected = {e: transfer.transfer_gesture(motion, e, 0.6) for e in transfer.emotions}
     assert any(np.abs(expected[e].angles[:len(motion)] - motion.angles[:len(expected[e])]).max() > 0.1
                for e in expected)  # the model does change the gesture
     for played_first in (False, True):
