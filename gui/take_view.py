@@ -206,6 +206,7 @@ class TakeWorkspace(QWidget):
         self.strength = 1.0
         self._ticks = 0
         self._fill: concurrent.futures.Future | None = None  # a preview's frames being read
+        self._fill_at = 0.0  # the take time they are read for
         self.drawn_frame_s: float | None = None  # take time of the frame the take's hand shows
 
         self.take_view = make_view("take", TAKE_COLOUR)
@@ -436,6 +437,7 @@ class TakeWorkspace(QWidget):
             return
         if self._fill is not None and not self._fill.done():
             return  # one read at a time; the next tick asks again for wherever the playhead is then
+        self._fill_at = take.position_s
         self._fill = self._worker.submit(take.frames_for, take.position_s)
 
     def _collect_fill(self) -> None:
@@ -447,7 +449,7 @@ class TakeWorkspace(QWidget):
             self.message.emit(f"cannot read {self.take.source}: {future.exception()}")
             return
         if self.take is not None and not self.take.complete:
-            self.take.add_frames(future.result())
+            self.take.add_frames(future.result(), read_to=self._fill_at)
             self._after_move(redraw_only=True)
 
     def _collect_variants(self) -> None:

@@ -64,6 +64,7 @@ class TakePlayer:
         self.out_s: float | None = None
         self.complete = True  # False for a preview: only some frames read, no gestures yet
         self._index = None
+        self._read_spans: list[tuple[float, float]] = []  # a preview's spans whose every frame is held
 
     @classmethod
     def open(cls, path: str | Path) -> TakePlayer:
@@ -95,8 +96,9 @@ class TakePlayer:
             take = cls(motion, gestures=[], source=str(path))
             take.complete, take._index = False, index
             take.duration = index.duration_s
-            take.add_frames(index.read_chunk(len(index) - 1))  # the last frames: End shows the real end
-            take.add_frames(index.frames_at(at_s))
+            # the last frames (End shows the real end), and those at ``at_s``
+            take.add_frames(index.read_chunk(len(index) - 1), read_to=take.duration)
+            take.add_frames(index.frames_at(at_s), read_to=at_s)
         except BaseException:
             index.close()  # a damaged chunk: the caller reads the file whole (and says what is wrong)
             raise
@@ -105,11 +107,14 @@ class TakePlayer:
 
     def frames_for(self, t: float):
         """A preview's frames around take time ``t``, read from the file (on a worker thread: it reads
-        the disk); hand them to :meth:`add_frames` on the take's own thread."""
+        the disk); hand them to :meth:`add_frames` (with ``read_to=t``) on the take's own thread."""
         return self._index.frames_at(t) if self._index is not None else None
 
-    def add_frames(self, chunk) -> None:
-        """Merge frames read for a preview (a :class:`~glove_io.recording.mcap_io.FrameChunk`)."""
+    def add_frames(self, chunk, read_to: float | None = None) -> None:
+        """Merge frames read for a preview (a :class:`~glove_io.recording.mcap_io.FrameChunk`).
+        ``read_to``: the take time they were read for (:meth:`frames_for`): every frame of the file from
+        their first to it is then held, so in a pause of the recording the preview shows the frame
+        before it, as the whole take does."""
         if chunk is None or not len(chunk):
             return
         times = np.concatenate([self.motion.times, chunk.times])
@@ -117,6 +122,8 @@ class TakePlayer:
         times, keep = np.unique(times, return_index=True)  # sorted, each frame once
         self.motion = HandMotion(times, angles[keep], self.motion.left_hand, meta=self.motion.meta)
         self.times = times - times[0]
+        if read_to is not None:
+            self._read_spans.append((float(chunk.times[0] - times[0]), float(read_to)))
 
     def has_frame_at(self, t: float) -> bool:
         """Whether the frame at or before ``t`` is the take's (always, once complete; for a preview,
@@ -124,7 +131,9 @@ class TakePlayer:
         if self.complete:
             return True
         i = int(np.searchsorted(self.times, t + 1e-9, side="right")) - 1
-        return i >= 0 and t - self.times[i] < PREVIEW_GAP_S
+        if i < 0:
+            return False
+        return t - self.times[i] < PREVIEW_GAP_S or any(lo <= t <= hi for lo, hi in self._read_spans)
 
     def close(self) -> None:
         """Let go of a preview's file."""

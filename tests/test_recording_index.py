@@ -147,3 +147,27 @@ def test_after_a_long_scrub_the_first_frames_are_still_the_full_reads(long_take)
         where = np.searchsorted(t, times)
         np.testing.assert_allclose(t[where], times, atol=1e-9)
         np.testing.assert_allclose(full.angles[where], part.angles, atol=1e-9)
+
+
+def test_in_a_pause_of_the_recording_a_preview_shows_the_frame_before_it_as_the_whole_take_does(tmp_path):
+    from glove_io.motion import HandMotion
+
+    motion, _ = perform(40.0, performer=1, seed=3, rate=120.0)
+    times = motion.times - motion.times[0]
+    times[times > 20.0] += 5.0  # the glove sent nothing for 5 s after 20 s
+    path = tmp_path / "paused.mcap"
+    save_motion(path, HandMotion(times, motion.angles, motion.left_hand))
+    whole = TakePlayer.open(path)
+    preview = TakePlayer.preview(path)
+    try:
+        for seek in (22.0, 24.9):
+            assert not preview.has_frame_at(seek)  # not read yet
+            preview.add_frames(preview.frames_for(seek), read_to=seek)
+            preview.seek(seek)
+            whole.seek(seek)
+            assert preview.has_frame_at(seek)  # what is there is known now: nothing since 20 s
+            assert whole.times[whole.frame_index] <= 20.0 + 1e-6
+            np.testing.assert_allclose(preview.pose(), whole.pose())
+        assert not preview.has_frame_at(35.0)
+    finally:
+        preview.close()
