@@ -424,7 +424,11 @@ class TakeWorkspace(QWidget):
         key = (selection, self.strength, tuple(sorted(mixture.items())) if mixture else None)
         if key == self.variants_key or key == self._pending_key:
             return
-        clip = self.take.clip(*selection)
+        try:
+            clip = self.take.clip(*selection)
+        except ValueError as exc:  # in and out points closer than two frames
+            self.message.emit(f"cannot transfer the selection: {exc}")
+            return
         strength = self.strength
         self._pending_key = key
         self._pending = self._worker.submit(

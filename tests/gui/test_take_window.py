@@ -201,3 +201,20 @@ def test_no_variants_from_a_preview_and_the_whole_take_gets_its_own(qtbot, tmp_p
     assert ws.wait_for_variants(30.0)
     assert len(ws.variants.input) == len(whole.clip(20.0, 23.0))
     ws.shutdown()
+
+
+def test_in_and_out_closer_than_two_frames_is_said_not_raised(qtbot, take_file, transfer_model):
+    from gui.hand_view_2d import HandView2D, hand_row, link_cameras
+    from gui.take_view import TakeWorkspace
+    from realtime.take import TakePlayer
+
+    ws = TakeWorkspace(HandView2D, hand_row, link_cameras, lambda: transfer_model)
+    qtbot.addWidget(ws)
+    said = []
+    ws.message.connect(said.append)
+    ws.set_take(TakePlayer.open(take_file))
+    ws._do(lambda take: (take.set_in(2.0), take.set_out(2.001)))
+    ws.emotions_button.setChecked(True)  # the selection holds fewer than two frames
+    assert ws._pending is None and ws.variants is None
+    assert any("fewer than two frames" in text for text in said)
+    ws.shutdown()
