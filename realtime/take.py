@@ -18,12 +18,16 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from glove_io.labels import EMOTIONS
 from glove_io.motion import HandMotion
 from glove_io.synth.metrics import motion_energy, range_of_motion
+
+if TYPE_CHECKING:
+    from glove_io.recording.mcap_io import FrameChunk
 
 log = logging.getLogger(__name__)
 
@@ -105,12 +109,12 @@ class TakePlayer:
         take.seek(at_s)
         return take
 
-    def frames_for(self, t: float):
+    def frames_for(self, t: float) -> FrameChunk | None:
         """A preview's frames around take time ``t``, read from the file (on a worker thread: it reads
         the disk); hand them to :meth:`add_frames` (with ``read_to=t``) on the take's own thread."""
         return self._index.frames_at(t) if self._index is not None else None
 
-    def add_frames(self, chunk, read_to: float | None = None) -> None:
+    def add_frames(self, chunk: FrameChunk | None, read_to: float | None = None) -> None:
         """Merge frames read for a preview (a :class:`~glove_io.recording.mcap_io.FrameChunk`).
         ``read_to``: the take time they were read for (:meth:`frames_for`): every frame of the file from
         their first to it is then held, so in a pause of the recording the preview shows the frame
