@@ -206,6 +206,7 @@ class TakeWorkspace(QWidget):
         self.strength = 1.0
         self._ticks = 0
         self._fill: concurrent.futures.Future | None = None  # a preview's frames being read
+        self._fill_at = 0.0  # the take time they are read for
         self.drawn_frame_s: float | None = None  # take time of the frame the take's hand shows
 
         self.take_view = make_view("take", TAKE_COLOUR)
@@ -352,6 +353,7 @@ class TakeWorkspace(QWidget):
         self.take = take
         self.variants = None
         self.variants_key = None
+        self._pending = self._pending_key = None  # variants of the old take's selection: not this one's
         self._fill = None
         self.bar.set_take(take.duration, [(g.start_s, g.end_s) for g in take.gestures])
         take.speed = self.speed_box.value()
@@ -411,6 +413,9 @@ class TakeWorkspace(QWidget):
         """(Re)compute the variants of the current selection on the worker, if they are not current."""
         if self.take is None or not self.emotions_shown:
             return
+        if not self.take.complete:  # a preview holds only the frames read so far: a clip would miss some
+            self.message.emit(f"still reading {Path(self.take.source).name}: emotions once it is read")
+            return
         selection = self.take.selection()
         if selection is None:
             self.message.emit("no gesture at the playhead: move onto a gesture or set in and out points")
@@ -419,7 +424,11 @@ class TakeWorkspace(QWidget):
         key = (selection, self.strength, tuple(sorted(mixture.items())) if mixture else None)
         if key == self.variants_key or key == self._pending_key:
             return
-        clip = self.take.clip(*selection)
+        try:
+            clip = self.take.clip(*selection)
+        except ValueError as exc:  # in and out points closer than two frames
+            self.message.emit(f"cannot transfer the selection: {exc}")
+            return
         strength = self.strength
         self._pending_key = key
         self._pending = self._worker.submit(
@@ -432,6 +441,7 @@ class TakeWorkspace(QWidget):
             return
         if self._fill is not None and not self._fill.done():
             return  # one read at a time; the next tick asks again for wherever the playhead is then
+        self._fill_at = take.position_s
         self._fill = self._worker.submit(take.frames_for, take.position_s)
 
     def _collect_fill(self) -> None:
@@ -443,7 +453,7 @@ class TakeWorkspace(QWidget):
             self.message.emit(f"cannot read {self.take.source}: {future.exception()}")
             return
         if self.take is not None and not self.take.complete:
-            self.take.add_frames(future.result())
+            self.take.add_frames(future.result(), read_to=self._fill_at)
             self._after_move(redraw_only=True)
 
     def _collect_variants(self) -> None:

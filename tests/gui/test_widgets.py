@@ -81,7 +81,13 @@ def test_3d_view_draws_a_solid_hand(qtbot):
     qtbot.waitUntil(view.isExposed, timeout=3000)
     view.set_pose(flexed_pose(50))
     np.testing.assert_allclose(view.mesh.joints, view.hand.joints)  # the mesh follows the pose
-    np.testing.assert_allclose(view.positions[0], view.mesh.vertices)  # what is uploaded is the mesh
+    from gui.hand_mesh import HandMesh
+
+    alone = HandMesh()  # the mesh of that pose, made apart from the view
+    alone.update(flexed_pose(50))
+    assert view._renderer.positions is view.positions  # the array each paint uploads ...
+    np.testing.assert_allclose(view.positions[0], alone.vertices, atol=1e-3)  # ... holds this pose's mesh
+    np.testing.assert_allclose(view.normals[0], alone.normals, atol=1e-4)
     before = view.frames_drawn
     view.request_redraw()
     qtbot.waitUntil(lambda: view.frames_drawn > before, timeout=3000)
@@ -321,3 +327,24 @@ def test_gesture_list_does_not_jump_while_a_row_is_picked(qtbot):
     with qtbot.waitSignal(table.replay_requested) as signal:
         table.cellClicked.emit(5, 0)
     assert signal.args == [5]
+
+
+def test_wait_until_runs_the_event_loop_and_a_failing_condition_raises(qtbot):
+    from PySide6.QtCore import QTimer
+
+    from gui.app import wait_until
+
+    fired = []
+    QTimer.singleShot(20, lambda: fired.append(True))
+    assert wait_until(lambda: bool(fired), 5.0)  # the timer fired inside the loop
+    assert not wait_until(lambda: False, 0.05)
+    calls = []
+
+    def broken() -> bool:
+        calls.append(1)
+        if len(calls) > 1:  # the first check, before the loop, passes; one inside it fails
+            raise KeyError("no take")
+        return False
+
+    with pytest.raises(KeyError, match="no take"):
+        wait_until(broken, 30.0)
