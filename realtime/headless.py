@@ -20,7 +20,7 @@ import logging
 import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -270,71 +270,59 @@ def run_live_hands(device_urls: list[str], emotion: str, strength: float = 1.0,
                    out: str | Path | None = None, duration_s: float | None = None,
                    model_path: str | Path | None = None, transfer=None,
                    report: Callable[[str], None] | None = print, interval_s: float = 1.0,
-                   stop: Callable[[], bool] | None = None) -> dict[str, LiveRunResult]:
-    """Two gloves, one per hand: a live session per hand (sharing one warmed model), each segmenting
-    and transferring its own hand; with ``out``, both record into one two-hand MCAP through one
-    :class:`~glove_io.recording.session_recorder.SessionRecorder` (per-hand topics).
+                   stop: Callable[[], bool] | None = None,
+                   streams: Sequence[str] = ()) -> dict[str, LiveRunResult]:
+    """Two gloves, one per hand: a :class:`~realtime.hands.HandsSession` (a live session per hand,
+    sharing one warmed model), each segmenting and transferring its own hand; with ``out``, both
+    record into one two-hand MCAP (per-hand topics). ``streams``: output URLs each hand streams to,
+    labelled by hand (:func:`realtime.outputs.hand_output_url`), opened once the hands are known and
+    before any device starts (BadInput naming a target that cannot be opened); their summaries are
+    reported at the end.
 
     Ends as :func:`run_live` does (duration, both devices finished, ``stop()``, SIGINT/SIGTERM/SIGHUP),
     by the same path: the devices are closed, each pipeline drains into the recording (its open gesture
     closed, transferred and recorded), then the recording is closed with its summary and footer."""
-    from glove_io.devices.hands import open_hand_devices
-    from glove_io.recording.session_recorder import SessionRecorder
-    from realtime.session import LiveSession
+    from realtime.hands import HandsSession
+    from realtime.outputs import hand_output_url, open_hub
     from realtime.transfer import EmotionTransfer
 
     transfer = transfer or EmotionTransfer(model_path, threads=LIVE_MODEL_THREADS)
-    first = LiveSession(device_urls[0], model_path, emotion, strength, transfer=transfer)
+    core = HandsSession.for_devices(device_urls, model_path, emotion, strength, transfer=transfer)
     signalled: list[str] = []
     previous = _catch_stop_signals(signalled)  # from here on a stop signal takes the drain path
-    sessions: dict[str, LiveSession] = {}
     try:
-        first.prepare()  # the model first: BadModel before any file or device is opened
-        devices = open_hand_devices(device_urls)  # BadInput when both claim one hand
-        hands = [d.hand for d in devices]
-        for device in devices:
-            device.close()
-        urls = {hand: _with_hand(url, hand) for url, hand in zip(device_urls, hands, strict=True)}
-        sessions = {hand: first if i == 0 else LiveSession(urls[hand], model_path, emotion, strength,
-                                                            transfer=transfer)
-                    for i, hand in enumerate(hands)}
-        for session in sessions.values():
-            session.prepare()
+        core.prepare()  # the model first: BadModel before any file or device is opened
+        urls = core.configure(device_urls)  # BadInput when both claim one hand
+        for hand, session in core.sessions.items():
+            session.use_outputs(open_hub([hand_output_url(url, hand) for url in streams]))
     except BaseException:
-        for session in {id(s): s for s in [first, *sessions.values()]}.values():
-            session.stop()  # the pipeline threads started by prepare()
+        core.stop()  # the pipeline threads started so far
+        _close_outputs(core)
         _restore_signals(previous)
         raise
-    recorder = None
+    sessions = core.sessions
     t0 = time.monotonic()
     stopped_by = ""
+    status = None
     try:
         if out is not None:  # before the devices, so their first frames are in the file
-            meta = {"emotion": emotion, "strength": float(strength), "segmenter": SegmenterConfig().as_dict()}
-            recorder = SessionRecorder(out, " | ".join(urls.values()), meta, hands=urls).start()
-            for session in sessions.values():
-                session.start_recording(out, recorder=recorder)
+            core.start_recording(out, emotion, strength)
         try:
             for hand, session in sessions.items():
                 session.connect(urls[hand])
         except DeviceOpenError:
-            if recorder is not None:
-                for session in sessions.values():
-                    session.finish_recording()
-                recorder.stop()
-                Path(out).unlink(missing_ok=True)  # nothing was recorded; leave no empty take behind
-                recorder = None
+            if out is not None:
+                core.abandon_recording()  # nothing was recorded; leave no empty take behind
             raise
         next_report = t0 + interval_s
         while True:
             now = time.monotonic()
-            snaps = {hand: s.snapshot(traces=False) for hand, s in sessions.items()}
+            snaps = core.snapshots(traces=False)
             finished = all(snap.status == "finished" for snap in snaps.values())
             stopped_by = _stop_reason(signalled, now - t0, duration_s, finished, stop)
             if stopped_by:
                 if stopped_by in ("finished", "stop"):
-                    for session in sessions.values():
-                        session.wait_finished(timeout=10.0)
+                    core.wait_finished(timeout=10.0)
                 break
             if report is not None and now >= next_report:
                 for hand, snap in snaps.items():  # the recording is shared: its count is both hands'
@@ -346,12 +334,9 @@ def run_live_hands(device_urls: list[str], emotion: str, strength: float = 1.0,
         stopped_by = "SIGINT"
     finally:
         log.info("stopping (%s)", stopped_by or "error")
-        for session in sessions.values():
-            session.stop()  # device closed, pipeline drained into the shared recording
-        status = None
-        if recorder is not None:
-            status = recorder.stop({hand: s.last_device_stats for hand, s in sessions.items()})
+        status = core.stop()  # devices closed, pipelines drained into the shared recording, then closed
         _restore_signals(previous)
+        stream_lines = _close_outputs(core)
     elapsed = time.monotonic() - t0
     results = {}
     for hand, session in sessions.items():
@@ -376,11 +361,16 @@ def run_live_hands(device_urls: list[str], emotion: str, strength: float = 1.0,
                    + (f" ({status.frames_dropped} dropped: the disk did not keep up)"
                       if status.frames_dropped else "")
                    + (f"; recording error: {status.error}" if status.error else ""))
+        for line in stream_lines:
+            report(line)
     return results
 
 
-def _with_hand(url: str, hand: str) -> str:
-    """``url`` with ``hand=`` set, so the session's own device opens as the hand found here."""
-    base, _, query = url.partition("?")
-    params = [p for p in query.split("&") if p and not p.startswith("hand=")]
-    return f"{base}?{'&'.join([*params, f'hand={hand}'])}"
+def _close_outputs(core) -> list[str]:
+    """Close each hand's streams; their summary lines ("left: stream ...")."""
+    lines = []
+    for hand, session in core.sessions.items():
+        streams = session.outputs.outputs
+        session.outputs.close()
+        lines += [f"{hand}: {output.stats().summary()}" for output in streams]
+    return lines

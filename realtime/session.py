@@ -254,6 +254,12 @@ class LiveSession:
         check_emotion(emotion or self._emotion, tuple(pipe.transfer.emotions))
         return pipe.post(lambda: pipe.replay_now(index, emotion))
 
+    def use_outputs(self, hub: OutputHub) -> None:
+        """Stream to ``hub`` instead of the session's own :attr:`outputs` (before :meth:`connect`)."""
+        self.outputs = hub
+        if self.pipeline is not None:
+            hub.attach(self.pipeline, left_hand=lambda: self._left_hand)
+
     def add_observer(self, observer: PipelineObserver) -> None:
         """Hook ``observer`` onto the pipeline thread (see :class:`realtime.pipeline.PipelineObserver`)."""
         self._observers.append(observer)
@@ -323,16 +329,19 @@ class LiveSession:
             self._recorder = None
             if not self._owns_recorder:  # a shared recorder: drained into, closed by its owner
                 return recorder.status()
-            device = self.device
-            stats = self._last_device_stats
-            if device is not None:
-                try:
-                    stats = device.stats().as_dict()
-                except Exception:
-                    log.exception("device stats for %s", recorder.path)
-            status = recorder.stop(stats)
+            status = recorder.stop(self.device_stats())
             self._last_recording = status
             return status
+
+    def device_stats(self) -> dict | None:
+        """The device's stats now (as a dict), else those it had when it was last disconnected."""
+        device = self.device
+        if device is not None:
+            try:
+                return device.stats().as_dict()
+            except Exception:
+                log.exception("device stats for %s", self.device_url)
+        return self._last_device_stats
 
     @property
     def last_device_stats(self) -> dict | None:

@@ -55,6 +55,46 @@ def test_run_streams_every_frame_to_a_vmc_receiver_and_lsl(model_file):
     assert len(bundles) == frames and bones == set(bone_names(False))
 
 
+def test_two_gloves_stream_each_hand_labelled_by_hand(model_file):
+    """Both hands to one VMC receiver (each bundle names its hand's bones) and to LSL outlets that carry
+    the hand in their names."""
+    bones = {"Left": set(), "Right": set()}
+    dispatcher = Dispatcher()
+    dispatcher.map("/VMC/Ext/Bone/Pos", lambda _address, name, *values: bones[
+        "Left" if name.startswith("Left") else "Right"].add(name))
+    server = BlockingOSCUDPServer(("127.0.0.1", 0), dispatcher)
+    thread = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
+    thread.start()
+    prefix = f"emoglove-test-{uuid.uuid4().hex[:8]}"
+    try:
+        done = _cli("run", "--device", "sim://?hand=left&seed=1", "--device", "sim://?seed=2",
+                    "--to", "angry", "--duration", "3", "--stream", f"vmc://127.0.0.1:{server.server_address[1]}",
+                    "--stream", f"lsl://{prefix}", "--model", model_file)
+    finally:
+        server.shutdown()
+        thread.join()
+        server.server_close()
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.strip().splitlines()
+    for hand in ("left", "right"):
+        summary = next(x for x in lines if x.startswith(f"done {hand}:"))
+        frames = int(re.search(r"(\d+) frames", summary).group(1))
+        assert frames > 250
+        vmc = next(x for x in lines if x.startswith(f"{hand}: stream vmc://"))
+        lsl = next(x for x in lines if x.startswith(f"{hand}: stream lsl://{prefix}-{hand}:"))
+        assert f"{frames} packets, {frames} frames, 0 send errors" in vmc
+        assert f"{frames} frames, 0 send errors" in lsl
+    assert bones == {"Left": set(bone_names(True)), "Right": set(bone_names(False))}
+
+
+def test_hand_output_urls():
+    from realtime.outputs import hand_output_url
+
+    assert hand_output_url("lsl://", "left") == "lsl://emoglove-left"
+    assert hand_output_url("lsl://lab?rate=120", "right") == "lsl://lab-right?rate=120"
+    assert hand_output_url("vmc://127.0.0.1:39539", "left") == "vmc://127.0.0.1:39539"
+
+
 @pytest.mark.parametrize("url, needle", [
     ("vmc://no-such-host.invalid:39541", "no-such-host.invalid"),
     ("udp://127.0.0.1:39541", "udp"),

@@ -211,14 +211,6 @@ def test_sigterm_of_a_two_hand_run_drains_both_hands_into_one_readable_file(tmp_
         assert all(s["hand"] == hand for s in rec.hands[hand].segments)
 
 
-def test_run_streams_one_hand_only(tmp_path):
-    result = _emoglove("run", "--device", "sim://?hand=left", "--device", "sim://", "--to", "angry",
-                       "--duration", "1", "--stream", "lsl://")
-    assert result.returncode == 2
-    assert result.stderr.strip().splitlines() == [
-        "emoglove run: error: --stream takes one hand; stream a two-hand session one --device at a time"]
-
-
 def test_a_two_hand_file_streams_through_transfer_and_convert_one_hand_at_a_time(both, tmp_path):
     from glove_io.recording.io import MotionSource, convert_hands
     from realtime.offline import transfer_file

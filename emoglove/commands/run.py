@@ -7,7 +7,8 @@ and the transferred output, from the device's first frame. Runs until Ctrl-C (or
 transfers and records it, then closes the file with its summary. The model is checked before anything
 is opened. Exit status 1 when the recording failed (a full disk; the live transfer went on).
 --stream URL (repeatable) streams the hands live: vmc://HOST:PORT to Unity, Blender or VSeeFace,
-lsl:// to Lab Streaming Layer (docs/streaming.md).
+lsl:// to Lab Streaming Layer (docs/streaming.md). With two gloves each hand streams on its own: VMC
+bundles name Left... and Right... bones, LSL outlets carry the hand (emoglove-left-live, ...).
 """
 
 from __future__ import annotations
@@ -46,8 +47,10 @@ def run(args: argparse.Namespace) -> int:
         raise BadInput(f"--duration must be positive, got {args.duration}")
     if len(args.device) > 2:
         raise BadInput(f"{len(args.device)} devices named; a session takes at most two (one per hand)")
-    if len(args.device) > 1 and args.stream:
-        raise BadInput("--stream takes one hand; stream a two-hand session one --device at a time")
+    from realtime.outputs import make_output
+
+    for url in args.stream:  # a malformed stream URL: exit 2 before any device is opened
+        make_output(url)
     if args.out is not None:
         inputs = [p for url in args.device for p in device_inputs(url)]
         args.out = str(output_file(args.out, inputs=inputs, overwrite=args.overwrite, suffixes=(".mcap",)))
@@ -57,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         from realtime.headless import run_live_hands
 
         results = run_live_hands(args.device, args.emotion, args.strength, args.out, args.duration,
-                                 args.model, report=lambda line: print(line, flush=True))
+                                 args.model, report=lambda line: print(line, flush=True), streams=args.stream)
         errors = {r.recording_error for r in results.values() if r.recording_error}
         for error in errors:
             print(f"emoglove run: error: recording failed: {error}", file=sys.stderr)

@@ -29,7 +29,7 @@ OUTPUT_SCHEMES: dict[str, str] = {
 }
 
 __all__ = ["OUTPUT_SCHEMES", "Output", "OutputBlock", "OutputEvent", "OutputHub", "OutputStats",
-           "make_output", "open_hub", "open_output", "parse_output_url"]
+           "hand_output_url", "make_output", "open_hub", "open_output", "parse_output_url"]
 
 
 def parse_output_url(text: str) -> DeviceURL:
@@ -73,3 +73,16 @@ def open_hub(urls: list[str] | tuple[str, ...]) -> OutputHub:
         hub.close()
         raise
     return hub
+
+
+def hand_output_url(text: str, hand: str) -> str:
+    """The output URL one hand of a two-hand session streams to, labelled by hand: LSL outlets get the
+    hand in their prefix (``lsl://`` -> ``emoglove-left-live``, ``-transferred``, ``-events``); VMC
+    bundles already name their bones ``Left...`` or ``Right...``, so both hands share one VMC target."""
+    url = parse_output_url(text)
+    if url.scheme != "lsl":
+        return text
+    from realtime.outputs.lsl import DEFAULT_PREFIX
+
+    query = text.partition("?")[2]
+    return f"lsl://{url.netloc or DEFAULT_PREFIX}-{hand}" + (f"?{query}" if query else "")
