@@ -186,6 +186,16 @@ def parse_device_url(text: str) -> DeviceURL:
     return DeviceURL(parts.scheme, parts.netloc, parts.path, params, text)
 
 
+def with_option(text: str, key: str, value: str | None) -> str:
+    """The device URL ``text`` with option ``key`` set to ``value`` (None: removed), the others kept in
+    their order, e.g. ``?hand=left`` fixed on a glove or ``?profile=NAME`` applied to it."""
+    base, _, query = text.partition("?")
+    params = [p for p in query.split("&") if p and p.split("=", 1)[0] != key]
+    if value is not None:
+        params.append(f"{key}={value}")
+    return f"{base}?{'&'.join(params)}" if params else base
+
+
 def make_device(text: str) -> Device:
     """The device a URL names, not yet opened (wrapped for ``?hand=`` and ``?profile=``)."""
     url = parse_device_url(text)

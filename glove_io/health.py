@@ -87,3 +87,23 @@ class SensorHealth:
             "out_of_range": {CHANNEL_NAMES[c]: int(n) for c, n in enumerate(self._out_counts) if n},
             "out_of_range_frames": self.out_of_range_frames,
         }
+
+
+def health_text(health: dict | None) -> str:
+    """One short line for a display or a stats line: "battery 80 %, stuck: index_intermediate_x,
+    12 frames out of range (index_proximal_x 12)"; "" when the glove reports nothing worth saying."""
+    if not health:
+        return ""
+    parts = []
+    battery = health.get("battery")
+    if isinstance(battery, int | float):
+        parts.append(f"battery {battery:.0f} %")  # the level as the glove reports it (Senso: percent)
+    stuck = health.get("stuck") or []
+    if stuck:
+        parts.append("stuck: " + ", ".join(stuck[:3]) + (f" (+{len(stuck) - 3})" if len(stuck) > 3 else ""))
+    frames = health.get("out_of_range_frames") or 0
+    if frames:
+        worst = sorted((health.get("out_of_range") or {}).items(), key=lambda kv: -kv[1])[:2]
+        detail = ", ".join(f"{name} {n}" for name, n in worst)
+        parts.append(f"{frames} frames out of range" + (f" ({detail})" if detail else ""))
+    return ", ".join(parts)

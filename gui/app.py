@@ -1,4 +1,5 @@
-"""The main window: a thin shell over :class:`realtime.session.LiveSession`.
+"""The main window: a thin shell over :class:`realtime.session.LiveSession`, one per hand
+(:class:`realtime.hands.HandsSession`: one glove, or a pair with a live and a transferred view per hand).
 
 A 60 Hz QTimer polls ``session.snapshot()`` (non-blocking) and redraws; the device and pipeline threads
 live in the session and never wait on the GUI. Calls that may block (connect, disconnect, start and stop
@@ -21,8 +22,8 @@ from PySide6.QtCore import QByteArray, QEvent, QSize, Qt, QTimer
 from PySide6.QtGui import QImage, QKeySequence, QShortcut
 from PySide6.QtWidgets import (
     QApplication,
+    QGridLayout,
     QGroupBox,
-    QHBoxLayout,
     QLabel,
     QLineEdit,
     QMainWindow,
@@ -62,9 +63,12 @@ class MainWindow(QMainWindow):
     """``session`` is a started-or-not LiveSession (anything with its API); the window owns its life."""
 
     def __init__(self, session, settings: GuiSettings | None = None, use_gl: bool | None = None,
-                 device_url: str | None = None) -> None:
+                 device_url: str | None = None, second_device_url: str | None = None) -> None:
         super().__init__()
-        self.session = session
+        from realtime.hands import HandsSession
+
+        self.session = session  # the first glove's session (the timeline, plots and streaming show it)
+        self.hands = HandsSession(session)  # what both gloves share: connect, record, emotion, stop
         self.settings = settings or GuiSettings()
         self.setWindowTitle("emoglove")
         self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="gui-session")
@@ -83,6 +87,7 @@ class MainWindow(QMainWindow):
         self._last_frame_at = time.monotonic()
         self._no_data = False  # (input gesture HandMotion, replay start)
         self._recording_busy = False  # a start or stop is on the worker: the panel shows the request
+        self.calibration_wizard = None
 
         support = opengl_support()
         self.use_gl = support.available if use_gl is None else (use_gl and support.available)
@@ -97,6 +102,10 @@ class MainWindow(QMainWindow):
         self.live_view = HandView("live hand", LIVE_COLOUR)
         self.output_view = HandView("transferred hand", PASS_THROUGH_COLOUR)
         link_cameras(self.live_view, self.output_view)
+        self._hand_view_class, self._link_cameras = HandView, link_cameras
+        self.second_live_view = self.second_output_view = None  # made when a second glove connects
+        self._second_key: tuple | None = None
+        self._second_emotion = ""
         self._take_model = None
         self.take_workspace = TakeWorkspace(HandView, link_cameras, self._model_for_takes)
         self.take_workspace.back_requested.connect(self.show_live)
@@ -113,7 +122,9 @@ class MainWindow(QMainWindow):
         self._build_status_bar()
         self._build_shortcuts()
 
-        self.device_picker.connect_requested.connect(self.connect_device)
+        self.device_picker.connect_requested.connect(
+            lambda url: self.connect_device(url, self.device_picker.second_url()))
+        self.device_picker.calibrate_requested.connect(self.open_calibration)
         self.device_picker.disconnect_requested.connect(self.disconnect_device)
         self.emotion_panel.emotion_changed.connect(self._on_emotion)
         self.emotion_panel.strength_changed.connect(self._on_strength)
@@ -129,26 +140,23 @@ class MainWindow(QMainWindow):
             self.resize(*default_window_size(self.screen().availableGeometry().size()))
         url = device_url or self.settings.device_url or DEFAULT_DEVICE
         self.device_picker.set_url(url)
+        self.device_picker.second_url_edit.setText(second_device_url or "")
 
-        self.session.set_emotion(self.emotion_panel.emotion)
-        self.session.set_strength(self.emotion_panel.strength)
+        self.hands.set_emotion(self.emotion_panel.emotion)
+        self.hands.set_strength(self.emotion_panel.strength)
         self.timer = QTimer(self)
         self.timer.setTimerType(Qt.TimerType.PreciseTimer)
         self.timer.timeout.connect(self.tick)
         self.timer.start(FRAME_INTERVAL_MS)
         # Start with keyboard focus off the text fields, so 1-5, R and P work at once.
         self.emotion_panel.buttons[self.emotion_panel.emotion].setFocus()
-        self.connect_device(url)
+        self.connect_device(url, second_device_url or "")
 
     # --- layout ------------------------------------------------------------------------------
     def _build_layout(self) -> None:
-        views = QHBoxLayout()
-        for view, caption in ((self.live_view, "Live hand"), (self.output_view, "Transferred hand")):
-            box = QGroupBox(caption)
-            inner = QVBoxLayout(box)
-            inner.setContentsMargins(2, 2, 2, 2)
-            inner.addWidget(view.widget)
-            views.addWidget(box, 1)
+        self.views_grid = views = QGridLayout()
+        self.view_boxes: list[QGroupBox] = []
+        self._add_view_row(0, self.live_view, self.output_view)
         views_widget = QWidget()
         views_widget.setLayout(views)
         centre = QSplitter(Qt.Orientation.Vertical)
@@ -189,6 +197,37 @@ class MainWindow(QMainWindow):
         main.setStretchFactor(0, 3)
         main.setStretchFactor(1, 1)
         self.setCentralWidget(main)
+
+    def _add_view_row(self, row: int, live, output) -> None:
+        for column, (view, caption) in enumerate(((live, "Live hand"), (output, "Transferred hand"))):
+            box = QGroupBox(caption)
+            inner = QVBoxLayout(box)
+            inner.setContentsMargins(2, 2, 2, 2)
+            inner.addWidget(view.widget)
+            self.views_grid.addWidget(box, row, column)
+            self.view_boxes.append(box)
+
+    def _show_hands(self) -> None:
+        """After a connect: a second row of views for a second glove (made the first time), captions
+        naming each row's hand; one glove shows one row, as before."""
+        sessions = self.hands.sessions
+        two = self.hands.two_hands
+        if two and self.second_live_view is None:
+            HandView = self._hand_view_class
+            self.second_live_view = HandView("second live hand", LIVE_COLOUR)
+            self.second_output_view = HandView("second transferred hand", PASS_THROUGH_COLOUR)
+            self._link_cameras(self.second_live_view, self.second_output_view)
+            self._add_view_row(1, self.second_live_view, self.second_output_view)
+        hands = list(sessions) if two else ["", ""]
+        for row in (0, 1):
+            for column, caption in enumerate(("Live hand", "Transferred hand")):
+                if row * 2 + column >= len(self.view_boxes):
+                    continue
+                box = self.view_boxes[row * 2 + column]
+                box.setVisible(row == 0 or two)
+                box.setTitle(f"{caption} ({hands[row]})" if two else caption)
+        self._second_key = None
+        self._panels_due = True
 
     def _build_status_bar(self) -> None:
         self.status_label = QLabel()
@@ -237,23 +276,64 @@ class MainWindow(QMainWindow):
                        done: Callable[[object, BaseException | None], None]) -> None:
         self._pending.append((self._worker.submit(call), done))
 
-    def connect_device(self, url: str) -> None:
-        self._say(f"connecting to {url} ...", sticky=True)
+    def connect_device(self, url: str, second_url: str = "") -> None:
+        """Connect the glove ``url``, and ``second_url`` for the other hand when given (two gloves
+        claiming one hand are refused, and the status line says how to tell them apart)."""
+        urls = [url, second_url] if second_url else [url]
+        self._say(f"connecting to {' and '.join(urls)} ...", sticky=True)
 
         def done(_result, error):
+            self._show_hands()
             if error is None:
                 self._say("")
                 self.settings.device_url = url
             else:
                 self._say(f"cannot connect: {_one_line(error)}", sticky=True)
 
-        self._in_background(lambda: self.session.connect(url), done)
+        self._in_background(lambda: self.hands.connect(urls), done)
 
     def disconnect_device(self) -> None:
         def done(_result, error):
             self._say(f"disconnect failed: {_one_line(error)}" if error else "disconnected", sticky=True)
 
-        self._in_background(self.session.disconnect, done)
+        self._in_background(self.hands.disconnect, done)
+
+    def open_calibration(self, **options) -> object:
+        """The calibration wizard for the connected glove(s) (``options``: the wizard's hold, countdown,
+        retries). The live session lets go of the gloves when the wizard starts; **Use profile**
+        reconnects with ``?profile=NAME`` on that glove's URL, closing the wizard otherwise reconnects
+        the gloves as they were."""
+        from gui.calibration_wizard import CalibrationWizard
+
+        if self.recording_panel.recording:
+            self._say("stop the recording before calibrating")
+            return None
+        urls = [u for u in (self.device_picker.url(), self.device_picker.second_url()) if u]
+        state = {"released": False, "applied": False}
+
+        def release() -> None:  # the wizard's thread; the session's calls stay on the window's worker
+            state["released"] = True
+            self._worker.submit(self.hands.disconnect).result()
+
+        def applied(old: str, new: str) -> None:
+            state["applied"] = True
+            if old == self.device_picker.url():
+                self.device_picker.set_url(new)
+            else:
+                self.device_picker.second_url_edit.setText(new)
+            self._say(f"calibrated: {new}")
+            self.connect_device(self.device_picker.url(), self.device_picker.second_url())
+
+        def finished(_code: int) -> None:
+            if state["released"] and not state["applied"]:
+                self.connect_device(self.device_picker.url(), self.device_picker.second_url())
+
+        wizard = CalibrationWizard(urls, self, release=release, **options)
+        wizard.profile_applied.connect(applied)
+        wizard.finished.connect(finished)
+        self.calibration_wizard = wizard
+        wizard.show()
+        return wizard
 
     def open_recording(self, path: str) -> None:
         """Open a recording (MCAP, CSV or BVH) as a take: the timeline and the emotions view."""
@@ -314,7 +394,7 @@ class MainWindow(QMainWindow):
 
         def start() -> None:
             Path(path).parent.mkdir(parents=True, exist_ok=True)
-            self.session.start_recording(path)
+            self.hands.start_recording(path)
 
         def done(_result, error):
             self._recording_busy = False
@@ -352,15 +432,16 @@ class MainWindow(QMainWindow):
             self.settings.recording_folder = Path(saved).parent
 
         self._recording_busy = True
-        self._in_background(self.session.finish_recording, done)
+        self._in_background(self.hands.finish_recording, done)
 
     def export_output(self, path: str) -> None:
         self._say(f"exporting {path} ...", sticky=True)
 
-        def done(_result, error):
-            self._say(f"export failed: {_one_line(error)}" if error else f"exported {path}")
+        def done(paths, error):
+            self._say(f"export failed: {_one_line(error)}" if error
+                      else "exported " + " and ".join(str(p) for p in paths))
 
-        self._in_background(lambda: self.session.export_output(path), done)
+        self._in_background(lambda: self.hands.export_output(path), done)
 
     def replay_gesture(self, row: int) -> None:
         """Play the transferred version of the timeline's ``row`` again, beside the live hand."""
@@ -403,12 +484,12 @@ class MainWindow(QMainWindow):
         self.output_view.set_ghost(motion.angles[frame], motion.left_hand)
 
     def _on_emotion(self, name: str) -> None:
-        self.session.set_emotion(name)
+        self.hands.set_emotion(name)
         self.settings.emotion = name
 
     def _on_strength(self, value: float) -> None:
         self.take_workspace.set_strength(value)
-        self.session.set_strength(value)
+        self.hands.set_strength(value)
         self.settings.strength = value
 
     def _on_channels(self, channels: list[str]) -> None:
@@ -462,6 +543,8 @@ class MainWindow(QMainWindow):
             self.live_view.request_redraw()
             self.output_view.request_redraw()
             self._panels_due = True
+        if self.second_live_view is not None and self.hands.two_hands:
+            self._draw_second_hand()
         drawn = self.live_view.frames_drawn
         self._fps_meter.add(drawn - self._frames_seen)
         self._frames_seen = drawn
@@ -469,6 +552,40 @@ class MainWindow(QMainWindow):
         if self._panels_due or self._ticks % PANEL_EVERY_N_TICKS == 0:
             self._panels_due = False
             self._update_panels(snap)
+
+    def _second_session(self):
+        sessions = list(self.hands.sessions.values())
+        return sessions[1] if len(sessions) > 1 else None
+
+    def _draw_second_hand(self) -> None:
+        """The second glove's live and transferred hands, redrawn when it sent something new."""
+        session = self._second_session()
+        if session is None:
+            return
+        snap = session.snapshot(traces=False)
+        key = (float(snap.trace_times[-1]) if len(snap.trace_times) else None,
+               float(snap.trace_output_times[-1]) if len(snap.trace_output_times) else None, snap.status)
+        if key == self._second_key:
+            return
+        self._second_key = key
+        live, output = self.second_live_view, self.second_output_view
+        live.set_pose(snap.live_pose, snap.left_hand)
+        live.note_arrival(snap.live_arrival_s)
+        output.set_pose(snap.live_pose if snap.status == "finished" else snap.output_pose, snap.left_hand)
+        playing = None if snap.status == "finished" else playing_gesture(snap)
+        emotion = playing["emotion"] if playing else ""
+        if emotion != self._second_emotion:
+            self._second_emotion = emotion
+            output.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
+        live.request_redraw()
+        output.request_redraw()
+
+    def _hand_rows(self) -> list[tuple[str, str, object, str]]:
+        rows = []
+        for hand, session in self.hands.sessions.items():
+            snap = session.snapshot(traces=False)
+            rows.append((hand, _state_text(snap.status), snap.device, snap.error))
+        return rows
 
     def _update_panels(self, snap) -> None:
         self._gestures = snap.gestures
@@ -483,13 +600,14 @@ class MainWindow(QMainWindow):
         if emotion != self._output_emotion:
             self._output_emotion = emotion
             self.output_view.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
-        state = {"running": "connected", "reconnecting": "reconnecting (link lost)",
-                 "finished": "replay finished"}.get(snap.status, snap.status)
-        self.device_picker.show_stats(snap.device, state)
-        if finished or self._no_data:
-            self.device_picker.stats_labels["frames_per_s"].setText("0.0")
-        if snap.error:
-            self.device_picker.stats_labels["last_error"].setText(snap.error)
+        if self.hands.two_hands:
+            self.device_picker.show_hands(self._hand_rows())
+        else:
+            self.device_picker.show_stats(snap.device, _state_text(snap.status))
+            if finished or self._no_data:
+                self.device_picker.stats_labels["frames_per_s"].setText("0.0")
+            if snap.error:
+                self.device_picker.stats_labels["last_error"].setText(snap.error)
         self.timeline.set_rows([gesture_row(i, g) for i, g in enumerate(snap.gestures)])
         if not self._recording_busy and (self.recording_panel.recording != snap.recording or snap.recording):
             self.recording_panel.set_recording(snap.recording, snap.recording_elapsed_s)
@@ -545,8 +663,13 @@ class MainWindow(QMainWindow):
         self.settings.sync()
         # The device is closed, the pipeline drains (the open gesture is closed, transferred and recorded),
         # and only then is a recording closed, with its summary.
-        self.session.stop()
+        self.hands.stop()
         super().closeEvent(event)
+
+
+def _state_text(status: str) -> str:
+    return {"running": "connected", "reconnecting": "reconnecting (link lost)",
+            "finished": "replay finished"}.get(status, status)
 
 
 def default_window_size(screen: QSize) -> tuple[int, int]:
@@ -594,9 +717,10 @@ def make_application() -> QApplication:
 
 def run_gui(device_url: str | None = None, screenshot: str | None = None, after_s: float = 6.0,
             model_path: str | None = None, open_path: str | None = None, seek_s: float | None = None,
-            view: str = "take") -> int:
-    """Open the window on ``device_url`` (default: the last one used, else the simulated glove) and run
-    until it is closed. With ``screenshot``, save the whole window as PNG after ``after_s`` s and quit.
+            view: str = "take", second_device_url: str | None = None) -> int:
+    """Open the window on ``device_url`` (default: the last one used, else the simulated glove), and
+    ``second_device_url`` for the other hand when given, and run until it is closed. With
+    ``screenshot``, save the whole window as PNG after ``after_s`` s and quit.
     ``open_path`` opens a recording as a take at ``seek_s``, in the ``view`` ("take" or "emotions").
     """
     from realtime.session import LiveSession
@@ -606,7 +730,7 @@ def run_gui(device_url: str | None = None, screenshot: str | None = None, after_
     url = device_url or settings.device_url or DEFAULT_DEVICE
     session = LiveSession(device_url=url, model_path=model_path, emotion=settings.emotion,
                           strength=settings.strength)
-    window = MainWindow(session, settings, device_url=url)
+    window = MainWindow(session, settings, device_url=url, second_device_url=second_device_url)
     window.show()
     if open_path is not None:
         open_take_now(window, open_path, seek_s, view)

@@ -5,6 +5,9 @@ in an editable line; Connect uses that line, so any URL can be typed in directly
 both ways: a URL set or typed in fills the fields (options the fields do not show are kept and
 composed back), and a field changed rewrites the URL from the fields as they now are. Serial and HID
 ports are enumerated on a worker thread (HID enumeration can block for a long time).
+
+A second URL line names the other hand's glove (empty: one glove); with two gloves connected the
+stats show one row per hand (state, frames/s, frames, dropped, errors, health) instead of the form.
 """
 
 from __future__ import annotations
@@ -15,16 +18,20 @@ from urllib.parse import urlencode
 
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (
+    QAbstractItemView,
     QComboBox,
     QFileDialog,
     QFormLayout,
     QGroupBox,
     QHBoxLayout,
+    QHeaderView,
     QLabel,
     QLineEdit,
     QPushButton,
     QSpinBox,
     QStackedWidget,
+    QTableWidget,
+    QTableWidgetItem,
     QVBoxLayout,
     QWidget,
 )
@@ -32,6 +39,7 @@ from PySide6.QtWidgets import (
 from glove_io.device import DeviceStats, parse_device_url
 from glove_io.devices import listing
 from glove_io.errors import BadURL
+from glove_io.health import health_text
 from glove_io.labels import ACTIONS, EMOTIONS
 
 KINDS: tuple[tuple[str, str], ...] = (
@@ -46,8 +54,9 @@ log = logging.getLogger(__name__)
 # The options each kind's fields show; any other option of a URL is kept as it is.
 _FIELD_OPTIONS = {"sim": ("action", "emotion", "rate"), "serial": ("baud", "protocol"), "hid": (),
                   "senso-tcp": (), "replay": ("speed",)}
-
-log = logging.getLogger(__name__)
+#: the per-hand table's columns: (DeviceStats field or "hand"/"state"/"health", caption)
+HAND_COLUMNS = (("hand", "Hand"), ("state", "State"), ("frames_per_s", "Frames/s"), ("frames", "Frames"),
+                ("dropped", "Dropped"), ("errors", "Errors"), ("health", "Health"))
 
 
 def serial_port_choices() -> list[tuple[str, str]]:
@@ -71,6 +80,7 @@ def hid_device_choices() -> list[tuple[str, str]]:
 class DevicePicker(QGroupBox):
     connect_requested = Signal(str)
     disconnect_requested = Signal()
+    calibrate_requested = Signal()
     _ports_listed = Signal(list, list)  # from the enumeration thread to the GUI thread
 
     def __init__(self, parent=None) -> None:
@@ -91,6 +101,14 @@ class DevicePicker(QGroupBox):
         self.url_edit = QLineEdit()
         self.url_edit.setToolTip("Device URL; edit it directly for options the fields do not show")
         self.url_edit.editingFinished.connect(lambda: self.set_url(self.url()))
+        self.second_url_edit = QLineEdit()
+        self.second_url_edit.setPlaceholderText("other hand's glove URL (optional), e.g. sim://?hand=left")
+        self.second_url_edit.setToolTip("A second glove, for the other hand; ?hand=left|right on either URL "
+                                        "says which hand it is where the glove does not")
+        self.calibrate_button = QPushButton("Calibrate...")
+        self.calibrate_button.setToolTip("Walk through four poses and save a calibration profile "
+                                         "(the same as emoglove calibrate)")
+        self.calibrate_button.clicked.connect(self.calibrate_requested.emit)
         self.connect_button = QPushButton("Connect")
         self.disconnect_button = QPushButton("Disconnect")
         self.connect_button.clicked.connect(lambda: self.connect_requested.emit(self.url()))
@@ -98,12 +116,13 @@ class DevicePicker(QGroupBox):
         buttons = QHBoxLayout()
         buttons.addWidget(self.connect_button)
         buttons.addWidget(self.disconnect_button)
+        buttons.addWidget(self.calibrate_button)
 
         self.stats_labels: dict[str, QLabel] = {}
         stats = QFormLayout()
         for key, label in (("state", "State"), ("frames_per_s", "Frames/s"), ("frames", "Frames"),
                            ("dropped", "Dropped"), ("errors", "Errors"), ("reconnects", "Reconnects"),
-                           ("last_error", "Last error")):
+                           ("health", "Health"), ("last_error", "Last error")):
             value = QLabel("-")
             value.setWordWrap(True)
             self.stats_labels[key] = value
@@ -113,8 +132,22 @@ class DevicePicker(QGroupBox):
         layout.addWidget(self.kind)
         layout.addWidget(self.pages)
         layout.addWidget(self.url_edit)
+        layout.addWidget(self.second_url_edit)
         layout.addLayout(buttons)
-        layout.addLayout(stats)
+        self.stats_form = QWidget()
+        self.stats_form.setLayout(stats)
+        stats.setContentsMargins(0, 0, 0, 0)
+        layout.addWidget(self.stats_form)
+        self.hands_table = QTableWidget(0, len(HAND_COLUMNS))
+        self.hands_table.setHorizontalHeaderLabels([caption for _, caption in HAND_COLUMNS])
+        self.hands_table.verticalHeader().setVisible(False)
+        self.hands_table.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
+        header = self.hands_table.horizontalHeader()
+        header.setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
+        header.setStretchLastSection(True)
+        self.hands_table.setWordWrap(False)
+        self.hands_table.setVisible(False)
+        layout.addWidget(self.hands_table)
         self.kind.currentIndexChanged.connect(self._on_kind)
         self._on_kind(0)
 
@@ -291,6 +324,10 @@ class DevicePicker(QGroupBox):
     def url(self) -> str:
         return self.url_edit.text().strip()
 
+    def second_url(self) -> str:
+        """The other hand's glove URL ("" for one glove)."""
+        return self.second_url_edit.text().strip()
+
     def set_url(self, url: str) -> None:
         """Show ``url`` (e.g. the one remembered from last time): select its kind and fill the fields
         from it, so that changing a field afterwards composes from this URL, not from stale fields."""
@@ -343,8 +380,10 @@ class DevicePicker(QGroupBox):
     # --- stats ------------------------------------------------------------------------------
     def show_stats(self, stats: DeviceStats | None, state: str) -> None:
         self.stats_labels["state"].setText(state)
+        self.stats_form.setVisible(True)
+        self.hands_table.setVisible(False)
         if stats is None:
-            for key in ("frames_per_s", "frames", "dropped", "errors", "reconnects"):
+            for key in ("frames_per_s", "frames", "dropped", "errors", "reconnects", "health"):
                 self.stats_labels[key].setText("-")
             return
         self.stats_labels["frames_per_s"].setText(f"{stats.frames_per_s:.1f}")
@@ -352,4 +391,38 @@ class DevicePicker(QGroupBox):
         self.stats_labels["dropped"].setText(str(stats.dropped))
         self.stats_labels["errors"].setText(str(stats.errors))
         self.stats_labels["reconnects"].setText(str(stats.reconnects))
+        self.stats_labels["health"].setText(health_text(stats.health) or "-")
         self.stats_labels["last_error"].setText(stats.last_error or "-")
+
+    def show_hands(self, rows: list[tuple[str, str, DeviceStats | None, str]]) -> None:
+        """Two gloves: one table row per hand, (hand, state, stats, last error); the form is hidden."""
+        self.stats_form.setVisible(False)
+        self.hands_table.setVisible(True)
+        self.hands_table.setRowCount(len(rows))
+        for r, (hand, state, stats, error) in enumerate(rows):
+            values = {"hand": hand, "state": state, "health": "-"}
+            if stats is not None:
+                values.update(frames_per_s=f"{stats.frames_per_s:.1f}", frames=str(stats.frames),
+                              dropped=str(stats.dropped), errors=str(stats.errors),
+                              health=health_text(stats.health) or "-")
+            for c, (key, _) in enumerate(HAND_COLUMNS):
+                text = values.get(key, "-")
+                item = self.hands_table.item(r, c)
+                if item is None:
+                    item = QTableWidgetItem()
+                    self.hands_table.setItem(r, c, item)
+                if item.text() != text:
+                    item.setText(text)
+                item.setToolTip(error or text)
+        # as tall as its rows: the panel below it stays in view
+        height = self.hands_table.horizontalHeader().height() + 2 * self.hands_table.frameWidth()
+        height += sum(self.hands_table.rowHeight(r) for r in range(len(rows)))
+        height += self.hands_table.horizontalScrollBar().sizeHint().height()
+        if self.hands_table.maximumHeight() != height:
+            self.hands_table.setFixedHeight(height)
+
+    def hand_cell(self, row: int, key: str) -> str:
+        """The text of one cell of the per-hand table (``key`` from :data:`HAND_COLUMNS`)."""
+        column = [k for k, _ in HAND_COLUMNS].index(key)
+        item = self.hands_table.item(row, column)
+        return item.text() if item is not None else ""

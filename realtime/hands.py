@@ -21,6 +21,7 @@ import threading
 from collections.abc import Sequence
 from pathlib import Path
 
+from glove_io.device import with_option
 from glove_io.errors import BadInput
 from glove_io.recording.recorder import is_paced
 from glove_io.recording.session_recorder import RecorderStatus, SessionRecorder
@@ -32,9 +33,7 @@ log = logging.getLogger(__name__)
 
 def with_hand(url: str, hand: str) -> str:
     """``url`` with ``hand=`` set, so a session's own device opens as the hand found for it."""
-    base, _, query = url.partition("?")
-    params = [p for p in query.split("&") if p and not p.startswith("hand=")]
-    return f"{base}?{'&'.join([*params, f'hand={hand}'])}"
+    return with_option(url, "hand", hand)
 
 
 class HandsSession:

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from glove_io.errors import DeviceOpenError
+from glove_io.health import health_text
 from glove_io.motion import HandMotion
 from realtime.pipeline import LIVE_MODEL_THREADS, GestureResult, Pipeline, PipelineStats
 from realtime.segmenter import SegmenterConfig
@@ -124,6 +125,9 @@ def stats_line(elapsed_s: float, snap) -> str:
     dropped = d.dropped if d else 0
     parts = [f"{elapsed_s:6.1f} s", f"{fps:6.1f} frames/s", f"frames {frames}", f"dropped {dropped}",
              f"gestures {snap.gestures_total}"]
+    health = health_text(d.health) if d else ""
+    if health:
+        parts.append(health)
     if p is not None:
         parts += [latency_text(p), f"lost {p.frames_lost}"]
         if p.in_gesture:

@@ -1,7 +1,8 @@
 """The desktop app: live and transferred hand side by side, emotion control, recording, live plots.
 
-With no --device it opens the simulated glove (sim://) with the shipped model. --screenshot saves a
-PNG of the whole window after --after seconds and quits (for docs and tests).
+With no --device it opens the simulated glove (sim://) with the shipped model; --device twice opens a
+pair of gloves, one per hand (each hand's live and transferred views, one stats row per hand).
+--screenshot saves a PNG of the whole window after --after seconds and quits (for docs and tests).
 """
 
 from __future__ import annotations
@@ -14,8 +15,9 @@ from glove_io.errors import BadInput
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--device", metavar="URL", default=None,
-                        help="device URL (default: the last one used, else sim://)")
+    parser.add_argument("--device", metavar="URL", default=None, action="append",
+                        help="device URL (default: the last one used, else sim://); twice for two gloves, "
+                             "one per hand (?hand=left|right on a URL says which where the glove does not)")
     parser.add_argument("--model", metavar="M.onnx", default=None, help="transfer model (default: shipped)")
     parser.add_argument("--screenshot", metavar="PNG", default=None,
                         help="save a screenshot of the window after --after seconds, then quit")
@@ -35,8 +37,10 @@ def check_arguments(args: argparse.Namespace) -> None:
     """Raise BadInput for what can be checked before a window opens."""
     from glove_io.device import parse_device_url
 
-    if args.device is not None:
-        parse_device_url(args.device)
+    for url in args.device or []:
+        parse_device_url(url)
+    if args.device is not None and len(args.device) > 2:
+        raise BadInput(f"{len(args.device)} devices named; a session takes at most two (one per hand)")
     if args.model is not None and not Path(args.model).is_file():
         raise BadInput(f"{args.model}: model file not found")
     if args.open is not None and not Path(args.open).is_file():
@@ -64,5 +68,7 @@ def run(args: argparse.Namespace) -> int:
 
     setup_logging(getattr(args, "log_file", None) or default_log_dir() / "emoglove-gui.log", command="gui")
 
-    return run_gui(args.device, screenshot=args.screenshot, after_s=args.after, model_path=args.model,
+    devices = args.device or [None]
+    return run_gui(devices[0], second_device_url=devices[1] if len(devices) > 1 else None,
+                   screenshot=args.screenshot, after_s=args.after, model_path=args.model,
                    open_path=args.open, seek_s=args.seek, view=args.view)

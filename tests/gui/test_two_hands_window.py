@@ -1,0 +1,185 @@
+"""The window with two gloves, one per hand (simulated left and right gloves at 120 Hz, real widgets,
+real LiveSessions and MCAP files), sensor health in the device panel, and the calibration wizard on a
+simulated user's glove with a per-channel offset and gain (the same glove ``emoglove calibrate`` is
+tested on)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PySide6.QtCore import Qt
+
+from glove_io.calibration import CANONICAL_POSES, POSES, fit_profile, save_profile
+from glove_io.recording import read_recording
+from glove_io.skeleton import N_CHANNELS
+
+LEFT = "sim://?hand=left&action=gripping&seed=1&rate=120"
+RIGHT = "sim://?action=pointing&seed=2&rate=120"
+GLOVE = "sim://?offset=15&gain=0.4&seed=3"
+
+
+@pytest.fixture
+def window_on(qtbot, transfer_model):
+    """``window_on(url, second=None, use_gl=None)``: a shown MainWindow; closed at the end."""
+    from gui.app import MainWindow
+    from realtime.session import LiveSession
+
+    windows = []
+
+    def make(url: str, second: str | None = None, use_gl: bool | None = None):
+        window = MainWindow(LiveSession(url, transfer=transfer_model), use_gl=use_gl, device_url=url,
+                            second_device_url=second)
+        qtbot.addWidget(window)
+        window.show()
+        windows.append(window)
+        return window
+
+    yield make
+    for window in windows:
+        window.close()
+
+
+def _rows(window) -> list[str]:
+    picker = window.device_picker
+    return [picker.hand_cell(r, "hand") for r in range(picker.hands_table.rowCount())]
+
+
+def _frames(window, row: int) -> int:
+    text = window.device_picker.hand_cell(row, "frames")
+    return int(text) if text.isdigit() else 0
+
+
+@pytest.mark.gl
+def test_a_second_glove_from_the_device_panel_shows_both_hands_and_a_row_each(window_on, qtbot, tmp_path):
+    window = window_on(LEFT)
+    qtbot.waitUntil(lambda: window.session.snapshot(traces=False).connected, timeout=10000)
+    picker = window.device_picker
+    assert window.second_live_view is None and not picker.hands_table.isVisible()  # one glove: as before
+
+    picker.second_url_edit.setText(RIGHT)
+    qtbot.mouseClick(picker.connect_button, Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: _rows(window) == ["left", "right"], timeout=10000)
+    assert picker.hands_table.isVisible() and not picker.stats_form.isVisible()
+    qtbot.waitUntil(lambda: _frames(window, 0) > 120 and _frames(window, 1) > 120, timeout=10000)
+    for row in (0, 1):
+        assert picker.hand_cell(row, "state") == "connected"
+        assert 90 < float(picker.hand_cell(row, "frames_per_s")) < 150
+        assert picker.hand_cell(row, "dropped") == "0"
+    titles = [box.title() for box in window.view_boxes]
+    assert titles == ["Live hand (left)", "Transferred hand (left)", "Live hand (right)",
+                      "Transferred hand (right)"]
+
+    # each row of views follows its own glove: both move, and they are not the same hand
+    views = (window.live_view, window.second_live_view)
+    drawn = [v.frames_drawn for v in views]
+    before = [v.hand.joints.copy() for v in views]
+    qtbot.wait(400)
+    for view, count, joints in zip(views, drawn, before, strict=True):
+        assert view.frames_drawn > count and not np.allclose(joints, view.hand.joints)
+    left, right = (v.hand.joints for v in views)
+    assert np.sign(left[..., 0].mean()) != np.sign(right[..., 0].mean())  # a left hand is mirrored
+    sessions = window.hands.sessions
+    assert [s.snapshot(traces=False).left_hand for s in sessions.values()] == [True, False]
+
+    # both hands record into one file, each on its own topics
+    path = tmp_path / "both.mcap"
+    window.start_recording(str(path))
+    qtbot.waitUntil(lambda: window.recording_panel.recording, timeout=5000)
+    qtbot.wait(1000)
+    window.stop_recording()
+    qtbot.waitUntil(lambda: window.message.startswith("saved"), timeout=15000)
+    rec = read_recording(path, strict=True)
+    assert set(rec.hands) == {"left", "right"}
+    for hand in ("left", "right"):
+        assert len(rec.hands[hand].motion) > 60 and rec.hands[hand].motion.left_hand == (hand == "left")
+
+
+@pytest.mark.gl
+def test_two_gloves_from_the_start_paint_four_hands(window_on, qtbot):
+    window = window_on(LEFT, RIGHT)
+    qtbot.waitUntil(lambda: window.second_live_view is not None and _frames(window, 1) > 60, timeout=10000)
+    views = (window.live_view, window.output_view, window.second_live_view, window.second_output_view)
+    drawn = [v.frames_drawn for v in views]
+    qtbot.wait(500)
+    assert all(v.frames_drawn > n for v, n in zip(views, drawn, strict=True))
+
+
+def test_two_gloves_claiming_one_hand_are_refused_with_what_to_do(window_on, qtbot):
+    window = window_on("sim://?rate=60", "sim://?seed=4&rate=60", use_gl=False)
+    expected = ("cannot connect: sim://?rate=60 and sim://?seed=4&rate=60 both claim the right hand; "
+                "add ?hand=left to one of them")
+    qtbot.waitUntil(lambda: window.message == expected, timeout=10000)
+    assert not window.hands.two_hands and window.second_live_view is None
+    assert not window.session.snapshot(traces=False).connected  # nothing was opened half-way
+
+
+def _narrow_profile(tmp_path, monkeypatch) -> None:
+    """A profile fitted from small readings: the simulated glove's full motion lies outside its range."""
+    monkeypatch.setenv("EMOGLOVE_PROFILES_DIR", str(tmp_path / "profiles"))
+    readings = {p: CANONICAL_POSES[p].reshape(N_CHANNELS) * 0.3 for p, _ in POSES}
+    save_profile(fit_profile("narrow", readings))
+
+
+def test_sensor_health_is_shown_per_hand(window_on, qtbot, tmp_path, monkeypatch):
+    _narrow_profile(tmp_path, monkeypatch)
+    window = window_on("sim://?hand=left&action=gripping&seed=1&profile=narrow", RIGHT, use_gl=False)
+    qtbot.waitUntil(lambda: _rows(window) == ["left", "right"], timeout=10000)
+    picker = window.device_picker
+    qtbot.waitUntil(lambda: "frames out of range" in picker.hand_cell(0, "health"), timeout=15000)
+    assert picker.hand_cell(1, "health") == "-"  # the right glove reports nothing wrong
+    counted = window.hands.sessions["left"].snapshot(traces=False).device.health["out_of_range_frames"]
+    assert counted > 0  # counted in the device's stats, which the row shows
+
+
+def test_sensor_health_of_one_glove_is_in_the_stats_form(window_on, qtbot, tmp_path, monkeypatch):
+    _narrow_profile(tmp_path, monkeypatch)
+    window = window_on("sim://?action=gripping&seed=1&profile=narrow", use_gl=False)
+    label = window.device_picker.stats_labels["health"]
+    qtbot.waitUntil(lambda: "frames out of range" in label.text(), timeout=15000)
+    assert window.device_picker.stats_form.isVisible() and not window.device_picker.hands_table.isVisible()
+
+
+def test_the_wizard_calibrates_a_glove_and_the_window_reconnects_with_the_profile(
+        window_on, qtbot, tmp_path, monkeypatch):
+    monkeypatch.setenv("EMOGLOVE_PROFILES_DIR", str(tmp_path / "profiles"))
+    window = window_on(GLOVE, use_gl=False)
+    qtbot.waitUntil(lambda: window.session.snapshot(traces=False).connected, timeout=10000)
+    wizard = window.open_calibration(hold_s=0.5, countdown_s=0.1)
+    phases, poses, progress = [], [], []
+    wizard.step_arrived.connect(lambda s: (phases.append(s.phase), poses.append(s.pose)))
+    wizard.progress.valueChanged.connect(progress.append)
+    wizard.profile_edit.setText("alice")
+    qtbot.mouseClick(wizard.start_button, Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: wizard.saved_path is not None or bool(wizard.error), timeout=30000)
+    assert wizard.error == "" and wizard.saved_path == tmp_path / "profiles" / "alice.json"
+    assert wizard.saved_path.is_file()
+    assert [p for p, ph in zip(poses, phases, strict=True) if ph == "accepted"] == [p for p, _ in POSES]
+    assert {"pose", "countdown", "hold"} <= set(phases) and max(progress) == 100
+    assert "saved profile 'alice'" in wizard.pose_label.text()
+
+    qtbot.mouseClick(wizard.apply_button, Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: window.session.device_url == GLOVE + "&profile=alice"
+                    and window.session.snapshot(traces=False).connected, timeout=10000)
+    assert window.device_picker.url() == GLOVE + "&profile=alice"
+    qtbot.waitUntil(lambda: window.session.snapshot(traces=False).device.frames > 30, timeout=5000)
+    assert window.session.snapshot(traces=False).device.detail["profile"] == "alice"
+
+
+def test_the_wizard_says_which_pose_was_held_badly_and_saves_nothing(window_on, qtbot, tmp_path, monkeypatch):
+    monkeypatch.setenv("EMOGLOVE_PROFILES_DIR", str(tmp_path / "profiles"))
+    url = GLOVE + "&shaky=fist"
+    window = window_on(url, use_gl=False)
+    qtbot.waitUntil(lambda: window.session.snapshot(traces=False).connected, timeout=10000)
+    wizard = window.open_calibration(hold_s=0.5, countdown_s=0.1, retries=1)
+    rejected = []
+    wizard.step_arrived.connect(lambda s: rejected.append(s.message) if s.phase == "rejected" else None)
+    wizard.profile_edit.setText("bob")
+    qtbot.mouseClick(wizard.start_button, Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: bool(wizard.error), timeout=30000)
+    assert len(rejected) == 2  # asked again once, then given up
+    assert wizard.error.startswith("pose 'fist' held badly:") and "hold still" in wizard.error
+    assert wizard.message_label.text() == wizard.error
+    assert not wizard.apply_button.isEnabled() and not (tmp_path / "profiles" / "bob.json").exists()
+    wizard.close()  # not applied: the glove comes back as it was
+    qtbot.waitUntil(lambda: window.session.snapshot(traces=False).connected, timeout=10000)
+    assert window.session.device_url == url
