@@ -1,5 +1,6 @@
-"""GUI drawing rate: frames of both hand views and the plots actually painted per second; the
-emotions view (five solid hands playing) likewise; opening a 10-minute take and seeking in it.
+"""GUI drawing rate: frames of both hand views and the plots actually painted per second; the same
+with two gloves (four hand views); the emotions view (five solid hands playing) likewise; opening a
+10-minute take and seeking in it.
 
 Run under a display, e.g. ``xvfb-run -a -s '-screen 0 1600x1000x24' python benchmarks/bench_gui.py``.
 The window is the app's own (default size 1400x860) on the simulated glove at 120 Hz with the shipped
@@ -23,9 +24,64 @@ WARM_UP_S = 1.5
 SIM_URL = "sim://?rate=120"
 
 
+TWO_HANDS = ("sim://?hand=left&rate=120", "sim://?hand=right&rate=120")
+
+
 def bench(seconds: float = 5) -> dict:
     """The live window's figures, then the take figures; keys all start with ``gui_``."""
-    return {**bench_live(seconds), **bench_takes(seconds)}
+    return {**bench_live(seconds), **bench_two_hands(seconds), **bench_takes(seconds)}
+
+
+def bench_two_hands(seconds: float = 5) -> dict:
+    """``gui_fps_two_hands``: the window on two simulated gloves (left and right, 120 Hz, the shipped
+    model shared), paints per second of the first glove's live hand view (four hand views are drawn);
+    the median of one-second windows, as ``gui_fps``."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return {}
+    import numpy as np
+
+    from gui.app import MainWindow, make_application, wait_until
+    from gui.settings import GuiSettings, use_settings_folder
+    from realtime.session import LiveSession
+
+    with tempfile.TemporaryDirectory() as settings_dir:
+        use_settings_folder(settings_dir)
+        make_application()
+        window = MainWindow(LiveSession(TWO_HANDS[0]), GuiSettings(), device_url=TWO_HANDS[0],
+                            second_device_url=TWO_HANDS[1])
+        window.show()
+        try:
+            def both_connected() -> bool:
+                snaps = window.hands.snapshots(traces=False)
+                return len(snaps) == 2 and all(s.connected for s in snaps.values())
+
+            if not wait_until(both_connected, 30.0):
+                return {"gui_two_hands_error": f"the two simulators did not connect: {window.message}"}
+            wait_until(lambda: False, WARM_UP_S)
+            views = (window.live_view, window.output_view, window.second_live_view, window.second_output_view)
+            start_drawn, start_snaps, t0 = ([v.frames_drawn for v in views], window.hands.snapshots(False),
+                                            time.monotonic())
+            rates = []
+            for _ in range(max(1, round(seconds))):
+                drawn, t = window.live_view.frames_drawn, time.monotonic()
+                wait_until(lambda: False, 1.0)
+                rates.append((window.live_view.frames_drawn - drawn) / (time.monotonic() - t))
+            elapsed = time.monotonic() - t0
+            snaps = window.hands.snapshots(False)
+            q1, median, q3 = np.percentile(rates, [25, 50, 75])
+            return {
+                "gui_fps_two_hands": float(median),
+                "gui_fps_two_hands_spread": float(q3 - q1),
+                # the slowest of the four views (the others' paints per second)
+                "gui_fps_two_hands_slowest_view": min((v.frames_drawn - n) / elapsed
+                                                      for v, n in zip(views, start_drawn, strict=True)),
+                "gui_two_hands_device_frames_per_s": min(
+                    (snaps[h].device.frames - start_snaps[h].device.frames) / elapsed for h in snaps),
+                "gui_two_hands_pipeline_frames_lost": sum(s.pipeline.frames_lost for s in snaps.values()
+                                                          if s.pipeline),
+            }
+        finally:
+            window.close()
 
 
 def bench_live(seconds: float = 5) -> dict:

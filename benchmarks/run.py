@@ -38,6 +38,7 @@ TARGETS: list[tuple[str, str, object, str]] = [
     ("bench_pipeline", "rss_growth_mb_per_hour", 20.0, "<="),
     ("bench_keyframes", "keyframes_ms", 5.0, "<="),
     ("bench_gui", "gui_fps", 60.0, ">="),
+    ("bench_gui", "gui_fps_two_hands", 60.0, ">="),
     ("bench_gui", "gui_fps_emotions_view", 60.0, ">="),
     ("bench_gui", "gui_open_seek_s", 0.5, "<="),
     ("bench_gui", "gui_frame_to_screen_ms_p99", 25.0, "<="),
