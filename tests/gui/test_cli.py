@@ -25,6 +25,9 @@ SHIPPED_SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "img" / "gui
     (["gui", "--screenshot", str(SHIPPED_SCREENSHOT)], "already exists; give --overwrite"),
     (["gui", "--screenshot", "shot.png", "--after", "0"], "positive"),
     (["gui", "--model", "missing.onnx"], "model file not found"),
+    (["gui", "--device", "sim://", "--device", "sim://?hand=left", "--device", "sim://?seed=2"],
+     "3 devices named; a session takes at most two (one per hand)"),
+    (["gui", "--device", "sim://", "--device", "bogus://x"], "unknown device scheme"),
 ])
 def test_bad_arguments_exit_2_with_one_line(argv, fault, capsys):
     assert main(argv) == 2
