@@ -105,6 +105,8 @@ class MainWindow(QMainWindow):
         self._hand_view_class, self._link_cameras = HandView, link_cameras
         self.second_live_view = self.second_output_view = None  # made when a second glove connects
         self._second_key: tuple | None = None
+        self._second_frame_at = 0.0  # when the second glove last sent something new
+        self._second_silent = False
         self._second_emotion = ""
         self._take_model = None
         self.take_workspace = TakeWorkspace(HandView, link_cameras, self._model_for_takes)
@@ -565,10 +567,17 @@ class MainWindow(QMainWindow):
         snap = session.snapshot(traces=False)
         key = (float(snap.trace_times[-1]) if len(snap.trace_times) else None,
                float(snap.trace_output_times[-1]) if len(snap.trace_output_times) else None, snap.status)
-        if key == self._second_key:
-            return
-        self._second_key = key
         live, output = self.second_live_view, self.second_output_view
+        now = time.monotonic()
+        if key == self._second_key:
+            if (snap.status == "running" and snap.live_pose is not None and not self._second_silent
+                    and now - self._second_frame_at > NO_DATA_S):
+                self._second_silent = True  # grey hands, as for the first glove
+                for view in (live, output):
+                    view.set_pose(None)
+                    view.request_redraw()
+            return
+        self._second_key, self._second_frame_at, self._second_silent = key, now, False
         live.set_pose(snap.live_pose, snap.left_hand)
         live.note_arrival(snap.live_arrival_s)
         output.set_pose(snap.live_pose if snap.status == "finished" else snap.output_pose, snap.left_hand)
