@@ -144,8 +144,10 @@ class DevicePicker(QGroupBox):
         self.hands_table.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
         header = self.hands_table.horizontalHeader()
         header.setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
-        header.setStretchLastSection(True)
+        header.setSectionResizeMode(len(HAND_COLUMNS) - 1, QHeaderView.ResizeMode.Stretch)
         self.hands_table.setWordWrap(False)
+        # a long health text is cut, not scrolled to: its tooltip has all of it
+        self.hands_table.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
         self.hands_table.setVisible(False)
         layout.addWidget(self.hands_table)
         self.kind.currentIndexChanged.connect(self._on_kind)
@@ -413,11 +415,10 @@ class DevicePicker(QGroupBox):
                     self.hands_table.setItem(r, c, item)
                 if item.text() != text:
                     item.setText(text)
-                item.setToolTip(error or text)
+                item.setToolTip(f"{text}\n{error}" if error else text)
         # as tall as its rows: the panel below it stays in view
         height = self.hands_table.horizontalHeader().height() + 2 * self.hands_table.frameWidth()
         height += sum(self.hands_table.rowHeight(r) for r in range(len(rows)))
-        height += self.hands_table.horizontalScrollBar().sizeHint().height()
         if self.hands_table.maximumHeight() != height:
             self.hands_table.setFixedHeight(height)
 
