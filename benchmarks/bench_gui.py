@@ -34,8 +34,8 @@ def bench(seconds: float = 5) -> dict:
 
 def bench_two_hands(seconds: float = 5) -> dict:
     """``gui_fps_two_hands``: the window on two simulated gloves (left and right, 120 Hz, the shipped
-    model shared), paints per second of the first glove's live hand view (four hand views are drawn);
-    the median of one-second windows, as ``gui_fps``."""
+    model shared), paints per second of the first glove's live hand (the four hands are drawn in one
+    window); the median of one-second windows, as ``gui_fps``."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         return {}
     import numpy as np
@@ -53,7 +53,8 @@ def bench_two_hands(seconds: float = 5) -> dict:
         try:
             def both_connected() -> bool:
                 snaps = window.hands.snapshots(traces=False)
-                return len(snaps) == 2 and all(s.connected for s in snaps.values())
+                return (len(snaps) == 2 and all(s.connected for s in snaps.values())
+                        and window.second_live_view is not None)  # the four-hand view is shown
 
             if not wait_until(both_connected, 30.0):
                 return {"gui_two_hands_error": f"the two simulators did not connect: {window.message}"}
@@ -72,7 +73,7 @@ def bench_two_hands(seconds: float = 5) -> dict:
             return {
                 "gui_fps_two_hands": float(median),
                 "gui_fps_two_hands_spread": float(q3 - q1),
-                # the slowest of the four views (the others' paints per second)
+                # the slowest of the four hands' paints per second
                 "gui_fps_two_hands_slowest_view": min((v.frames_drawn - n) / elapsed
                                                       for v, n in zip(views, start_drawn, strict=True)),
                 "gui_two_hands_device_frames_per_s": min(

@@ -24,6 +24,7 @@ from PySide6.QtWidgets import (
     QApplication,
     QGridLayout,
     QGroupBox,
+    QHBoxLayout,
     QLabel,
     QLineEdit,
     QMainWindow,
@@ -102,8 +103,13 @@ class MainWindow(QMainWindow):
         self.live_view = HandView("live hand", LIVE_COLOUR)
         self.output_view = HandView("transferred hand", PASS_THROUGH_COLOUR)
         link_cameras(self.live_view, self.output_view)
-        self._hand_view_class, self._link_cameras = HandView, link_cameras
-        self.second_live_view = self.second_output_view = None  # made when a second glove connects
+        self._hand_row = hand_row
+        self._one_glove_views = (self.live_view, self.output_view)
+        # with two gloves: the four hands in one window (one buffer swap a frame, not four), made when a
+        # second glove first connects; live_view and output_view are then its first glove's hands
+        self.hands_row = self.hands_box = None
+        self.hand_captions: list[QLabel] = []
+        self.second_live_view = self.second_output_view = None
         self._second_key: tuple | None = None
         self._second_frame_at = 0.0  # when the second glove last sent something new
         self._second_silent = False
@@ -209,26 +215,49 @@ class MainWindow(QMainWindow):
             self.views_grid.addWidget(box, row, column)
             self.view_boxes.append(box)
 
+    def _make_hands_row(self) -> None:
+        """The two-glove views: first glove live and transferred, second glove live and transferred, side
+        by side under one camera, captioned above."""
+        self.hands_row = self._hand_row([
+            ("live hand", LIVE_COLOUR), ("transferred hand", PASS_THROUGH_COLOUR),
+            ("second live hand", LIVE_COLOUR), ("second transferred hand", PASS_THROUGH_COLOUR)])
+        self.hands_box = QGroupBox("Both hands")
+        inner = QVBoxLayout(self.hands_box)
+        inner.setContentsMargins(2, 2, 2, 2)
+        captions = QHBoxLayout()
+        for _ in range(4):
+            label = QLabel()
+            label.setAlignment(Qt.AlignmentFlag.AlignCenter)
+            captions.addWidget(label, 1)
+            self.hand_captions.append(label)
+        inner.addLayout(captions)
+        inner.addWidget(self.hands_row.widget, 1)
+        self.views_grid.addWidget(self.hands_box, 0, 0, 1, 2)
+
     def _show_hands(self) -> None:
-        """After a connect: a second row of views for a second glove (made the first time), captions
-        naming each row's hand; one glove shows one row, as before."""
-        sessions = self.hands.sessions
+        """After a connect: with two gloves, the four-hand row (made the first time) with captions naming
+        each glove's hand, in place of the one-glove views; with one glove, the one-glove views."""
         two = self.hands.two_hands
-        if two and self.second_live_view is None:
-            HandView = self._hand_view_class
-            self.second_live_view = HandView("second live hand", LIVE_COLOUR)
-            self.second_output_view = HandView("second transferred hand", PASS_THROUGH_COLOUR)
-            self._link_cameras(self.second_live_view, self.second_output_view)
-            self._add_view_row(1, self.second_live_view, self.second_output_view)
-        hands = list(sessions) if two else ["", ""]
-        for row in (0, 1):
-            for column, caption in enumerate(("Live hand", "Transferred hand")):
-                if row * 2 + column >= len(self.view_boxes):
-                    continue
-                box = self.view_boxes[row * 2 + column]
-                box.setVisible(row == 0 or two)
-                box.setTitle(f"{caption} ({hands[row]})" if two else caption)
-        self._second_key = None
+        if two and self.hands_row is None:
+            self._make_hands_row()
+        for box in self.view_boxes:
+            box.setVisible(not two)
+        if self.hands_box is not None:
+            self.hands_box.setVisible(two)
+        if two:
+            first, second = list(self.hands.sessions)
+            self.live_view, self.output_view, self.second_live_view, self.second_output_view = \
+                self.hands_row.hands
+            for label, text in zip(self.hand_captions, (f"Live hand ({first})", f"Transferred hand ({first})",
+                                                        f"Live hand ({second})",
+                                                        f"Transferred hand ({second})"), strict=True):
+                label.setText(text)
+        else:
+            self.live_view, self.output_view = self._one_glove_views
+            self.second_live_view = self.second_output_view = None
+        self._frames_seen = self.live_view.frames_drawn  # the fps meter follows the view now shown
+        self._drawn_key = self._second_key = None  # draw the views now shown at the next tick
+        self._output_emotion = self._second_emotion = None  # and give them their colours
         self._panels_due = True
 
     def _build_status_bar(self) -> None:

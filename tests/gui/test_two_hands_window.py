@@ -65,9 +65,10 @@ def test_a_second_glove_from_the_device_panel_shows_both_hands_and_a_row_each(wi
         assert picker.hand_cell(row, "state") == "connected"
         assert 90 < float(picker.hand_cell(row, "frames_per_s")) < 150
         assert picker.hand_cell(row, "dropped") == "0"
-    titles = [box.title() for box in window.view_boxes]
-    assert titles == ["Live hand (left)", "Transferred hand (left)", "Live hand (right)",
-                      "Transferred hand (right)"]
+    captions = [label.text() for label in window.hand_captions]
+    assert captions == ["Live hand (left)", "Transferred hand (left)", "Live hand (right)",
+                        "Transferred hand (right)"]
+    assert window.hands_box.isVisible() and not any(box.isVisible() for box in window.view_boxes)
 
     # each row of views follows its own glove: both move, and they are not the same hand
     views = (window.live_view, window.second_live_view)
@@ -93,6 +94,16 @@ def test_a_second_glove_from_the_device_panel_shows_both_hands_and_a_row_each(wi
     for hand in ("left", "right"):
         assert len(rec.hands[hand].motion) > 60 and rec.hands[hand].motion.left_hand == (hand == "left")
 
+    # back to one glove: the one-glove views and the stats form, as before
+    picker.second_url_edit.setText("")
+    qtbot.mouseClick(picker.connect_button, Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: not window.hands.two_hands and window.second_live_view is None, timeout=10000)
+    qtbot.waitUntil(lambda: picker.stats_form.isVisible() and not picker.hands_table.isVisible(),
+                    timeout=3000)
+    assert all(box.isVisible() for box in window.view_boxes) and not window.hands_box.isVisible()
+    drawn = window.live_view.frames_drawn
+    qtbot.waitUntil(lambda: window.live_view.frames_drawn > drawn + 5, timeout=5000)
+
 
 @pytest.mark.gl
 def test_two_gloves_from_the_start_paint_four_hands(window_on, qtbot):
@@ -102,6 +113,7 @@ def test_two_gloves_from_the_start_paint_four_hands(window_on, qtbot):
     drawn = [v.frames_drawn for v in views]
     qtbot.wait(500)
     assert all(v.frames_drawn > n for v, n in zip(views, drawn, strict=True))
+    assert all(v.has_pose for v in views)  # each drawn with its glove's pose, not the idle grey
 
 
 def test_two_gloves_claiming_one_hand_are_refused_with_what_to_do(window_on, qtbot):
