@@ -50,6 +50,8 @@ from gui.timeline import GestureTimeline
 
 FRAME_INTERVAL_MS = 16  # ~60 frames/s
 PANEL_EVERY_N_TICKS = 6  # stats, timeline and status text ~10 times a second: text layout is costly
+#: with two gloves the plots (of the first) are redrawn every other tick (30 Hz): four hands take the time
+PLOT_EVERY_N_TICKS_TWO_GLOVES = 2
 MESSAGE_S = 6.0  # how long an informational status message stays
 NO_DATA_S = 1.0  # a device that sent nothing for this long is shown as silent (greyed hands)
 MINIMUM_SIZE = (960, 640)  # below this the side panel scrolls rather than overlap
@@ -560,8 +562,9 @@ class MainWindow(QMainWindow):
             # a finished replay: the output hand comes back to the take's last pose, not mid-gesture
             output = snap.live_pose if snap.status == "finished" else snap.output_pose
             self.output_view.set_pose(output, snap.left_hand)
-            self.plots.update_traces((snap.trace_times, snap.trace_input),
-                                     (snap.trace_output_times, snap.trace_output))
+            if not self.hands.two_hands or self._ticks % PLOT_EVERY_N_TICKS_TWO_GLOVES == 0:
+                self.plots.update_traces((snap.trace_times, snap.trace_input),
+                                         (snap.trace_output_times, snap.trace_output))
             if self._ghost is not None:
                 self._draw_ghost()
             self.live_view.request_redraw()
