@@ -105,3 +105,11 @@ def test_run_with_a_stream_target_that_cannot_be_opened_exits_2(url, needle, mod
                 "--model", model_file)
     assert done.returncode == 2 and needle in done.stderr and "Traceback" not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_two_gloves_with_a_stream_target_that_cannot_be_opened_exit_2(model_file, tmp_path):
+    out = tmp_path / "both.mcap"
+    done = _cli("run", "--device", "sim://?hand=left", "--device", "sim://", "--to", "sad", "--duration", "1",
+                "--stream", "vmc://no-such-host.invalid:39541", "--model", model_file, "--out", out)
+    assert done.returncode == 2 and "no-such-host.invalid" in done.stderr and "Traceback" not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and not out.exists()
