@@ -102,8 +102,8 @@ def test_run_counts_sensor_health_in_its_stats_line(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT), "EMOGLOVE_PROFILES_DIR": str(profiles)}
     result = subprocess.run([sys.executable, "-m", "emoglove", "run", "--device",
                              "sim://?action=gripping&seed=1&profile=narrow", "--to", "angry",
-                             "--duration", "3"],
+                             "--duration", "6"],
                             capture_output=True, text=True, env=env, timeout=120, cwd=ROOT)
     assert result.returncode == 0, result.stderr
     stats = [line for line in result.stdout.splitlines() if "frames/s" in line]
-    assert stats and "frames out of range" in stats[-1]
+    assert stats and "frames out of range" in stats[-1]  # the first gesture (after about 2 s) leaves it
