@@ -98,6 +98,10 @@ class HandsSession:
                     second.stop()  # its pipeline drained; nothing of it is being recorded
                 return {}
             self.primary.prepare()  # the model first: BadModel before any device is opened
+            probed = {with_option(url, "hand", None) for url in urls}
+            for session in self.sessions.values():  # a port or socket held open here cannot be probed
+                if session.device is not None and with_option(session.device_url, "hand", None) in probed:
+                    session.disconnect()
             devices = open_hand_devices(urls)  # BadInput when both claim one hand
             hands = tuple(d.hand for d in devices)
             for device in devices:
