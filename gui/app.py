@@ -52,6 +52,7 @@ FRAME_INTERVAL_MS = 16  # ~60 frames/s
 PANEL_EVERY_N_TICKS = 6  # stats, timeline and status text ~10 times a second: text layout is costly
 #: with two gloves the plots (of the first) are redrawn every other tick (30 Hz): four hands take the time
 PLOT_EVERY_N_TICKS_TWO_GLOVES = 2
+TWO_GLOVES_CAMERA_DISTANCE_MM = 250.0  # the four-hand row's camera (the field of view is horizontal)
 MESSAGE_S = 6.0  # how long an informational status message stays
 NO_DATA_S = 1.0  # a device that sent nothing for this long is shown as silent (greyed hands)
 MINIMUM_SIZE = (960, 640)  # below this the side panel scrolls rather than overlap
@@ -223,6 +224,8 @@ class MainWindow(QMainWindow):
         self.hands_row = self._hand_row([
             ("live hand", LIVE_COLOUR), ("transferred hand", PASS_THROUGH_COLOUR),
             ("second live hand", LIVE_COLOUR), ("second transferred hand", PASS_THROUGH_COLOUR)])
+        if hasattr(self.hands_row, "setCameraPosition"):  # 3D: columns half as wide, so come closer
+            self.hands_row.setCameraPosition(distance=TWO_GLOVES_CAMERA_DISTANCE_MM)
         self.hands_box = QGroupBox("Both hands")
         inner = QVBoxLayout(self.hands_box)
         inner.setContentsMargins(2, 2, 2, 2)
