@@ -13,17 +13,16 @@ from __future__ import annotations
 
 import concurrent.futures
 import logging
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QByteArray, QEvent, QEventLoop, QSize, Qt, QTimer
+from PySide6.QtCore import QByteArray, QEvent, QEventLoop, QSize, Qt, QTimer, Signal
 from PySide6.QtGui import QImage, QKeySequence, QShortcut
 from PySide6.QtWidgets import (
     QApplication,
-    QGridLayout,
-    QGroupBox,
     QHBoxLayout,
     QLabel,
     QLineEdit,
@@ -42,6 +41,7 @@ from gui.device_picker import DevicePicker
 from gui.emotion_panel import EMOTION_COLOURS, EmotionPanel
 from gui.gl_support import opengl_support
 from gui.plots import DEFAULT_CHANNELS, AnglePlots
+from gui.progress_text import progress_messages
 from gui.recording_panel import RecordingPanel
 from gui.settings import APPLICATION, ORGANISATION, GuiSettings
 from gui.streaming_panel import StreamingPanel
@@ -50,8 +50,9 @@ from gui.timeline import GestureTimeline
 
 FRAME_INTERVAL_MS = 16  # ~60 frames/s
 PANEL_EVERY_N_TICKS = 6  # stats, timeline and status text ~10 times a second: text layout is costly
-#: with two gloves the plots (of the first) are redrawn every other tick (30 Hz): four hands take the time
-PLOT_EVERY_N_TICKS_TWO_GLOVES = 2
+# The angle plots are redrawn every second tick (30 times a second): a plot's repaint costs as much as
+# both hands' under a software renderer, and a scrolling curve at 30 Hz reads as smooth.
+PLOTS_EVERY_N_TICKS = 2
 TWO_GLOVES_CAMERA_DISTANCE_MM = 250.0  # the four-hand row's camera (the field of view is horizontal)
 MESSAGE_S = 6.0  # how long an informational status message stays
 NO_DATA_S = 1.0  # a device that sent nothing for this long is shown as silent (greyed hands)
@@ -66,6 +67,8 @@ log = logging.getLogger(__name__)
 class MainWindow(QMainWindow):
     """``session`` is a started-or-not LiveSession (anything with its API); the window owns its life."""
 
+    progress_said = Signal(str)  # from the worker: a long job's progress, shown on the status line
+
     def __init__(self, session, settings: GuiSettings | None = None, use_gl: bool | None = None,
                  device_url: str | None = None, second_device_url: str | None = None) -> None:
         super().__init__()
@@ -78,6 +81,7 @@ class MainWindow(QMainWindow):
         self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="gui-session")
         self._pending: list[tuple[concurrent.futures.Future, Callable]] = []
         self._ticks = 0
+        self._plots_stale = False  # frames arrived that the plots do not show yet
         self._fps_meter = RateMeter(window_s=1.0)
         self._frames_seen = 0
         self._message = ""  # the window's own last message (connect, record, export, replay)
@@ -103,13 +107,13 @@ class MainWindow(QMainWindow):
             from gui.hand_view_2d import HandView2D as HandView
             from gui.hand_view_2d import hand_row, link_cameras
             self.renderer_text = f"2D fallback view ({support.reason})"
-        self.live_view = HandView("live hand", LIVE_COLOUR)
-        self.output_view = HandView("transferred hand", PASS_THROUGH_COLOUR)
-        link_cameras(self.live_view, self.output_view)
+        # both hands in one window under one camera (one buffer swap a frame: see gui.hand_view_3d)
+        self.hand_row = hand_row([("live hand", LIVE_COLOUR), ("transferred hand", PASS_THROUGH_COLOUR)])
+        self.live_view, self.output_view = self.hand_row.hands
         self._hand_row = hand_row
         self._one_glove_views = (self.live_view, self.output_view)
-        # with two gloves: the four hands in one window (one buffer swap a frame, not four), made when a
-        # second glove first connects; live_view and output_view are then its first glove's hands
+        # with two gloves: the four hands in one window of their own, made when a second glove first
+        # connects; live_view and output_view are then its first glove's hands
         self.hands_row = self.hands_box = None
         self.hand_captions: list[QLabel] = []
         self.second_live_view = self.second_output_view = None
@@ -121,6 +125,7 @@ class MainWindow(QMainWindow):
         self.take_workspace = TakeWorkspace(HandView, hand_row, link_cameras, self._model_for_takes)
         self.take_workspace.back_requested.connect(self.show_live)
         self.take_workspace.message.connect(self._say)
+        self.progress_said.connect(lambda text: self._say(text, sticky=True))
         self._last_tick = time.monotonic()
 
         self.device_picker = DevicePicker()
@@ -165,9 +170,19 @@ class MainWindow(QMainWindow):
 
     # --- layout ------------------------------------------------------------------------------
     def _build_layout(self) -> None:
-        self.views_grid = views = QGridLayout()
-        self.view_boxes: list[QGroupBox] = []
-        self._add_view_row(0, self.live_view, self.output_view)
+        captions = QHBoxLayout()
+        for caption in ("Live hand", "Transferred hand"):
+            label = QLabel(caption)
+            label.setAlignment(Qt.AlignmentFlag.AlignCenter)
+            captions.addWidget(label, 1)
+        self.one_glove_box = QWidget()  # one glove's two hands; two gloves' four take its place
+        one = QVBoxLayout(self.one_glove_box)
+        one.setContentsMargins(0, 0, 0, 0)
+        one.addLayout(captions)
+        one.addWidget(self.hand_row.widget, 1)
+        self.views_layout = views = QVBoxLayout()
+        views.setContentsMargins(2, 2, 2, 2)
+        views.addWidget(self.one_glove_box, 1)
         views_widget = QWidget()
         views_widget.setLayout(views)
         centre = QSplitter(Qt.Orientation.Vertical)
@@ -209,15 +224,6 @@ class MainWindow(QMainWindow):
         main.setStretchFactor(1, 1)
         self.setCentralWidget(main)
 
-    def _add_view_row(self, row: int, live, output) -> None:
-        for column, (view, caption) in enumerate(((live, "Live hand"), (output, "Transferred hand"))):
-            box = QGroupBox(caption)
-            inner = QVBoxLayout(box)
-            inner.setContentsMargins(2, 2, 2, 2)
-            inner.addWidget(view.widget)
-            self.views_grid.addWidget(box, row, column)
-            self.view_boxes.append(box)
-
     def _make_hands_row(self) -> None:
         """The two-glove views: first glove live and transferred, second glove live and transferred, side
         by side under one camera, captioned above."""
@@ -226,9 +232,9 @@ class MainWindow(QMainWindow):
             ("second live hand", LIVE_COLOUR), ("second transferred hand", PASS_THROUGH_COLOUR)])
         if hasattr(self.hands_row, "setCameraPosition"):  # 3D: columns half as wide, so come closer
             self.hands_row.setCameraPosition(distance=TWO_GLOVES_CAMERA_DISTANCE_MM)
-        self.hands_box = QGroupBox("Both hands")
+        self.hands_box = QWidget()
         inner = QVBoxLayout(self.hands_box)
-        inner.setContentsMargins(2, 2, 2, 2)
+        inner.setContentsMargins(0, 0, 0, 0)
         captions = QHBoxLayout()
         for _ in range(4):
             label = QLabel()
@@ -237,7 +243,7 @@ class MainWindow(QMainWindow):
             self.hand_captions.append(label)
         inner.addLayout(captions)
         inner.addWidget(self.hands_row.widget, 1)
-        self.views_grid.addWidget(self.hands_box, 0, 0, 1, 2)
+        self.views_layout.addWidget(self.hands_box, 1)
 
     def _show_hands(self) -> None:
         """After a connect: with two gloves, the four-hand row (made the first time) with captions naming
@@ -245,8 +251,7 @@ class MainWindow(QMainWindow):
         two = self.hands.two_hands
         if two and self.hands_row is None:
             self._make_hands_row()
-        for box in self.view_boxes:
-            box.setVisible(not two)
+        self.one_glove_box.setVisible(not two)
         if self.hands_box is not None:
             self.hands_box.setVisible(two)
         if two:
@@ -477,7 +482,8 @@ class MainWindow(QMainWindow):
             self._say(f"export failed: {_one_line(error)}" if error
                       else "exported " + " and ".join(str(p) for p in paths))
 
-        self._in_background(lambda: self.hands.export_output(path), done)
+        progress = progress_messages(self.progress_said.emit, f"exporting {path}")
+        self._in_background(lambda: self.hands.export_output(path, progress=progress), done)
 
     def replay_gesture(self, row: int) -> None:
         """Play the transferred version of the timeline's ``row`` again, beside the live hand."""
@@ -543,8 +549,9 @@ class MainWindow(QMainWindow):
                 self._panels_due = False
                 self.status_label.setText(self._status_text_take())
             return
+        plots_due = self._ticks % PLOTS_EVERY_N_TICKS == 0
         try:
-            snap = self.session.snapshot()
+            snap = self.session.snapshot(traces=plots_due)  # the traces are a copy: only when plotted
         except Exception as exc:  # keep drawing; say what broke once, not 60 times a second
             if not self._message.startswith("display error"):
                 log.error("the session's snapshot failed", exc_info=True)
@@ -565,9 +572,7 @@ class MainWindow(QMainWindow):
             # a finished replay: the output hand comes back to the take's last pose, not mid-gesture
             output = snap.live_pose if snap.status == "finished" else snap.output_pose
             self.output_view.set_pose(output, snap.left_hand)
-            if not self.hands.two_hands or self._ticks % PLOT_EVERY_N_TICKS_TWO_GLOVES == 0:
-                self.plots.update_traces((snap.trace_times, snap.trace_input),
-                                         (snap.trace_output_times, snap.trace_output))
+            self._plots_stale = True
             if self._ghost is not None:
                 self._draw_ghost()
             self.live_view.request_redraw()
@@ -580,6 +585,10 @@ class MainWindow(QMainWindow):
             self.live_view.request_redraw()
             self.output_view.request_redraw()
             self._panels_due = True
+        if plots_due and self._plots_stale:  # the newest frames, even once the device fell silent
+            self._plots_stale = False
+            self.plots.update_traces((snap.trace_times, snap.trace_input),
+                                     (snap.trace_output_times, snap.trace_output))
         if self.second_live_view is not None and self.hands.two_hands:
             self._draw_second_hand()
         drawn = self.live_view.frames_drawn
@@ -750,6 +759,10 @@ def _one_line(error: BaseException | None) -> str:
 
 def make_application() -> QApplication:
     """The QApplication, made once, with GL contexts shared (pyqtgraph caches shaders per process)."""
+    # Qt delays each window repaint asked for with update() by 5 ms (QPlatformWindow::requestUpdate);
+    # the 60 Hz tick already paces the drawing, so that delay only adds to glove-to-screen latency
+    # (measured p50 14 -> 10 ms) and, falling across the next tick, skipped frames. Read once by Qt.
+    os.environ.setdefault("QT_QPA_UPDATE_IDLE_TIME", "0")
     app = QApplication.instance()
     if app is None:
         QApplication.setAttribute(Qt.ApplicationAttribute.AA_ShareOpenGLContexts)

@@ -36,6 +36,7 @@ from glove_io.labels import EMOTIONS
 from glove_io.skeleton import CHANNEL_NAMES
 from gui.emotion_panel import EMOTION_COLOURS
 from gui.plots import PLOTTABLE_CHANNELS
+from gui.progress_text import progress_messages
 from realtime.take import EmotionVariants, TakePlayer, export_variants, make_variants
 
 log = logging.getLogger(__name__)
@@ -203,6 +204,7 @@ class TakeWorkspace(QWidget):
         self.variants_key: tuple | None = None
         self.variant_time = 0.0
         self.strength = 1.0
+        self._ticks = 0
 
         self.take_view = make_view("take", TAKE_COLOUR)
         # the five emotions and the mixture in one row under one camera (one window: see hand_row)
@@ -439,13 +441,17 @@ class TakeWorkspace(QWidget):
         take = self.take
         if take is None:
             return
-        was = take.position_s
+        was = (take.position_s, self.variant_time)
         if self.emotions_shown and self.variants is not None and take.playing:
             self._advance_variants(dt_s * take.speed)
         else:
             take.advance(dt_s)
-        if take.position_s != was or dt_s == 0:
-            self._after_move(redraw_only=True)
+        self._ticks += 1
+        # the variant clock too: a variant longer than the selection plays on after the playhead stops
+        if (take.position_s, self.variant_time) != was or dt_s == 0:
+            # while playing, the timeline, the time and the plot's playhead every second tick (their
+            # repaint and text layout cost as much as the hands'); a seek or a pause shows them exact
+            self._after_move(redraw_only=True, decor=not take.playing or self._ticks % 2 == 0)
         if not take.playing:
             self.play_button.setText("Play")
 
@@ -461,17 +467,19 @@ class TakeWorkspace(QWidget):
                 take.pause()
         take.position_s = min(start + self.variant_time, end)
 
-    def _after_move(self, redraw_only: bool = False) -> None:
+    def _after_move(self, redraw_only: bool = False, decor: bool = True) -> None:
         take = self.take
-        self.bar.set_state(take.position_s, take.in_s, take.out_s, take.loop)
-        self.time_label.setText(f"{take.position_s:7.3f} s  frame {take.frame_index + 1}/{len(take.times)}")
+        if decor:
+            self.bar.set_state(take.position_s, take.in_s, take.out_s, take.loop)
+            frame = f"frame {take.frame_index + 1}/{len(take.times)}"
+            self.time_label.setText(f"{take.position_s:7.3f} s  {frame}")
+            if self.emotions_shown and self.variants is not None:
+                self.plots.show_variants(self.variants, self.variant_time)
+            else:
+                self.plots.show_take(take)
         if not self.emotions_shown:  # hidden behind the emotions view otherwise
             self.take_view.set_pose(take.pose(), take.left_hand)
             self.take_view.request_redraw()
-        if self.emotions_shown and self.variants is not None:
-            self.plots.show_variants(self.variants, self.variant_time)
-        else:
-            self.plots.show_take(take)
         if self.emotions_shown:
             if not redraw_only:
                 start, _ = variants_span(take)
@@ -511,8 +519,10 @@ class TakeWorkspace(QWidget):
             return future
         variants = self.variants
 
+        progress = progress_messages(self.message.emit, f"exporting {Path(path).name}")
+
         def run() -> list[Path]:
-            written = export_variants(variants, path, which)
+            written = export_variants(variants, path, which, progress=progress)
             self.message.emit(f"exported {', '.join(p.name for p in written)}")
             return written
 

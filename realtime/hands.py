@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from glove_io.device import with_option
@@ -216,12 +216,17 @@ class HandsSession:
         recorder = self._recorder
         return recorder.status() if recorder is not None else self._last_recording
 
-    def export_output(self, path: str | Path) -> list[Path]:
+    def export_output(self, path: str | Path,
+                      progress: Callable[[float], None] | None = None) -> list[Path]:
         """Each hand's output so far (:meth:`LiveSession.export_output`): ``path`` for one glove,
-        ``out.left.csv`` and ``out.right.csv`` for two."""
+        ``out.left.csv`` and ``out.right.csv`` for two; ``progress(fraction)`` over all of it."""
         from glove_io.recording.io import hand_output_path
 
         if not self.two_hands:
-            return [self.primary.export_output(path)]
-        return [session.export_output(hand_output_path(path, hand))
-                for hand, session in self.sessions.items()]
+            return [self.primary.export_output(path, progress=progress)]
+        sessions = list(self.sessions.items())
+        written = []
+        for i, (hand, session) in enumerate(sessions):
+            part = None if progress is None else (lambda f, i=i: progress((i + f) / len(sessions)))
+            written.append(session.export_output(hand_output_path(path, hand), progress=part))
+        return written

@@ -68,7 +68,7 @@ def test_a_second_glove_from_the_device_panel_shows_both_hands_and_a_row_each(wi
     captions = [label.text() for label in window.hand_captions]
     assert captions == ["Live hand (left)", "Transferred hand (left)", "Live hand (right)",
                         "Transferred hand (right)"]
-    assert window.hands_box.isVisible() and not any(box.isVisible() for box in window.view_boxes)
+    assert window.hands_box.isVisible() and not window.one_glove_box.isVisible()
 
     # each row of views follows its own glove: both move, and they are not the same hand
     views = (window.live_view, window.second_live_view)
@@ -100,7 +100,7 @@ def test_a_second_glove_from_the_device_panel_shows_both_hands_and_a_row_each(wi
     qtbot.waitUntil(lambda: not window.hands.two_hands and window.second_live_view is None, timeout=10000)
     qtbot.waitUntil(lambda: picker.stats_form.isVisible() and not picker.hands_table.isVisible(),
                     timeout=3000)
-    assert all(box.isVisible() for box in window.view_boxes) and not window.hands_box.isVisible()
+    assert window.one_glove_box.isVisible() and not window.hands_box.isVisible()
     drawn = window.live_view.frames_drawn
     qtbot.waitUntil(lambda: window.live_view.frames_drawn > drawn + 5, timeout=5000)
 
