@@ -230,8 +230,11 @@ class MainWindow(QMainWindow):
         self.hands_row = self._hand_row([
             ("live hand", LIVE_COLOUR), ("transferred hand", PASS_THROUGH_COLOUR),
             ("second live hand", LIVE_COLOUR), ("second transferred hand", PASS_THROUGH_COLOUR)])
+        self._row_hands = list(self.hands_row.hands)
         if hasattr(self.hands_row, "setCameraPosition"):  # 3D: columns half as wide, so come closer
             self.hands_row.setCameraPosition(distance=TWO_GLOVES_CAMERA_DISTANCE_MM)
+            # the four poses set in one pass at the end of each tick (a third of the time of four)
+            self._row_hands = [DeferredPose(hand) for hand in self._row_hands]
         self.hands_box = QWidget()
         inner = QVBoxLayout(self.hands_box)
         inner.setContentsMargins(0, 0, 0, 0)
@@ -257,7 +260,7 @@ class MainWindow(QMainWindow):
         if two:
             first, second = list(self.hands.sessions)
             self.live_view, self.output_view, self.second_live_view, self.second_output_view = \
-                self.hands_row.hands
+                self._row_hands
             for label, text in zip(self.hand_captions, (f"Live hand ({first})", f"Transferred hand ({first})",
                                                         f"Live hand ({second})",
                                                         f"Transferred hand ({second})"), strict=True):
@@ -591,6 +594,8 @@ class MainWindow(QMainWindow):
                                      (snap.trace_output_times, snap.trace_output))
         if self.second_live_view is not None and self.hands.two_hands:
             self._draw_second_hand()
+            if isinstance(self.live_view, DeferredPose):
+                set_poses_together(self.hands_row, self._row_hands)
         drawn = self.live_view.frames_drawn
         self._fps_meter.add(drawn - self._frames_seen)
         self._frames_seen = drawn
@@ -718,6 +723,50 @@ class MainWindow(QMainWindow):
         # and only then is a recording closed, with its summary.
         self.hands.stop()
         super().closeEvent(event)
+
+
+class DeferredPose:
+    """One hand of the two-glove row: ``set_pose`` and ``set_ghost`` are kept until
+    :func:`set_poses_together` sets all four hands' poses in one pass; the rest is the hand's own."""
+
+    def __init__(self, hand) -> None:
+        self.hand_view = hand
+        self.pose: np.ndarray | None = None
+        self.left_hand = False
+        self.due = False
+        self.ghost: tuple[np.ndarray, bool] | None = None
+
+    def set_pose(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
+        if angles_deg is None:  # greyed at once: nothing to compute
+            self.pose, self.due = None, False
+            self.hand_view.set_pose(None)
+            return
+        self.pose, self.left_hand, self.due = angles_deg, left_hand, True
+
+    def set_ghost(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
+        self.ghost = None if angles_deg is None else (angles_deg, left_hand)
+        self.hand_view.set_ghost(angles_deg, left_hand)
+
+    def __getattr__(self, name: str):
+        return getattr(self.hand_view, name)
+
+
+def set_poses_together(row, hands: list[DeferredPose]) -> None:
+    """The poses set since the last call: all four in one pass when every hand has one (the row's
+    ``set_poses``, which hides ghosts: the ones still wanted are put back), else one by one."""
+    if not any(h.due for h in hands):
+        return
+    if all(h.pose is not None for h in hands):
+        row.set_poses([h.pose for h in hands], [h.left_hand for h in hands])
+        for h in hands:
+            if h.ghost is not None:
+                h.hand_view.set_ghost(*h.ghost)
+    else:
+        for h in hands:
+            if h.due:
+                h.hand_view.set_pose(h.pose, h.left_hand)
+    for h in hands:
+        h.due = False
 
 
 def _state_text(status: str) -> str:

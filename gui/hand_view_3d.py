@@ -178,12 +178,15 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
     def poses_changed(self) -> None:
         self._uploaded = False
 
-    def set_poses(self, poses: Sequence[np.ndarray], left_hand: bool = False,
+    def set_poses(self, poses: Sequence[np.ndarray], left_hand: bool | Sequence[bool] = False,
                   ghost: np.ndarray | None = None) -> None:
         """One pose for each hand, in order, and one ghost pose drawn over all of them (None: no ghost);
-        the forward kinematics and meshes of all hands in one pass."""
+        the forward kinematics and meshes of all hands in one pass. ``left_hand``: one for all, or one
+        per hand (two gloves)."""
         angles = np.stack([np.asarray(p, np.float64).reshape(N_JOINTS, 3) for p in poses])
-        joints = forward_kinematics(angles, left_hand).astype(np.float32)
+        lefts = np.broadcast_to(np.asarray(left_hand, bool), (len(angles),))
+        joints = forward_kinematics(angles).astype(np.float32)
+        joints[lefts, :, 0] *= -1.0  # a left hand is the right one mirrored, as forward_kinematics has it
         count = len(joints)
         mesh_vertices(joints, self.positions[:count], self.normals[:count])
         for scene, j in zip(self.scenes, joints, strict=False):
@@ -194,7 +197,7 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
             if ghost is None:
                 scene.ghost_shown = False
         if ghost is not None:
-            self.scenes[0].set_ghost(ghost, left_hand)
+            self.scenes[0].set_ghost(ghost, bool(lefts[0]))
             for scene in self.scenes[1:count]:
                 scene.ghost_hand.set_joints(self.scenes[0].ghost_hand.joints)
                 self.lines[scene.index] = self.lines[0]
