@@ -11,7 +11,7 @@ from PySide6.QtCore import Qt
 
 from glove_io.calibration import CANONICAL_POSES, POSES, fit_profile, save_profile
 from glove_io.recording import read_recording
-from glove_io.skeleton import N_CHANNELS
+from glove_io.skeleton import N_CHANNELS, forward_kinematics
 
 LEFT = "sim://?hand=left&action=gripping&seed=1&rate=120"
 RIGHT = "sim://?action=pointing&seed=2&rate=120"
@@ -195,3 +195,24 @@ def test_the_wizard_says_which_pose_was_held_badly_and_saves_nothing(window_on, 
     wizard.close()  # not applied: the glove comes back as it was
     qtbot.waitUntil(lambda: window.session.snapshot(traces=False).connected, timeout=10000)
     assert window.session.device_url == url
+
+
+@pytest.mark.gl
+def test_four_hands_set_in_one_pass_are_the_hands_set_one_by_one(qtbot):
+    """The two-glove row sets its four poses in one pass with a hand side per hand; each hand's joints
+    and mesh are exactly those of the same pose set on its own (left hands mirrored)."""
+    from gui.hand_view_3d import hand_row
+
+    colours = [("h", (1.0, 1.0, 1.0, 1.0))] * 4
+    together, one_by_one = hand_row(colours), hand_row(colours)
+    poses = list(np.random.default_rng(3).uniform(-30, 60, (4, 27, 3)))
+    lefts = [True, True, False, False]
+    together.set_poses(poses, lefts)
+    for hand, pose, left in zip(one_by_one.hands, poses, lefts, strict=True):
+        hand.set_pose(pose, left)
+    for a, b, pose, left in zip(together.hands, one_by_one.hands, poses, lefts, strict=True):
+        np.testing.assert_allclose(a.hand.joints, b.hand.joints, atol=1e-3)
+        np.testing.assert_allclose(a.hand.joints, forward_kinematics(pose, left), atol=1e-3)
+        assert left == (not np.allclose(a.hand.joints, forward_kinematics(pose, False), atol=1.0))
+    np.testing.assert_allclose(together.positions, one_by_one.positions, atol=1e-3)
+    np.testing.assert_allclose(together.normals, one_by_one.normals, atol=1e-4)
