@@ -5,8 +5,6 @@ Structure tests use the Table-1 stand-in; the file and CLI tests run the real on
 small random model exported in the shipped format; the Table-1 test needs the shipped model.
 """
 
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,6 +14,7 @@ from glove_io.labels import ACTIONS
 from glove_io.recording import load_motion, save_motion
 from glove_io.synth import generate_session
 from realtime.offline import find_gestures, transfer_file, transfer_folder, transfer_motion
+from tests.cli_helpers import emoglove
 from tests.pipeline_helpers import TableOneStandIn, real_transfer, small_onnx_model
 
 ACTION_SET = ["gripping", "patting", "pointing"]
@@ -53,12 +52,36 @@ def test_rests_pass_through_and_the_time_axis_follows_the_new_durations(session)
             (s["input_end_s"] - s["input_start_s"]) / 0.7, rel=0.02)
 
 
+def test_offline_and_live_transfer_a_gesture_alike_and_differ_only_in_where_it_goes(session, model_file):
+    """The same per-gesture step (real runtime, small model): the gestures the live pipeline plays after
+    themselves are, offline, in their place: same spans in the input, same durations, and between the
+    blends the same angles (the offline clip is the live one resampled at the input's rate)."""
+    from realtime.pipeline import Pipeline
+    from realtime.playback import sample_motion
+    from realtime.transfer import EmotionTransfer
+
+    transfer = EmotionTransfer(model_file)
+    live = Pipeline(transfer, emotion="happy", strength=0.7).run_motion(session)
+    out = transfer_motion(session, "happy", strength=0.7, transfer=transfer, blend_s=0.15)
+    spans = out.meta["segments"]
+    assert len(live) == len(spans) == len(ACTION_SET)
+    for result, span in zip(live, spans, strict=True):
+        clip = result.output
+        assert span["input_start_s"] == pytest.approx(result.segment.start_s, abs=1e-9)
+        assert span["input_end_s"] == pytest.approx(result.segment.end_s, abs=1e-9)
+        assert span["output_end_s"] - span["output_start_s"] == pytest.approx(clip.duration, abs=1e-9)
+        inside = (out.times > span["output_start_s"] + 0.15) & (out.times < span["output_end_s"] - 0.15)
+        assert inside.sum() > 10
+        expected = sample_motion(clip, out.times[inside] - span["output_start_s"])
+        np.testing.assert_allclose(out.angles[inside].reshape(-1, 81), expected, atol=1e-9)
+
+
 def test_boundaries_are_blended_no_jump(session):
     class Shifted(TableOneStandIn):
         """Moves every transferred gesture 20 degrees away: unblended, the hand would jump."""
 
-        def transfer_gesture(self, motion, emotion, strength=1.0, source="neutral"):
-            out = super().transfer_gesture(motion, emotion, strength, source)
+        def decode(self, image, prepared, condition):
+            out = super().decode(image, prepared, condition)
             out.angles += 20.0
             return out
 
@@ -98,8 +121,7 @@ def test_the_same_recording_transferred_twice_is_byte_identical(tmp_path, sessio
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "emoglove", *map(str, args)], capture_output=True,
-                          text=True, timeout=240)
+    return emoglove(*args, timeout=240)
 
 
 def test_cli_transfer_twice_gives_byte_identical_files(tmp_path, session, model_file):
