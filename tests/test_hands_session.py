@@ -3,8 +3,6 @@ right gloves in real time, one model shared by both sessions, one MCAP file with
 refusal of two gloves claiming one hand, going back to one glove; sensor health in ``run``'s stats line."""
 
 import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -18,6 +16,7 @@ from glove_io.recording import read_csv, read_recording
 from glove_io.skeleton import N_CHANNELS
 from realtime.hands import HandsSession
 from realtime.session import LiveSession
+from tests.cli_helpers import emoglove
 from tests.pipeline_helpers import TableOneStandIn
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -100,10 +99,8 @@ def test_run_counts_sensor_health_in_its_stats_line(tmp_path):
     readings = {p: CANONICAL_POSES[p].reshape(N_CHANNELS) * 0.3 for p, _ in POSES}
     save_profile(fit_profile("narrow", readings), profiles / "narrow.json")
     env = {**os.environ, "PYTHONPATH": str(ROOT), "EMOGLOVE_PROFILES_DIR": str(profiles)}
-    result = subprocess.run([sys.executable, "-m", "emoglove", "run", "--device",
-                             "sim://?action=gripping&seed=1&profile=narrow", "--to", "angry",
-                             "--duration", "6"],
-                            capture_output=True, text=True, env=env, timeout=120, cwd=ROOT)
+    result = emoglove("run", "--device", "sim://?action=gripping&seed=1&profile=narrow", "--to", "angry",
+                      "--duration", "6", env=env, cwd=ROOT)
     assert result.returncode == 0, result.stderr
     stats = [line for line in result.stdout.splitlines() if "frames/s" in line]
     assert stats and "frames out of range" in stats[-1]  # the first gesture (after about 2 s) leaves it
