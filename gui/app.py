@@ -1,4 +1,5 @@
-"""The main window: a thin shell over :class:`realtime.session.LiveSession`.
+"""The main window: a thin shell over :class:`realtime.session.LiveSession`, one per hand
+(:class:`realtime.hands.HandsSession`: one glove, or a pair with a live and a transferred view per hand).
 
 A 60 Hz QTimer polls ``session.snapshot()`` (non-blocking) and redraws; the device and pipeline threads
 live in the session and never wait on the GUI. Calls that may block (connect, disconnect, start and stop
@@ -52,6 +53,7 @@ PANEL_EVERY_N_TICKS = 6  # stats, timeline and status text ~10 times a second: t
 # The angle plots are redrawn every second tick (30 times a second): a plot's repaint costs as much as
 # both hands' under a software renderer, and a scrolling curve at 30 Hz reads as smooth.
 PLOTS_EVERY_N_TICKS = 2
+TWO_GLOVES_CAMERA_DISTANCE_MM = 250.0  # the four-hand row's camera (the field of view is horizontal)
 MESSAGE_S = 6.0  # how long an informational status message stays
 NO_DATA_S = 1.0  # a device that sent nothing for this long is shown as silent (greyed hands)
 MINIMUM_SIZE = (960, 640)  # below this the side panel scrolls rather than overlap
@@ -68,9 +70,12 @@ class MainWindow(QMainWindow):
     progress_said = Signal(str)  # from the worker: a long job's progress, shown on the status line
 
     def __init__(self, session, settings: GuiSettings | None = None, use_gl: bool | None = None,
-                 device_url: str | None = None) -> None:
+                 device_url: str | None = None, second_device_url: str | None = None) -> None:
         super().__init__()
-        self.session = session
+        from realtime.hands import HandsSession
+
+        self.session = session  # the first glove's session (the timeline, plots and streaming show it)
+        self.hands = HandsSession(session)  # what both gloves share: connect, record, emotion, stop
         self.settings = settings or GuiSettings()
         self.setWindowTitle("emoglove")
         self._worker = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="gui-session")
@@ -90,6 +95,7 @@ class MainWindow(QMainWindow):
         self._last_frame_at = time.monotonic()
         self._no_data = False  # (input gesture HandMotion, replay start)
         self._recording_busy = False  # a start or stop is on the worker: the panel shows the request
+        self.calibration_wizard = None
 
         support = opengl_support()
         self.use_gl = support.available if use_gl is None else (use_gl and support.available)
@@ -104,6 +110,17 @@ class MainWindow(QMainWindow):
         # both hands in one window under one camera (one buffer swap a frame: see gui.hand_view_3d)
         self.hand_row = hand_row([("live hand", LIVE_COLOUR), ("transferred hand", PASS_THROUGH_COLOUR)])
         self.live_view, self.output_view = self.hand_row.hands
+        self._hand_row = hand_row
+        self._one_glove_views = (self.live_view, self.output_view)
+        # with two gloves: the four hands in one window of their own, made when a second glove first
+        # connects; live_view and output_view are then its first glove's hands
+        self.hands_row = self.hands_box = None
+        self.hand_captions: list[QLabel] = []
+        self.second_live_view = self.second_output_view = None
+        self._second_key: tuple | None = None
+        self._second_frame_at = 0.0  # when the second glove last sent something new
+        self._second_silent = False
+        self._second_emotion = ""
         self._take_model = None
         self.take_workspace = TakeWorkspace(HandView, hand_row, link_cameras, self._model_for_takes)
         self.take_workspace.back_requested.connect(self.show_live)
@@ -121,7 +138,9 @@ class MainWindow(QMainWindow):
         self._build_status_bar()
         self._build_shortcuts()
 
-        self.device_picker.connect_requested.connect(self.connect_device)
+        self.device_picker.connect_requested.connect(
+            lambda url: self.connect_device(url, self.device_picker.second_url()))
+        self.device_picker.calibrate_requested.connect(self.open_calibration)
         self.device_picker.disconnect_requested.connect(self.disconnect_device)
         self.emotion_panel.emotion_changed.connect(self._on_emotion)
         self.emotion_panel.strength_changed.connect(self._on_strength)
@@ -137,16 +156,17 @@ class MainWindow(QMainWindow):
             self.resize(*default_window_size(self.screen().availableGeometry().size()))
         url = device_url or self.settings.device_url or DEFAULT_DEVICE
         self.device_picker.set_url(url)
+        self.device_picker.second_url_edit.setText(second_device_url or "")
 
-        self.session.set_emotion(self.emotion_panel.emotion)
-        self.session.set_strength(self.emotion_panel.strength)
+        self.hands.set_emotion(self.emotion_panel.emotion)
+        self.hands.set_strength(self.emotion_panel.strength)
         self.timer = QTimer(self)
         self.timer.setTimerType(Qt.TimerType.PreciseTimer)
         self.timer.timeout.connect(self.tick)
         self.timer.start(FRAME_INTERVAL_MS)
         # Start with keyboard focus off the text fields, so 1-5, R and P work at once.
         self.emotion_panel.buttons[self.emotion_panel.emotion].setFocus()
-        self.connect_device(url)
+        self.connect_device(url, second_device_url or "")
 
     # --- layout ------------------------------------------------------------------------------
     def _build_layout(self) -> None:
@@ -155,10 +175,14 @@ class MainWindow(QMainWindow):
             label = QLabel(caption)
             label.setAlignment(Qt.AlignmentFlag.AlignCenter)
             captions.addWidget(label, 1)
-        views = QVBoxLayout()
+        self.one_glove_box = QWidget()  # one glove's two hands; two gloves' four take its place
+        one = QVBoxLayout(self.one_glove_box)
+        one.setContentsMargins(0, 0, 0, 0)
+        one.addLayout(captions)
+        one.addWidget(self.hand_row.widget, 1)
+        self.views_layout = views = QVBoxLayout()
         views.setContentsMargins(2, 2, 2, 2)
-        views.addLayout(captions)
-        views.addWidget(self.hand_row.widget, 1)
+        views.addWidget(self.one_glove_box, 1)
         views_widget = QWidget()
         views_widget.setLayout(views)
         centre = QSplitter(Qt.Orientation.Vertical)
@@ -199,6 +223,55 @@ class MainWindow(QMainWindow):
         main.setStretchFactor(0, 3)
         main.setStretchFactor(1, 1)
         self.setCentralWidget(main)
+
+    def _make_hands_row(self) -> None:
+        """The two-glove views: first glove live and transferred, second glove live and transferred, side
+        by side under one camera, captioned above."""
+        self.hands_row = self._hand_row([
+            ("live hand", LIVE_COLOUR), ("transferred hand", PASS_THROUGH_COLOUR),
+            ("second live hand", LIVE_COLOUR), ("second transferred hand", PASS_THROUGH_COLOUR)])
+        self._row_hands = list(self.hands_row.hands)
+        if hasattr(self.hands_row, "setCameraPosition"):  # 3D: columns half as wide, so come closer
+            self.hands_row.setCameraPosition(distance=TWO_GLOVES_CAMERA_DISTANCE_MM)
+            # the four poses set in one pass at the end of each tick (a third of the time of four)
+            self._row_hands = [DeferredPose(hand) for hand in self._row_hands]
+        self.hands_box = QWidget()
+        inner = QVBoxLayout(self.hands_box)
+        inner.setContentsMargins(0, 0, 0, 0)
+        captions = QHBoxLayout()
+        for _ in range(4):
+            label = QLabel()
+            label.setAlignment(Qt.AlignmentFlag.AlignCenter)
+            captions.addWidget(label, 1)
+            self.hand_captions.append(label)
+        inner.addLayout(captions)
+        inner.addWidget(self.hands_row.widget, 1)
+        self.views_layout.addWidget(self.hands_box, 1)
+
+    def _show_hands(self) -> None:
+        """After a connect: with two gloves, the four-hand row (made the first time) with captions naming
+        each glove's hand, in place of the one-glove views; with one glove, the one-glove views."""
+        two = self.hands.two_hands
+        if two and self.hands_row is None:
+            self._make_hands_row()
+        self.one_glove_box.setVisible(not two)
+        if self.hands_box is not None:
+            self.hands_box.setVisible(two)
+        if two:
+            first, second = list(self.hands.sessions)
+            self.live_view, self.output_view, self.second_live_view, self.second_output_view = \
+                self._row_hands
+            for label, text in zip(self.hand_captions, (f"Live hand ({first})", f"Transferred hand ({first})",
+                                                        f"Live hand ({second})",
+                                                        f"Transferred hand ({second})"), strict=True):
+                label.setText(text)
+        else:
+            self.live_view, self.output_view = self._one_glove_views
+            self.second_live_view = self.second_output_view = None
+        self._frames_seen = self.live_view.frames_drawn  # the fps meter follows the view now shown
+        self._drawn_key = self._second_key = None  # draw the views now shown at the next tick
+        self._output_emotion = self._second_emotion = None  # and give them their colours
+        self._panels_due = True
 
     def _build_status_bar(self) -> None:
         self.status_label = QLabel()
@@ -247,23 +320,64 @@ class MainWindow(QMainWindow):
                        done: Callable[[object, BaseException | None], None]) -> None:
         self._pending.append((self._worker.submit(call), done))
 
-    def connect_device(self, url: str) -> None:
-        self._say(f"connecting to {url} ...", sticky=True)
+    def connect_device(self, url: str, second_url: str = "") -> None:
+        """Connect the glove ``url``, and ``second_url`` for the other hand when given (two gloves
+        claiming one hand are refused, and the status line says how to tell them apart)."""
+        urls = [url, second_url] if second_url else [url]
+        self._say(f"connecting to {' and '.join(urls)} ...", sticky=True)
 
         def done(_result, error):
+            self._show_hands()
             if error is None:
                 self._say("")
                 self.settings.device_url = url
             else:
                 self._say(f"cannot connect: {_one_line(error)}", sticky=True)
 
-        self._in_background(lambda: self.session.connect(url), done)
+        self._in_background(lambda: self.hands.connect(urls), done)
 
     def disconnect_device(self) -> None:
         def done(_result, error):
             self._say(f"disconnect failed: {_one_line(error)}" if error else "disconnected", sticky=True)
 
-        self._in_background(self.session.disconnect, done)
+        self._in_background(self.hands.disconnect, done)
+
+    def open_calibration(self, **options) -> object:
+        """The calibration wizard for the connected glove(s) (``options``: the wizard's hold, countdown,
+        retries). The live session lets go of the gloves when the wizard starts; **Use profile**
+        reconnects with ``?profile=NAME`` on that glove's URL, closing the wizard otherwise reconnects
+        the gloves as they were."""
+        from gui.calibration_wizard import CalibrationWizard
+
+        if self.recording_panel.recording:
+            self._say("stop the recording before calibrating")
+            return None
+        urls = [u for u in (self.device_picker.url(), self.device_picker.second_url()) if u]
+        state = {"released": False, "applied": False}
+
+        def release() -> None:  # the wizard's thread; the session's calls stay on the window's worker
+            state["released"] = True
+            self._worker.submit(self.hands.disconnect).result()
+
+        def applied(old: str, new: str) -> None:
+            state["applied"] = True
+            if old == self.device_picker.url():
+                self.device_picker.set_url(new)
+            else:
+                self.device_picker.second_url_edit.setText(new)
+            self._say(f"calibrated: {new}")
+            self.connect_device(self.device_picker.url(), self.device_picker.second_url())
+
+        def finished(_code: int) -> None:
+            if state["released"] and not state["applied"]:
+                self.connect_device(self.device_picker.url(), self.device_picker.second_url())
+
+        wizard = CalibrationWizard(urls, self, release=release, **options)
+        wizard.profile_applied.connect(applied)
+        wizard.finished.connect(finished)
+        self.calibration_wizard = wizard
+        wizard.show()
+        return wizard
 
     def open_recording(self, path: str) -> None:
         """Open a recording (MCAP, CSV or BVH) as a take: the timeline and the emotions view. A finished
@@ -333,7 +447,7 @@ class MainWindow(QMainWindow):
 
         def start() -> None:
             Path(path).parent.mkdir(parents=True, exist_ok=True)
-            self.session.start_recording(path)
+            self.hands.start_recording(path)
 
         def done(_result, error):
             self._recording_busy = False
@@ -371,16 +485,17 @@ class MainWindow(QMainWindow):
             self.settings.recording_folder = Path(saved).parent
 
         self._recording_busy = True
-        self._in_background(self.session.finish_recording, done)
+        self._in_background(self.hands.finish_recording, done)
 
     def export_output(self, path: str) -> None:
         self._say(f"exporting {path} ...", sticky=True)
 
-        def done(_result, error):
-            self._say(f"export failed: {_one_line(error)}" if error else f"exported {path}")
+        def done(paths, error):
+            self._say(f"export failed: {_one_line(error)}" if error
+                      else "exported " + " and ".join(str(p) for p in paths))
 
         progress = progress_messages(self.progress_said.emit, f"exporting {path}")
-        self._in_background(lambda: self.session.export_output(path, progress=progress), done)
+        self._in_background(lambda: self.hands.export_output(path, progress=progress), done)
 
     def replay_gesture(self, row: int) -> None:
         """Play the transferred version of the timeline's ``row`` again, beside the live hand."""
@@ -423,12 +538,12 @@ class MainWindow(QMainWindow):
         self.output_view.set_ghost(motion.angles[frame], motion.left_hand)
 
     def _on_emotion(self, name: str) -> None:
-        self.session.set_emotion(name)
+        self.hands.set_emotion(name)
         self.settings.emotion = name
 
     def _on_strength(self, value: float) -> None:
         self.take_workspace.set_strength(value)
-        self.session.set_strength(value)
+        self.hands.set_strength(value)
         self.settings.strength = value
 
     def _on_channels(self, channels: list[str]) -> None:
@@ -486,6 +601,10 @@ class MainWindow(QMainWindow):
             self._plots_stale = False
             self.plots.update_traces((snap.trace_times, snap.trace_input),
                                      (snap.trace_output_times, snap.trace_output))
+        if self.second_live_view is not None and self.hands.two_hands:
+            self._draw_second_hand()
+            if isinstance(self.live_view, DeferredPose):
+                set_poses_together(self.hands_row, self._row_hands)
         drawn = self.live_view.frames_drawn
         self._fps_meter.add(drawn - self._frames_seen)
         self._frames_seen = drawn
@@ -493,6 +612,47 @@ class MainWindow(QMainWindow):
         if self._panels_due or self._ticks % PANEL_EVERY_N_TICKS == 0:
             self._panels_due = False
             self._update_panels(snap)
+
+    def _second_session(self):
+        sessions = list(self.hands.sessions.values())
+        return sessions[1] if len(sessions) > 1 else None
+
+    def _draw_second_hand(self) -> None:
+        """The second glove's live and transferred hands, redrawn when it sent something new."""
+        session = self._second_session()
+        if session is None:
+            return
+        snap = session.snapshot(traces=False)
+        key = (float(snap.trace_times[-1]) if len(snap.trace_times) else None,
+               float(snap.trace_output_times[-1]) if len(snap.trace_output_times) else None, snap.status)
+        live, output = self.second_live_view, self.second_output_view
+        now = time.monotonic()
+        if key == self._second_key:
+            if (snap.status == "running" and snap.live_pose is not None and not self._second_silent
+                    and now - self._second_frame_at > NO_DATA_S):
+                self._second_silent = True  # grey hands, as for the first glove
+                for view in (live, output):
+                    view.set_pose(None)
+                    view.request_redraw()
+            return
+        self._second_key, self._second_frame_at, self._second_silent = key, now, False
+        live.set_pose(snap.live_pose, snap.left_hand)
+        live.note_arrival(snap.live_arrival_s)
+        output.set_pose(snap.live_pose if snap.status == "finished" else snap.output_pose, snap.left_hand)
+        playing = None if snap.status == "finished" else playing_gesture(snap)
+        emotion = playing["emotion"] if playing else ""
+        if emotion != self._second_emotion:
+            self._second_emotion = emotion
+            output.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
+        live.request_redraw()
+        output.request_redraw()
+
+    def _hand_rows(self) -> list[tuple[str, str, object, str]]:
+        rows = []
+        for hand, session in self.hands.sessions.items():
+            snap = session.snapshot(traces=False)
+            rows.append((hand, _state_text(snap.status), snap.device, snap.error))
+        return rows
 
     def _update_panels(self, snap) -> None:
         self._gestures = snap.gestures
@@ -507,13 +667,14 @@ class MainWindow(QMainWindow):
         if emotion != self._output_emotion:
             self._output_emotion = emotion
             self.output_view.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
-        state = {"running": "connected", "reconnecting": "reconnecting (link lost)",
-                 "finished": "replay finished"}.get(snap.status, snap.status)
-        self.device_picker.show_stats(snap.device, state)
-        if finished or self._no_data:
-            self.device_picker.stats_labels["frames_per_s"].setText("0.0")
-        if snap.error:
-            self.device_picker.stats_labels["last_error"].setText(snap.error)
+        if self.hands.two_hands:
+            self.device_picker.show_hands(self._hand_rows())
+        else:
+            self.device_picker.show_stats(snap.device, _state_text(snap.status))
+            if finished or self._no_data:
+                self.device_picker.stats_labels["frames_per_s"].setText("0.0")
+            if snap.error:
+                self.device_picker.stats_labels["last_error"].setText(snap.error)
         self.timeline.set_rows([gesture_row(i, g) for i, g in enumerate(snap.gestures)])
         if not self._recording_busy and (self.recording_panel.recording != snap.recording or snap.recording):
             self.recording_panel.set_recording(snap.recording, snap.recording_elapsed_s)
@@ -569,8 +730,57 @@ class MainWindow(QMainWindow):
         self.settings.sync()
         # The device is closed, the pipeline drains (the open gesture is closed, transferred and recorded),
         # and only then is a recording closed, with its summary.
-        self.session.stop()
+        self.hands.stop()
         super().closeEvent(event)
+
+
+class DeferredPose:
+    """One hand of the two-glove row: ``set_pose`` and ``set_ghost`` are kept until
+    :func:`set_poses_together` sets all four hands' poses in one pass; the rest is the hand's own."""
+
+    def __init__(self, hand) -> None:
+        self.hand_view = hand
+        self.pose: np.ndarray | None = None
+        self.left_hand = False
+        self.due = False
+        self.ghost: tuple[np.ndarray, bool] | None = None
+
+    def set_pose(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
+        if angles_deg is None:  # greyed at once: nothing to compute
+            self.pose, self.due = None, False
+            self.hand_view.set_pose(None)
+            return
+        self.pose, self.left_hand, self.due = angles_deg, left_hand, True
+
+    def set_ghost(self, angles_deg: np.ndarray | None, left_hand: bool = False) -> None:
+        self.ghost = None if angles_deg is None else (angles_deg, left_hand)
+        self.hand_view.set_ghost(angles_deg, left_hand)
+
+    def __getattr__(self, name: str):
+        return getattr(self.hand_view, name)
+
+
+def set_poses_together(row, hands: list[DeferredPose]) -> None:
+    """The poses set since the last call: all four in one pass when every hand has one (the row's
+    ``set_poses``, which hides ghosts: the ones still wanted are put back), else one by one."""
+    if not any(h.due for h in hands):
+        return
+    if all(h.pose is not None for h in hands):
+        row.set_poses([h.pose for h in hands], [h.left_hand for h in hands])
+        for h in hands:
+            if h.ghost is not None:
+                h.hand_view.set_ghost(*h.ghost)
+    else:
+        for h in hands:
+            if h.due:
+                h.hand_view.set_pose(h.pose, h.left_hand)
+    for h in hands:
+        h.due = False
+
+
+def _state_text(status: str) -> str:
+    return {"running": "connected", "reconnecting": "reconnecting (link lost)",
+            "finished": "replay finished"}.get(status, status)
 
 
 def default_window_size(screen: QSize) -> tuple[int, int]:
@@ -622,9 +832,10 @@ def make_application() -> QApplication:
 
 def run_gui(device_url: str | None = None, screenshot: str | None = None, after_s: float = 6.0,
             model_path: str | None = None, open_path: str | None = None, seek_s: float | None = None,
-            view: str = "take") -> int:
-    """Open the window on ``device_url`` (default: the last one used, else the simulated glove) and run
-    until it is closed. With ``screenshot``, save the whole window as PNG after ``after_s`` s and quit.
+            view: str = "take", second_device_url: str | None = None) -> int:
+    """Open the window on ``device_url`` (default: the last one used, else the simulated glove), and
+    ``second_device_url`` for the other hand when given, and run until it is closed. With
+    ``screenshot``, save the whole window as PNG after ``after_s`` s and quit.
     ``open_path`` opens a recording as a take at ``seek_s``, in the ``view`` ("take" or "emotions").
     """
     from realtime.session import LiveSession
@@ -634,7 +845,7 @@ def run_gui(device_url: str | None = None, screenshot: str | None = None, after_
     url = device_url or settings.device_url or DEFAULT_DEVICE
     session = LiveSession(device_url=url, model_path=model_path, emotion=settings.emotion,
                           strength=settings.strength)
-    window = MainWindow(session, settings, device_url=url)
+    window = MainWindow(session, settings, device_url=url, second_device_url=second_device_url)
     window.show()
     if open_path is not None:
         open_take_now(window, open_path, seek_s, view)
