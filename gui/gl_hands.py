@@ -13,10 +13,12 @@ The caller owns the GL context: every method here but the constructor runs with 
 
 from __future__ import annotations
 
+import ctypes
 import logging
 
 import numpy as np
 from OpenGL import GL
+from OpenGL.raw.GL.VERSION.GL_1_1 import glDrawElements as _draw_elements
 from PySide6.QtGui import QMatrix4x4, QVector4D
 from PySide6.QtOpenGL import QOpenGLBuffer, QOpenGLShader, QOpenGLShaderProgram
 
@@ -147,7 +149,9 @@ class HandsRenderer:
             program.setAttributeBuffer(location, GL.GL_FLOAT, hand * stride, 3, 0)
             buffer.release()
         self._index_buffer.bind()
-        GL.glDrawElements(GL.GL_TRIANGLES, self._faces.size, GL.GL_UNSIGNED_INT, None)
+        # the raw entry point: PyOpenGL's wrapped glDrawElements converts its pointer argument each call
+        # (a quarter of a millisecond); with an index buffer bound the pointer is an offset, 0
+        _draw_elements(GL.GL_TRIANGLES, self._faces.size, GL.GL_UNSIGNED_INT, ctypes.c_void_p(0))
         self._index_buffer.release()
         for name in ("a_position", "a_normal"):
             program.disableAttributeArray(name)

@@ -183,11 +183,15 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
         """One pose for each hand, in order, and one ghost pose drawn over all of them (None: no ghost);
         the forward kinematics and meshes of all hands in one pass. ``left_hand``: one for all, or one
         per hand (two gloves)."""
-        angles = np.stack([np.asarray(p, np.float64).reshape(N_JOINTS, 3) for p in poses])
-        lefts = np.broadcast_to(np.asarray(left_hand, bool), (len(angles),))
+        count = len(poses)
+        lefts = np.broadcast_to(np.asarray(left_hand, bool), (count,))
+        extra = [] if ghost is None else [ghost]  # the ghost's kinematics in the same pass
+        angles = np.stack([np.asarray(p, np.float64).reshape(N_JOINTS, 3) for p in (*poses, *extra)])
         joints = forward_kinematics(angles).astype(np.float32)
-        joints[lefts, :, 0] *= -1.0  # a left hand is the right one mirrored, as forward_kinematics has it
-        count = len(joints)
+        joints[:count][lefts, :, 0] *= -1.0  # a left hand: the right one mirrored (as forward_kinematics)
+        if ghost is not None and lefts[0]:
+            joints[count:, :, 0] *= -1.0
+        ghost_joints, joints = joints[count:], joints[:count]
         mesh_vertices(joints, self.positions[:count], self.normals[:count])
         for scene, j in zip(self.scenes, joints, strict=False):
             scene.hand.set_joints(j)
@@ -197,10 +201,9 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
             if ghost is None:
                 scene.ghost_shown = False
         if ghost is not None:
-            self.scenes[0].set_ghost(ghost, bool(lefts[0]))
-            for scene in self.scenes[1:count]:
-                scene.ghost_hand.set_joints(self.scenes[0].ghost_hand.joints)
-                self.lines[scene.index] = self.lines[0]
+            for scene in self.scenes[:count]:
+                scene.ghost_hand.set_joints(ghost_joints[0])
+                self.lines[scene.index] = scene.ghost_hand.segments
                 scene.ghost_shown = True
         self.poses_changed()
         self.update()

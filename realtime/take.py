@@ -310,6 +310,7 @@ class EmotionVariants:
     figures: dict[str, VariantFigures] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        self._from_zero: dict[str, HandMotion] = {}  # each variant with its times from 0
         self.figures = {name: figures(m) for name, m in self.variants.items()}
         self.figures["input"] = figures(self.input)
 
@@ -323,9 +324,11 @@ class EmotionVariants:
         has ended holds its last frame."""
         from realtime.playback import sample_motion
 
-        motion = self.input if name == "input" else self.variants[name]
-        times = motion.times - motion.times[0]
-        shifted = HandMotion(times, motion.angles, motion.left_hand)
+        shifted = self._from_zero.get(name)
+        if shifted is None:  # made once per variant: a display samples every variant 60 times a second
+            motion = self.input if name == "input" else self.variants[name]
+            shifted = HandMotion(motion.times - motion.times[0], motion.angles, motion.left_hand)
+            self._from_zero[name] = shifted
         return sample_motion(shifted, np.array([t])).reshape(-1, 3)
 
 
