@@ -522,7 +522,10 @@ class Pipeline:
             try:
                 with self._process_lock:
                     self._run_commands()
-                    self.process()
+                    # not process(): its list of every gesture that ended grows for as long as frames keep
+                    # coming (a flood never lets it return); the gestures are in the history already
+                    while self._process_once() is not None:
+                        pass
                     # a glove that went silent: close the open gesture after silence_s of wall time
                     if self.segmenter.in_gesture and time.monotonic() - self._last_arrival > self.silence_s:
                         self.flush()

@@ -234,3 +234,37 @@ def test_the_batched_lazy_decode_gives_what_one_gesture_at_a_time_gives(tmp_path
         for emotion in expected:
             np.testing.assert_allclose(got[emotion].angles, expected[emotion].angles, atol=1e-3)
             np.testing.assert_allclose(got[emotion].times, expected[emotion].times, atol=1e-6)
+
+
+def test_a_flood_of_frames_keeps_only_the_history_of_gestures():
+    """Frames fed faster than the pipeline handles them (a replay, a 2 kHz glove on a busy machine): the
+    thread must not hold every gesture that ended while the input never paused, only the history."""
+    import gc
+    import weakref
+
+    from glove_io.synth import SimulatedPerformer
+
+    rate = 120.0
+    angles, _ = SimulatedPerformer(None, "neutral", performer=2, seed=5, rate=rate).read(int(120 * rate))
+    pipe = Pipeline(TableOneStandIn(), "angry", history=3)
+    alive: list[weakref.ref] = []
+    pipe.on_gesture = lambda result: alive.append(weakref.ref(result.outputs))
+    pipe.start()
+    sent, total = 0, int(900 * rate)
+    try:
+        while sent < total:  # never let the ring run dry: the pipeline thread is always behind
+            if pipe.input.written - pipe.stats().frames_processed > pipe.input.capacity // 2:
+                time.sleep(0.0002)
+                continue
+            i = sent % len(angles)
+            k = min(pipe.input.capacity // 4, total - sent, len(angles) - i)
+            pipe.feed_arrays(np.arange(sent, sent + k) / rate, angles[i:i + k])
+            sent += k
+            if len(alive) > 20:
+                break  # well past the history, while the flood goes on
+        gc.collect()
+        held = sum(r() is not None for r in alive)
+    finally:
+        pipe.stop()
+    assert len(alive) > 20
+    assert held <= 3 + 2  # the history, and at most what is being handled now
