@@ -434,7 +434,9 @@ class Pipeline:
         self._latencies.append(latency)
         self._end_to_ready.append(end_to_ready)
         if not self.keep_input:
-            seg.motion = _timing_only(seg.motion)  # the history keeps outputs; inputs are in recent_input
+            # the segment keeps only its times (its frames are in recent_input); the outputs still hold the
+            # prepared gesture they were decoded from, so each emotion can be decoded when first asked for
+            seg.motion = _timing_only(seg.motion)
         self.gestures.append(result)
         if self.on_gesture is not None:
             self._notify(self.on_gesture, result)

@@ -40,7 +40,7 @@ import numpy as np
 from glove_io.device import Device, DeviceStats, make_device
 from glove_io.errors import BadInput
 from glove_io.frame import Frame
-from glove_io.labels import check_emotion
+from glove_io.labels import check_emotion, check_strength
 from glove_io.motion import HandMotion
 from glove_io.recording.recorder import is_paced
 from glove_io.recording.session_recorder import RecorderStatus, SessionRecorder
@@ -238,8 +238,8 @@ class LiveSession:
     def set_strength(self, value: float) -> None:
         if self.pipeline is not None:
             self.pipeline.set_strength(value)
-        elif not 0.0 <= float(value) <= 1.0:
-            raise BadInput(f"emotion strength must be in [0, 1], got {value}")
+        else:
+            value = check_strength(value, "emotion strength")
         self._strength = float(value)
 
     def replay_gesture(self, index: int, emotion: str | None = None) -> Future:
