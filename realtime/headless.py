@@ -189,6 +189,30 @@ def _stop_reason(signalled: list[str], elapsed_s: float, duration_s: float | Non
     return "stop" if stop is not None and stop() else ""
 
 
+def _run_until_stopped(snapshots: Callable[[], dict], wait_finished: Callable[..., object],
+                       lines: Callable[[float, dict], list[str]], report: Callable[[str], None] | None,
+                       signalled: list[str], t0: float, duration_s: float | None, interval_s: float,
+                       stop: Callable[[], bool] | None) -> str:
+    """The live run's loop, for one glove or two: every 50 ms look at the sessions' ``snapshots()``
+    ({hand: snapshot}), every ``interval_s`` ``report`` their stats ``lines``, and return why it ends
+    (:func:`_stop_reason`), having waited for a finished source to drain."""
+    next_report = t0 + interval_s
+    while True:
+        now = time.monotonic()
+        snaps = snapshots()
+        finished = all(snap.status == "finished" for snap in snaps.values())
+        stopped_by = _stop_reason(signalled, now - t0, duration_s, finished, stop)
+        if stopped_by:
+            if stopped_by in ("finished", "stop"):
+                wait_finished(timeout=10.0)
+            return stopped_by
+        if report is not None and now >= next_report:
+            for line in lines(now - t0, snaps):
+                report(line)
+            next_report += interval_s
+        time.sleep(0.05)
+
+
 def run_live(device_url: str, emotion: str, strength: float = 1.0, out: str | Path | None = None,
              duration_s: float | None = None, model_path: str | Path | None = None, transfer=None,
              report: Callable[[str], None] | None = print, interval_s: float = 1.0,
@@ -217,19 +241,10 @@ def run_live(device_url: str, emotion: str, strength: float = 1.0, out: str | Pa
                 session.finish_recording()
                 Path(out).unlink(missing_ok=True)  # nothing was recorded; leave no empty take behind
             raise
-        next_report = t0 + interval_s
-        while True:
-            now = time.monotonic()
-            snap = session.snapshot(traces=False)
-            stopped_by = _stop_reason(signalled, now - t0, duration_s, snap.status == "finished", stop)
-            if stopped_by:
-                if stopped_by in ("finished", "stop"):
-                    session.wait_finished(timeout=10.0)
-                break
-            if report is not None and now >= next_report:
-                report(stats_line(now - t0, snap))
-                next_report += interval_s
-            time.sleep(0.05)
+        stopped_by = _run_until_stopped(
+            lambda: {"": session.snapshot(traces=False)}, session.wait_finished,
+            lambda elapsed, snaps: [stats_line(elapsed, snaps[""])],
+            report, signalled, t0, duration_s, interval_s, stop)
     except KeyboardInterrupt:  # off the main thread (no handler installed): the same path
         stopped_by = "SIGINT"
     finally:
@@ -318,22 +333,14 @@ def run_live_hands(device_urls: list[str], emotion: str, strength: float = 1.0,
             if out is not None:
                 core.abandon_recording()  # nothing was recorded; leave no empty take behind
             raise
-        next_report = t0 + interval_s
-        while True:
-            now = time.monotonic()
-            snaps = core.snapshots(traces=False)
-            finished = all(snap.status == "finished" for snap in snaps.values())
-            stopped_by = _stop_reason(signalled, now - t0, duration_s, finished, stop)
-            if stopped_by:
-                if stopped_by in ("finished", "stop"):
-                    core.wait_finished(timeout=10.0)
-                break
-            if report is not None and now >= next_report:
-                for hand, snap in snaps.items():  # the recording is shared: its count is both hands'
-                    report(f"{hand:>5}: " + stats_line(now - t0, snap).replace("| recorded ",
-                                                                              "| both hands recorded "))
-                next_report += interval_s
-            time.sleep(0.05)
+
+        def lines(elapsed: float, snaps: dict) -> list[str]:  # the recording is shared: both hands' count
+            return [f"{hand:>5}: " + stats_line(elapsed, snap).replace("| recorded ",
+                                                                        "| both hands recorded ")
+                    for hand, snap in snaps.items()]
+
+        stopped_by = _run_until_stopped(lambda: core.snapshots(traces=False), core.wait_finished, lines,
+                                        report, signalled, t0, duration_s, interval_s, stop)
     except KeyboardInterrupt:  # off the main thread (no handler installed): the same path
         stopped_by = "SIGINT"
     finally:

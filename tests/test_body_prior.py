@@ -16,9 +16,10 @@ from glove_io.bvh import forward_kinematics, read_bvh
 from glove_io.errors import BadModel
 from realtime.body.metrics import mean_joint_speed
 from realtime.body.prior import BodyPrior
-from realtime.body.representation import BodyCodec, body_joints, keyframe_window
+from realtime.body.representation import BodyCodec, body_joints
 from realtime.body.transfer import BodyTransfer
-from training.body_data import BodyClip, load_dataset
+from tests.body_fixtures import fitted_codec
+from training.body_data import BodyClip
 from training.body_prior import estimate_body_prior
 
 BANDAI = Path(__file__).parent / "fixtures" / "body" / "bandai"
@@ -28,11 +29,7 @@ BOW = BANDAI / "data" / "dataset-1_bow_normal_001.bvh"
 
 @pytest.fixture(scope="module")
 def codec() -> BodyCodec:
-    clips = load_dataset(BANDAI)
-    joints = body_joints(clips[0].motion)
-    windows = [keyframe_window(c.positions[a:a + 20, joints], c.frame_time, 8)
-               for c in clips for a in range(0, c.n_frames - 20, 5)]
-    return BodyCodec.fit([clips[0].motion.names[j] for j in joints], windows, clips[0].frame_time)
+    return fitted_codec()
 
 
 def _replayed(positions: np.ndarray, rate: float) -> np.ndarray:

@@ -19,11 +19,11 @@ from glove_io.bvh import forward_kinematics, read_bvh
 from glove_io.errors import BadInput
 from realtime.body.metrics import mean_joint_speed
 from realtime.body.output import write_result
-from realtime.body.representation import BodyCodec, body_joints, keyframe_window
+from realtime.body.representation import BodyCodec, body_joints
 from realtime.body.transfer import DEFAULT_BODY_MODEL, BodyTransfer, split_windows
+from tests.body_fixtures import fitted_codec
 from tests.bvh_helpers import bvhio_positions
 from tests.cli_helpers import emoglove
-from training.body_data import load_dataset
 
 FIXTURES = Path(__file__).parent / "fixtures" / "body"
 BANDAI = FIXTURES / "bandai"
@@ -32,11 +32,7 @@ WALK = BANDAI / "data" / "dataset-1_walk_normal_001.bvh"
 
 @pytest.fixture(scope="module")
 def codec() -> BodyCodec:
-    clips = load_dataset(BANDAI)
-    joints = body_joints(clips[0].motion)
-    windows = [keyframe_window(c.positions[a:a + 20, joints], c.frame_time, 8)
-               for c in clips for a in range(0, c.n_frames - 20, 5)]
-    return BodyCodec.fit([clips[0].motion.names[j] for j in joints], windows, clips[0].frame_time)
+    return fitted_codec()
 
 
 def _velocity_scaler(codec: BodyCodec, factor: float):
