@@ -7,6 +7,7 @@ silently skipping the 3D views.
 
 from __future__ import annotations
 
+import gc
 import os
 
 import pytest
@@ -20,6 +21,17 @@ if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
 # Before pytest-qt makes the QApplication: all GL views share contexts, as in the app
 # (gui.app.make_application); pyqtgraph caches its shader programs per process.
 QApplication.setAttribute(Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
+
+
+@pytest.fixture(autouse=True)
+def _collect_on_the_main_thread(qapp):
+    """What a test's widgets leave in reference cycles is freed here, on the GUI thread. Left to Python's
+    automatic collection it may be freed on whichever thread happens to allocate (a device, pipeline or
+    file-reading thread of a later test); PySide then defers the widgets' deletion to the GUI thread,
+    which can deadlock inside Qt (seen: a pyqtgraph menu's QComboBox deleted mid-paint)."""
+    yield
+    qapp.processEvents()
+    gc.collect()
 
 
 @pytest.fixture(autouse=True)

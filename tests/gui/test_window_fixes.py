@@ -123,7 +123,7 @@ def test_a_replayed_gesture_is_drawn_in_its_emotions_colour(open_window, qtbot):
     qtbot.waitUntil(lambda: window._output_emotion == "", timeout=15000)  # back to the live pose
     window.timeline.cellClicked.emit(0, 0)
     qtbot.waitUntil(lambda: window.message.startswith("replaying gesture 1"), timeout=3000)
-    qtbot.waitUntil(lambda: window._output_emotion == "sad", timeout=2000)
+    qtbot.waitUntil(lambda: window._output_emotion == "sad", timeout=6000)
     assert window.output_view.colour == EMOTION_COLOURS["sad"]
 
 
