@@ -109,7 +109,7 @@ class LiveSession:
         self._status = "idle"
         self._error = ""
         self._left_hand = False
-        self._lock = threading.Lock()  # status, error, gesture summaries
+        self._lock = threading.Lock()  # status, error, gesture summaries; emotion, strength and pipeline
         self._summaries: list[dict] = []
         self._rec_lock = threading.Lock()  # starting/stopping a recording
         self._recorder: SessionRecorder | None = None  # cleared on the pipeline thread at stop
@@ -135,10 +135,16 @@ class LiveSession:
     def _ensure_pipeline(self) -> Pipeline:
         if self.pipeline is None:
             try:
-                self.pipeline = self._make_pipeline()
+                pipe = self._make_pipeline()
             except BadInput as exc:
                 self._set_status("error", str(exc))
                 raise
+            with self._lock:
+                self.pipeline = pipe
+                emotion, strength = self._emotion, self._strength
+            # an emotion or strength chosen on another thread while the model loaded is the one that holds
+            pipe.set_emotion(emotion)
+            pipe.set_strength(strength)
         self.pipeline.start()
         return self.pipeline
 
@@ -231,16 +237,18 @@ class LiveSession:
 
     def set_emotion(self, name: str) -> None:
         """The emotion of the next gesture that ends (a command to the pipeline thread)."""
-        self._emotion = check_emotion(name)
-        if self.pipeline is not None:
-            self.pipeline.set_emotion(name)
+        emotion = check_emotion(name)
+        with self._lock:  # against a pipeline being made on another thread (see _ensure_pipeline)
+            self._emotion, pipe = emotion, self.pipeline
+        if pipe is not None:
+            pipe.set_emotion(emotion)
 
     def set_strength(self, value: float) -> None:
-        if self.pipeline is not None:
-            self.pipeline.set_strength(value)
-        else:
-            value = check_strength(value, "emotion strength")
-        self._strength = float(value)
+        strength = float(check_strength(value, "emotion strength"))
+        with self._lock:
+            self._strength, pipe = strength, self.pipeline
+        if pipe is not None:
+            pipe.set_strength(strength)
 
     def replay_gesture(self, index: int, emotion: str | None = None) -> Future:
         """Play gesture ``index``'s transferred version again (``emotion``, default the current one), as a

@@ -2,6 +2,7 @@
 frames flow, gestures end and are transferred, emotion changes apply, recording writes a readable MCAP with
 segments and transferred output, export works, and a device that cannot be opened is reported."""
 
+import threading
 import time
 
 import numpy as np
@@ -96,4 +97,39 @@ def test_reconnecting_to_another_device_keeps_the_gestures():
         snap = _wait_for(session, lambda s: s.connected)
         assert len(snap.gestures) >= 1 and snap.device_url.endswith("emotion=happy")
     finally:
+        session.stop()
+
+
+class _SlowToLoad(TableOneStandIn):
+    """The stand-in model, whose warm-up (its first gesture) holds until ``release`` is set: the
+    window in which a user picks an emotion while the model is still loading."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.loading, self.release = threading.Event(), threading.Event()
+
+    def encode(self, motion):
+        if self.calls == 0:
+            self.loading.set()
+            assert self.release.wait(10.0)
+        return super().encode(motion)
+
+
+def test_an_emotion_chosen_while_the_model_loads_is_the_one_used():
+    model = _SlowToLoad()
+    session = LiveSession(SIM, transfer=model, emotion="angry", strength=1.0)
+    loading = threading.Thread(target=session.prepare)
+    loading.start()
+    try:
+        assert model.loading.wait(10.0)
+        session.set_emotion("sad")  # the GUI thread, while the worker is still making the pipeline
+        session.set_strength(0.4)
+        model.release.set()
+        loading.join(10.0)
+        stats = session.pipeline.stats()
+        assert (stats.emotion, stats.strength) == ("sad", pytest.approx(0.4))
+        assert (session.snapshot(traces=False).emotion, session.snapshot(traces=False).strength) == (
+            "sad", pytest.approx(0.4))
+    finally:
+        model.release.set()
         session.stop()
