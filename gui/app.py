@@ -109,7 +109,10 @@ class MainWindow(QMainWindow):
             self.renderer_text = f"2D fallback view ({support.reason})"
         # both hands in one window under one camera (one buffer swap a frame: see gui.hand_view_3d)
         self.hand_row = hand_row([("live hand", LIVE_COLOUR), ("transferred hand", PASS_THROUGH_COLOUR)])
-        self.live_view, self.output_view = self.hand_row.hands
+        one_glove = list(self.hand_row.hands)
+        if self.use_gl:  # both poses set in one pass at the end of each tick
+            one_glove = [DeferredPose(hand) for hand in one_glove]
+        self.live_view, self.output_view = one_glove
         self._hand_row = hand_row
         self._one_glove_views = (self.live_view, self.output_view)
         # with two gloves: the four hands in one window of their own, made when a second glove first
@@ -233,7 +236,7 @@ class MainWindow(QMainWindow):
         self._row_hands = list(self.hands_row.hands)
         if hasattr(self.hands_row, "setCameraPosition"):  # 3D: columns half as wide, so come closer
             self.hands_row.setCameraPosition(distance=TWO_GLOVES_CAMERA_DISTANCE_MM)
-            # the four poses set in one pass at the end of each tick (a third of the time of four)
+            # the four poses set in one pass in each tick (a third of the time of four)
             self._row_hands = [DeferredPose(hand) for hand in self._row_hands]
         self.hands_box = QWidget()
         inner = QVBoxLayout(self.hands_box)
@@ -572,6 +575,7 @@ class MainWindow(QMainWindow):
             return
         key = (float(snap.trace_times[-1]) if len(snap.trace_times) else None,
                float(snap.trace_output_times[-1]) if len(snap.trace_output_times) else None, snap.status)
+        redraw = False
         if key != self._drawn_key or self._ghost is not None:
             # something new to show (frames that arrived, a replay's ghost); identical frames are not
             # drawn again, which kept a core busy while the glove was silent
@@ -587,24 +591,26 @@ class MainWindow(QMainWindow):
             self._plots_stale = True
             if self._ghost is not None:
                 self._draw_ghost()
-            self.live_view.request_redraw()
-            self.output_view.request_redraw()
+            redraw = True
         elif (not self._no_data and snap.status == "running" and snap.live_pose is not None
               and now - self._last_frame_at > NO_DATA_S):
             self._no_data = True  # grey hands: what is shown is no longer the glove
             self.live_view.set_pose(None)
             self.output_view.set_pose(None)
-            self.live_view.request_redraw()
-            self.output_view.request_redraw()
+            redraw = True
             self._panels_due = True
+        two = self.second_live_view is not None and self.hands.two_hands
+        if two:
+            redraw = self._draw_second_hand() or redraw
+        if redraw:  # the hands first, at once: the plots and panels can wait, the glove should not
+            row, hands = (self.hands_row, self._row_hands) if two else (self.hand_row, self._one_glove_views)
+            if isinstance(self.live_view, DeferredPose):
+                set_poses_together(row, hands)
+            row.paint_now()
         if plots_due and self._plots_stale:  # the newest frames, even once the device fell silent
             self._plots_stale = False
             self.plots.update_traces((snap.trace_times, snap.trace_input),
                                      (snap.trace_output_times, snap.trace_output))
-        if self.second_live_view is not None and self.hands.two_hands:
-            self._draw_second_hand()
-            if isinstance(self.live_view, DeferredPose):
-                set_poses_together(self.hands_row, self._row_hands)
         drawn = self.live_view.frames_drawn
         self._fps_meter.add(drawn - self._frames_seen)
         self._frames_seen = drawn
@@ -617,11 +623,12 @@ class MainWindow(QMainWindow):
         sessions = list(self.hands.sessions.values())
         return sessions[1] if len(sessions) > 1 else None
 
-    def _draw_second_hand(self) -> None:
-        """The second glove's live and transferred hands, redrawn when it sent something new."""
+    def _draw_second_hand(self) -> bool:
+        """The second glove's live and transferred hands, given new poses when it sent something new (or
+        greyed once it fell silent); whether they are to be drawn again."""
         session = self._second_session()
         if session is None:
-            return
+            return False
         snap = session.snapshot(traces=False)
         key = (float(snap.trace_times[-1]) if len(snap.trace_times) else None,
                float(snap.trace_output_times[-1]) if len(snap.trace_output_times) else None, snap.status)
@@ -633,8 +640,8 @@ class MainWindow(QMainWindow):
                 self._second_silent = True  # grey hands, as for the first glove
                 for view in (live, output):
                     view.set_pose(None)
-                    view.request_redraw()
-            return
+                return True
+            return False
         self._second_key, self._second_frame_at, self._second_silent = key, now, False
         live.set_pose(snap.live_pose, snap.left_hand)
         live.note_arrival(snap.live_arrival_s)
@@ -644,8 +651,7 @@ class MainWindow(QMainWindow):
         if emotion != self._second_emotion:
             self._second_emotion = emotion
             output.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
-        live.request_redraw()
-        output.request_redraw()
+        return True
 
     def _hand_rows(self) -> list[tuple[str, str, object, str]]:
         rows = []
@@ -735,8 +741,8 @@ class MainWindow(QMainWindow):
 
 
 class DeferredPose:
-    """One hand of the two-glove row: ``set_pose`` and ``set_ghost`` are kept until
-    :func:`set_poses_together` sets all four hands' poses in one pass; the rest is the hand's own."""
+    """One hand of a 3D row (the one-glove pair, the two-glove four): ``set_pose`` is kept until
+    :func:`set_poses_together` sets the row's poses in one pass; the rest is the hand's own."""
 
     def __init__(self, hand) -> None:
         self.hand_view = hand
@@ -761,7 +767,7 @@ class DeferredPose:
 
 
 def set_poses_together(row, hands: list[DeferredPose]) -> None:
-    """The poses set since the last call: all four in one pass when every hand has one (the row's
+    """The poses set since the last call: the row's all in one pass when every hand has one (the row's
     ``set_poses``, which hides ghosts: the ones still wanted are put back), else one by one."""
     if not any(h.due for h in hands):
         return

@@ -126,17 +126,23 @@ class HandsRenderer:
             buffer.release()
 
     def begin(self) -> None:
+        # Blending only where something is see-through (the ghost, a translucent hand): a software
+        # renderer pays for it on every pixel drawn, and the floor and solid hands do not need it.
         GL.glEnable(GL.GL_DEPTH_TEST)
         GL.glDisable(GL.GL_CULL_FACE)
-        GL.glEnable(GL.GL_BLEND)
+        GL.glDisable(GL.GL_BLEND)
         GL.glBlendFunc(GL.GL_SRC_ALPHA, GL.GL_ONE_MINUS_SRC_ALPHA)
 
     def draw_floor(self, mvp: QMatrix4x4, colour: tuple[float, float, float, float]) -> None:
+        """The floor grid, opaque: pass its colour already blended over the background (it is drawn
+        first, on the cleared picture, so that is what blending would have given)."""
         self._draw_lines(self._floor_buffer, 0, len(self._floor), mvp, colour, width=1.0)
 
     def draw_hand(self, hand: int, mvp: QMatrix4x4, normal_matrix, colour) -> None:
         """Hand number ``hand``'s solid mesh."""
         program = self._mesh
+        if colour[3] < 1.0:
+            GL.glEnable(GL.GL_BLEND)
         program.bind()
         program.setUniformValue("u_mvp", mvp)
         program.setUniformValue("u_normal", normal_matrix)
@@ -156,12 +162,16 @@ class HandsRenderer:
         for name in ("a_position", "a_normal"):
             program.disableAttributeArray(name)
         program.release()
+        if colour[3] < 1.0:
+            GL.glDisable(GL.GL_BLEND)
 
     def draw_skeleton(self, hand: int, mvp: QMatrix4x4, colour) -> None:
         """Hand number ``hand``'s line skeleton (drawn over what is there, not hidden by it)."""
         GL.glDisable(GL.GL_DEPTH_TEST)
+        GL.glEnable(GL.GL_BLEND)
         points = self.lines.shape[1]
         self._draw_lines(self._line_buffer, hand * points * 3 * 4, points, mvp, colour, width=2.0)
+        GL.glDisable(GL.GL_BLEND)
         GL.glEnable(GL.GL_DEPTH_TEST)
 
     def _draw_lines(self, buffer: QOpenGLBuffer, offset: int, count: int, mvp: QMatrix4x4, colour,

@@ -131,6 +131,10 @@ class HandView2D(PaintTiming, pg.PlotWidget):
     def request_redraw(self) -> None:
         self.viewport().update()
 
+    def paint_now(self) -> None:
+        """Paint now, not after the events already queued (as the 3D view's)."""
+        self.viewport().repaint()
+
     def grab_image(self):
         return self.grab().toImage()
 
@@ -160,6 +164,10 @@ class HandRow2D(QWidget):
     def request_redraw(self) -> None:
         for view in self.hands:
             view.request_redraw()
+
+    def paint_now(self) -> None:
+        for view in self.hands:
+            view.paint_now()
 
     def set_poses(self, poses, left_hand: bool = False, ghost: np.ndarray | None = None) -> None:
         """One pose for each hand, in order, and one ghost pose over all of them (None: no ghost)."""

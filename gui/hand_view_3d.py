@@ -25,7 +25,7 @@ import numpy as np
 import shiboken6
 from OpenGL import GL
 from pyqtgraph.opengl.GLViewWidget import GLViewMixin
-from PySide6.QtCore import Signal
+from PySide6.QtCore import QCoreApplication, QEvent, Signal
 from PySide6.QtGui import QImage, QVector3D
 from PySide6.QtOpenGL import QOpenGLWindow
 from PySide6.QtWidgets import QWidget
@@ -36,7 +36,9 @@ from gui.hand_geometry import BONES, HAND_CENTRE_MM, HandGeometry
 from gui.hand_mesh import N_VERTICES, HandMesh, mesh_vertices
 from gui.paint_timing import PaintTiming
 
-_GRID_COLOUR = (90 / 255, 90 / 255, 90 / 255, 160 / 255)
+_BACKGROUND = (20, 22, 28)
+# the floor grid: grey at 160/255 over the background, blended here once (the renderer draws it opaque)
+_GRID_COLOUR = (*(((90 * 160 + b * (255 - 160)) / 255) / 255 for b in _BACKGROUND), 1.0)
 _IDLE_COLOUR = (0.45, 0.45, 0.45, 1.0)
 _GHOST_COLOUR = (1.0, 1.0, 1.0, 0.35)
 
@@ -131,6 +133,9 @@ class HandScene:
     def request_redraw(self) -> None:
         self.view.update()
 
+    def paint_now(self) -> None:
+        self.view.paint_now()
+
     def grab_image(self) -> QImage:
         """This hand's part of the window's picture."""
         image = self.view.grabFramebuffer()
@@ -154,7 +159,7 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
         _keep_alive(self, self.widget)
         self.widget.setMinimumSize(min(200 * len(hands), 480), 200)
         self.widget.setAccessibleName(", ".join(title for title, _ in hands))
-        self.setBackgroundColor((20, 22, 28))
+        self.setBackgroundColor(_BACKGROUND)
         self.setCameraPosition(
             pos=QVector3D(*HAND_CENTRE_MM), distance=420.0, elevation=16.0, azimuth=-65.0
         )
@@ -182,7 +187,7 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
                   ghost: np.ndarray | None = None) -> None:
         """One pose for each hand, in order, and one ghost pose drawn over all of them (None: no ghost);
         the forward kinematics and meshes of all hands in one pass. ``left_hand``: one for all, or one
-        per hand (two gloves)."""
+        per hand (two gloves). Drawn by the next ``request_redraw`` or ``paint_now``."""
         count = len(poses)
         lefts = np.broadcast_to(np.asarray(left_hand, bool), (count,))
         extra = [] if ghost is None else [ghost]  # the ghost's kinematics in the same pass
@@ -206,7 +211,6 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
                 self.lines[scene.index] = scene.ghost_hand.segments
                 scene.ghost_shown = True
         self.poses_changed()
-        self.update()
 
     def set_shown(self, scene: HandScene, shown: bool) -> None:
         """Show or hide one hand; the shown ones share the width."""
@@ -224,6 +228,15 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
 
     def request_redraw(self) -> None:
         self.update()
+
+    def paint_now(self) -> None:
+        """Paint and swap now, not after the events already queued. update() alone would paint after
+        them (the plots' repaint among them: up to 7 ms under a software renderer), and that wait was
+        most of the glove-to-screen tail. A window not on screen is left to update()."""
+        if self.isExposed():
+            QCoreApplication.sendEvent(self, QEvent(QEvent.Type.UpdateRequest))
+        else:
+            self.update()
 
     def grab_image(self) -> QImage:
         return self.grabFramebuffer()

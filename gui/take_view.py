@@ -557,6 +557,7 @@ class TakeWorkspace(QWidget):
             return
         self.emotion_row.set_poses([v.pose(name, self.variant_time) for name in names], v.input.left_hand,
                                    ghost=v.pose("input", self.variant_time))
+        self.emotion_row.request_redraw()
 
     # --- export ------------------------------------------------------------------------------
     def _choose_export(self) -> None:
