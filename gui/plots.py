@@ -1,9 +1,9 @@
 """Live scrolling plots of chosen joint angles: the input (bright) and the transferred output (dark).
 
-Curves are made once per chosen channel; each tick only their data is replaced. Drawing at 60 Hz is
-kept cheap: time runs relative to "now", so the x axis never changes (pyqtgraph re-lays-out an axis
-whenever its range moves); the y range follows the data a few times a second, not every frame; pens
-are solid and one pixel wide (Qt's fast path for lines).
+All six curves are one :class:`gui.curves_item.CurvesItem`; each update only replaces their points.
+Drawing 30 times a second is kept cheap: time runs relative to "now", so the x axis never changes
+(pyqtgraph re-lays-out an axis whenever its range moves); the y range follows the data a few times a
+second, not every frame; pens are solid and one pixel wide (Qt's fast path for lines).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from PySide6.QtCore import Signal
 from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QVBoxLayout, QWidget
 
 from glove_io.skeleton import CHANNEL_NAMES
+from gui.curves_item import CurvesItem
 
 #: What the joint pickers offer: every channel but the fingertips', which have no joint to bend.
 PLOTTABLE_CHANNELS: tuple[str, ...] = tuple(c for c in CHANNEL_NAMES if "_tip_" not in c)
@@ -43,15 +44,12 @@ class AnglePlots(QWidget):
         self.plot.setLabel("bottom", "time before now", units="s")
         self.plot.showGrid(x=True, y=True, alpha=0.25)
         self.plot.setMouseEnabled(x=False, y=False)
-        self.plot.setClipToView(True)
         self.plot.disableAutoRange()
         self.plot.setXRange(-window_s, 0.0, padding=0)
         self.plot.setYRange(-10.0, 60.0, padding=0)
         self._y_range = (-10.0, 60.0)
         self._relative_times = np.zeros(0)
         self.choosers: list[QComboBox] = []
-        self.input_curves: list[pg.PlotDataItem] = []
-        self.output_curves: list[pg.PlotDataItem] = []
         chooser_row = QHBoxLayout()
         chooser_row.addWidget(QLabel("Plot"))
         # No legend over the curves: each picker is drawn in its curve's colour instead.
@@ -65,13 +63,11 @@ class AnglePlots(QWidget):
             chooser.currentTextChanged.connect(self._on_chosen)
             self.choosers.append(chooser)
             chooser_row.addWidget(chooser)
-            self.input_curves.append(self.plot.plot(pen=pg.mkPen(colour, width=1), name="in"))
-            output_pen = pg.mkPen(_output_shade(colour), width=1)
-            self.output_curves.append(self.plot.plot(pen=output_pen, name="out"))
-        # The input on top: between gestures the output is the live pose and hides under it, so the
-        # dark output curve shows exactly where the transferred gesture differs.
-        for curve in self.input_curves:
-            curve.setZValue(1)
+        # The outputs first, the inputs over them: between gestures the output is the live pose and
+        # hides under it, so the dark output curve shows exactly where the transferred gesture differs.
+        self.curves = CurvesItem([pg.mkPen(_output_shade(c), width=1) for c in _CURVE_COLOURS]
+                                 + [pg.mkPen(c, width=1) for c in _CURVE_COLOURS])
+        self.plot.addItem(self.curves)
         chooser_row.addWidget(QLabel("bright: input   dark: transferred"))
         chooser_row.addStretch(1)
         layout = QVBoxLayout(self)
@@ -88,30 +84,32 @@ class AnglePlots(QWidget):
         self._indices = [CHANNEL_NAMES.index(c.currentText()) for c in self.choosers]
         self.channels_changed.emit(self.channels)
 
+    def curve_data(self, kind: str, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """What curve ``i`` (0-2, the pickers' order) of ``kind`` ("input" or "output") draws."""
+        return self.curves.curve_data(i + (N_CURVES if kind == "input" else 0))
+
     def update_traces(self, input_trace: tuple[np.ndarray, np.ndarray] | None,
                       output_trace: tuple[np.ndarray, np.ndarray] | None) -> None:
         """Each trace is (times (N,) s, angles (N, 81) deg); x is time relative to the newest input frame."""
+        empty = np.zeros(0)
         if input_trace is None or len(input_trace[0]) == 0:
-            for curve in (*self.input_curves, *self.output_curves):
-                curve.setData([], [])
+            for i in range(2 * N_CURVES):
+                self.curves.set_curve(i, empty, empty)
             return
         now = float(input_trace[0][-1])
-        low, high = np.inf, -np.inf
-        for trace, curves in ((input_trace, self.input_curves), (output_trace, self.output_curves)):
+        for trace, first in ((output_trace, 0), (input_trace, N_CURVES)):
             if trace is None or len(trace[0]) == 0:
-                for curve in curves:
-                    curve.setData([], [])
+                for i in range(N_CURVES):
+                    self.curves.set_curve(first + i, empty, empty)
                 continue
             times, values = trace
             relative = times - now
             visible = int(np.searchsorted(relative, -self.window_s))
-            for curve, channel in zip(curves, self._indices, strict=True):
-                column = values[visible:, channel]
-                curve.setData(relative[visible:], column)
-                if self.frames_drawn % Y_RANGE_EVERY_N_UPDATES == 0 and len(column):
-                    low, high = min(low, float(column.min())), max(high, float(column.max()))
-        if np.isfinite(low):
-            self._follow_y(low, high)
+            for i, channel in enumerate(self._indices):
+                self.curves.set_curve(first + i, relative[visible:], values[visible:, channel])
+        bounds = self.curves.bounds()
+        if self.frames_drawn % Y_RANGE_EVERY_N_UPDATES == 0 and bounds is not None:
+            self._follow_y(bounds[2], bounds[3])
         self.frames_drawn += 1
 
     def _follow_y(self, low: float, high: float) -> None:

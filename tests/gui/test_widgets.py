@@ -221,15 +221,15 @@ def test_plots_follow_the_chosen_channels(qtbot):
     times = np.linspace(0.0, 2.0, 50)
     values = np.tile(np.arange(81, dtype=float), (50, 1))
     plots.update_traces((times, values), (times, values + 1000))
-    _, y_in = plots.input_curves[1].getData()
-    _, y_out = plots.output_curves[1].getData()
+    _, y_in = plots.curve_data("input", 1)
+    _, y_out = plots.curve_data("output", 1)
     assert y_in[0] == CHANNEL_NAMES.index("thumb_distal_x")
     assert y_out[0] == CHANNEL_NAMES.index("thumb_distal_x") + 1000
     with qtbot.waitSignal(plots.channels_changed):
         plots.choosers[1].setCurrentText("little_distal_z")
     plots.update_traces((times, values), None)
-    assert plots.input_curves[1].getData()[1][0] == CHANNEL_NAMES.index("little_distal_z")
-    assert plots.output_curves[1].getData()[0] is None or len(plots.output_curves[1].getData()[0]) == 0
+    assert plots.curve_data("input", 1)[1][0] == CHANNEL_NAMES.index("little_distal_z")
+    assert len(plots.curve_data("output", 1)[0]) == 0
 
 
 def test_settings_are_remembered_across_instances():

@@ -1,0 +1,101 @@
+"""Several joint-angle curves in one plot item, drawn in one paint call.
+
+Why not a pyqtgraph ``PlotDataItem`` per curve: each one's update and paint run through a dozen Python
+methods (bounds, finite checks, display datasets), about a millisecond per curve and frame; six live
+curves then took a third of a 60 Hz frame. Here setting a curve is one numpy pass into a ``QPolygonF``
+and painting is one ``drawPolyline`` per curve.
+
+A curve with more points than two per pixel column is reduced to each column's lowest and highest
+value (the curve looks the same; a 2 kHz glove or a ten-minute take costs what a short 120 Hz trace
+does). Points that are not finite are left out (the line joins their neighbours). The plot's range is
+its owner's to set (:meth:`bounds` gives the data's).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6.QtCore import QRectF
+from PySide6.QtGui import QPainter, QPen, QPolygonF
+
+_DEFAULT_COLUMNS = 1200  # before the item is in a view with a width
+
+
+def peak_reduce(x: np.ndarray, y: np.ndarray, columns: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(x, y)`` as at most ``2 * columns`` points: each of ``columns`` equal runs of points becomes its
+    first x with its lowest and then its highest y (a run's extremes are what a pixel column shows)."""
+    n = len(x)
+    if n <= 2 * columns:
+        return x, y
+    starts = np.linspace(0, n, columns, endpoint=False).astype(np.intp)
+    low, high = np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts)
+    return np.repeat(x[starts], 2), np.column_stack([low, high]).ravel()
+
+
+class CurvesItem(pg.GraphicsObject):
+    """``len(pens)`` curves; :meth:`set_curve` gives curve ``i`` its points, :meth:`curve_data` returns
+    what is drawn. Curves are drawn in order (the last on top)."""
+
+    def __init__(self, pens: list[QPen]) -> None:
+        super().__init__()
+        self.pens = list(pens)
+        empty = (np.zeros(0), np.zeros(0))
+        self._data: list[tuple[np.ndarray, np.ndarray]] = [empty] * len(pens)
+        self._polygons: list[QPolygonF | None] = [None] * len(pens)
+        self._extents: list[tuple[float, float, float, float] | None] = [None] * len(pens)
+        self._rect = QRectF()
+
+    def set_curve(self, i: int, x: np.ndarray, y: np.ndarray) -> None:
+        """Curve ``i``'s points (x ascending); empty arrays clear it. Redrawn at the next paint."""
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        finite = np.isfinite(x) & np.isfinite(y)
+        if not finite.all():
+            x, y = x[finite], y[finite]
+        x, y = peak_reduce(x, y, self._columns())
+        self._data[i] = (x, y)
+        self._polygons[i] = pg.functions.arrayToQPolygonF(x, y) if len(x) > 1 else None
+        self._extents[i] = (float(x[0]), float(x[-1]), float(y.min()), float(y.max())) if len(x) else None
+        rect = self._drawn_rect()
+        if rect != self._rect:
+            self.prepareGeometryChange()  # Qt's index of what is where must hear of a new extent
+            self._rect = rect
+        self.update()
+
+    def curve_data(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Curve ``i``'s points as drawn (reduced where it had more than the plot's pixels)."""
+        return self._data[i]
+
+    def bounds(self) -> tuple[float, float, float, float] | None:
+        """(x low, x high, y low, y high) over every curve; None when all are empty."""
+        extents = [e for e in self._extents if e is not None]
+        if not extents:
+            return None
+        lows = np.min(extents, axis=0)
+        highs = np.max(extents, axis=0)
+        return float(lows[0]), float(highs[1]), float(lows[2]), float(highs[3])
+
+    def _drawn_rect(self) -> QRectF:
+        """The data's extent and two pixels more each way: a one-pixel pen reaches past its points, and a
+        flat curve (no height) would otherwise be culled as empty."""
+        bounds = self.bounds()
+        if bounds is None:
+            return QRectF()
+        view = self.getViewBox()
+        pad_x, pad_y = view.viewPixelSize() if view is not None else (0.0, 0.0)
+        pad_x, pad_y = 2 * pad_x or 1e-3, 2 * pad_y or 1e-3
+        return QRectF(bounds[0] - pad_x, bounds[2] - pad_y, bounds[1] - bounds[0] + 2 * pad_x,
+                      bounds[3] - bounds[2] + 2 * pad_y)
+
+    def _columns(self) -> int:
+        view = self.getViewBox()
+        width = int(view.width()) if view is not None else 0
+        return width if width > 0 else _DEFAULT_COLUMNS
+
+    def boundingRect(self) -> QRectF:  # noqa: N802 (Qt's name)
+        return QRectF(self._rect)
+
+    def paint(self, painter: QPainter, *args) -> None:
+        for pen, polygon in zip(self.pens, self._polygons, strict=True):
+            if polygon is not None:
+                painter.setPen(pen)
+                painter.drawPolyline(polygon)
