@@ -65,7 +65,9 @@ log = logging.getLogger(__name__)
 
 
 class MainWindow(QMainWindow):
-    """``session`` is a started-or-not LiveSession (anything with its API); the window owns its life."""
+    """``session`` is a started-or-not LiveSession (anything with its API); the window owns its life.
+    ``device_url`` and ``second_device_url`` (the other hand's glove) default to those of the last
+    session that connected, as the settings remember them."""
 
     progress_said = Signal(str)  # from the worker: a long job's progress, shown on the status line
 
@@ -155,8 +157,9 @@ class MainWindow(QMainWindow):
         if not (geometry and self.restoreGeometry(QByteArray(geometry))):
             self.resize(*default_window_size(self.screen().availableGeometry().size()))
         url = device_url or self.settings.device_url or DEFAULT_DEVICE
+        second_url = second_device_url or self.settings.second_device_url
         self.device_picker.set_url(url)
-        self.device_picker.second_url_edit.setText(second_device_url or "")
+        self.device_picker.second_url_edit.setText(second_url)
 
         self.hands.set_emotion(self.emotion_panel.emotion)
         self.hands.set_strength(self.emotion_panel.strength)
@@ -166,7 +169,7 @@ class MainWindow(QMainWindow):
         self.timer.start(FRAME_INTERVAL_MS)
         # Start with keyboard focus off the text fields, so 1-5, R and P work at once.
         self.emotion_panel.buttons[self.emotion_panel.emotion].setFocus()
-        self.connect_device(url, second_device_url or "")
+        self.connect_device(url, second_url)
 
     # --- layout ------------------------------------------------------------------------------
     def _build_layout(self) -> None:
@@ -331,6 +334,7 @@ class MainWindow(QMainWindow):
             if error is None:
                 self._say("")
                 self.settings.device_url = url
+                self.settings.second_device_url = second_url
             else:
                 self._say(f"cannot connect: {_one_line(error)}", sticky=True)
 
@@ -834,7 +838,8 @@ def run_gui(device_url: str | None = None, screenshot: str | None = None, after_
             model_path: str | None = None, open_path: str | None = None, seek_s: float | None = None,
             view: str = "take", second_device_url: str | None = None) -> int:
     """Open the window on ``device_url`` (default: the last one used, else the simulated glove), and
-    ``second_device_url`` for the other hand when given, and run until it is closed. With
+    ``second_device_url`` for the other hand (default: the last session's, if it had two gloves), and
+    run until it is closed. With
     ``screenshot``, save the whole window as PNG after ``after_s`` s and quit.
     ``open_path`` opens a recording as a take at ``seek_s``, in the ``view`` ("take" or "emotions").
     """

@@ -46,6 +46,15 @@ class GuiSettings:
         self.store.setValue("device/url", url)
 
     @property
+    def second_device_url(self) -> str:
+        """The other hand's glove of the last session that connected ("" when it had one glove)."""
+        return self._get("device/second_url", "", str)
+
+    @second_device_url.setter
+    def second_device_url(self, url: str) -> None:
+        self.store.setValue("device/second_url", url)
+
+    @property
     def emotion(self) -> str:
         name = self._get("transfer/emotion", "angry", str)
         return name if name in EMOTIONS else "angry"

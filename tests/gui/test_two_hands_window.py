@@ -125,6 +125,26 @@ def test_two_gloves_claiming_one_hand_are_refused_with_what_to_do(window_on, qtb
     assert not window.session.snapshot(traces=False).connected  # nothing was opened half-way
 
 
+def test_the_other_hands_glove_is_remembered_for_the_next_launch(window_on, qtbot):
+    """As the first glove's URL is: the next launch fills in and connects the second glove the last
+    session connected, and no second glove after a session with one."""
+    window = window_on(LEFT, RIGHT, use_gl=False)
+    qtbot.waitUntil(lambda: _rows(window) == ["left", "right"], timeout=10000)
+    window.close()  # the settings are written to their file
+    again = window_on(LEFT, use_gl=False)  # launched again without naming the other hand's glove
+    assert again.device_picker.second_url() == RIGHT
+    qtbot.waitUntil(lambda: _rows(again) == ["left", "right"], timeout=10000)
+    again.device_picker.second_url_edit.setText("")  # back to one glove
+    qtbot.mouseClick(again.device_picker.connect_button, Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: again.session.snapshot(traces=False).connected and not again.hands.two_hands,
+                    timeout=10000)
+    again.close()
+    third = window_on(LEFT, use_gl=False)
+    assert third.device_picker.second_url() == ""
+    qtbot.waitUntil(lambda: third.session.snapshot(traces=False).connected, timeout=10000)
+    assert not third.hands.two_hands
+
+
 def _narrow_profile(tmp_path, monkeypatch) -> None:
     """A profile fitted from small readings: the simulated glove's full motion lies outside its range."""
     monkeypatch.setenv("EMOGLOVE_PROFILES_DIR", str(tmp_path / "profiles"))
