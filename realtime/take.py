@@ -5,7 +5,10 @@ directly. Time on a take runs from 0 (its first frame) to :attr:`TakePlayer.dura
 
 - :class:`TakePlayer` holds the playhead: play/pause, speed, seek, frame step, Home/End, in and out
   points and loop. :meth:`TakePlayer.advance` moves it by wall-clock seconds; the pose shown is the
-  recorded frame at or before the playhead, so a seek shows exactly a frame of the file.
+  recorded frame at or before the playhead, so a seek shows exactly a frame of the file. Frames are
+  counted as the file holds them (``frame_number`` of ``frame_count``), the same in a preview (whose
+  frames are read as they are needed) as in the whole take, and in a damaged file whose lost frames
+  are not held.
 - :class:`EmotionVariants` is one selection (a gesture, or the in/out range) re-performed in every
   emotion at one strength (or one two-emotion mixture), each with the figures a user compares:
   duration, range of motion and speed. All variants play on one clock from the selection's start.
@@ -27,7 +30,7 @@ from glove_io.motion import HandMotion
 from glove_io.synth.metrics import motion_energy, range_of_motion
 
 if TYPE_CHECKING:
-    from glove_io.recording.mcap_io import FrameChunk
+    from glove_io.recording.mcap_index import NumberedFrames
 
 log = logging.getLogger(__name__)
 
@@ -67,16 +70,96 @@ class TakePlayer:
         self.in_s: float | None = None
         self.out_s: float | None = None
         self.complete = True  # False for a preview: only some frames read, no gestures yet
+        self.frame_numbers = np.arange(len(motion), dtype=np.int64)  # each held frame's number in the file
+        self.frame_count = len(motion)  # the frames the file holds (a preview's too, read or not)
+        self.problem = ""  # one line: what of the file could not be read ("" when all of it was)
+        self.lost: list[tuple[float, float]] = []  # take-time spans whose frames the file lost
         self._index = None
         self._read_spans: list[tuple[float, float]] = []  # a preview's spans whose every frame is held
 
     @classmethod
     def open(cls, path: str | Path) -> TakePlayer:
-        """A take from an MCAP, CSV or BVH file (a cut-off MCAP is read up to its last chunk)."""
+        """A take from an MCAP, CSV or BVH file.
+
+        A damaged MCAP file opens with all that can be read of it, and ``problem`` says in one line
+        what could not be (naming the file, the byte offset and the take time):
+
+        - a file cut off by a crash (no index) is read up to its last complete chunk;
+        - a finished file whose read in order stops at a damaged chunk, or fails on a bad message, is
+          read on past it through its index (:meth:`RecordingIndex.frames_from
+          <glove_io.recording.mcap_index.RecordingIndex.frames_from>`): only the damaged chunks'
+          frames are missing. ``lost`` holds their take-time spans (the timeline marks them, and
+          :meth:`clip` refuses a range across one, so no emotion is transferred over a hole), and the
+          frames keep their numbers in the file, as the preview counted them. Gestures are found in
+          what was read.
+
+        Raises :class:`~glove_io.errors.BadRecording` when nothing of the file can be read."""
+        from glove_io.errors import BadRecording
         from glove_io.recording import load_motion
 
-        motion = load_motion(path)
-        return cls(motion, source=str(path))
+        try:
+            motion, error = load_motion(path), None
+        except BadRecording as exc:
+            motion, error = None, exc
+        if motion is not None and not motion.meta.get("truncated"):
+            return cls(motion, source=str(path))
+        take = cls._read_on_past_damage(path, motion, error)
+        if take is not None:
+            return take
+        if motion is None:
+            raise error
+        take = cls(motion, source=str(path))
+        take.problem = motion.meta.get("recovery", "")
+        return take
+
+    @classmethod
+    def _read_on_past_damage(cls, path: str | Path, motion: HandMotion | None,
+                             error: BaseException | None) -> TakePlayer | None:
+        """The take of a finished MCAP file whose read in order gave only ``motion`` (None: it failed
+        with ``error``), completed through its index; None where the index cannot help."""
+        from glove_io.errors import BadRecording
+        from glove_io.recording.mcap_index import RecordingIndex
+
+        if Path(path).suffix.lower() != ".mcap":
+            return None
+        try:
+            index = RecordingIndex.open(path)
+        except BadRecording as exc:
+            log.info("%s: its index cannot be read either (%s)", path, exc)
+            return None
+        if index is None:
+            return None
+        with index:
+            if len(index.hands) > 1:  # the full read refused to pick a hand; so does this
+                return None
+            read = len(motion) if motion is not None else 0
+            rest, lost_chunks = index.frames_from(read)
+            total, end_s = index.frames, index.duration_s
+        if rest is None and motion is None:
+            return None
+        parts = [(motion.times, motion.angles, np.arange(read))] if motion is not None else []
+        if rest is not None:
+            after = rest.times > (motion.times[-1] if motion is not None else -np.inf)
+            parts.append((rest.times[after], rest.angles[after], rest.numbers[after]))
+        meta = dict(motion.meta) if motion is not None else {"source": str(path)}
+        whole = HandMotion(np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+                           motion.left_hand if motion is not None else rest.left_hand, meta=meta)
+        take = cls(whole, source=str(path))
+        take.frame_numbers = np.concatenate([p[2] for p in parts]).astype(np.int64)
+        take.frame_count = total
+        take.duration = max(take.duration, end_s)  # lost last frames: the take still ends where the file does
+        take.lost = _lost_spans(take.times, take.frame_numbers, total, take.duration)
+        if lost_chunks:
+            missing = sum(c.count for c in lost_chunks)
+            more = f" (and {len(lost_chunks) - 1} more damaged chunks)" if len(lost_chunks) > 1 else ""
+            a, b = take.lost[0]
+            take.problem = (f"{lost_chunks[0].reason}{more}: {missing} frames lost at {a:.2f}-{b:.2f} s; "
+                            f"the other {len(whole)} of {total} frames are read")
+        else:
+            why = str(error) if error is not None else meta.get("recovery", "").split("; recovered")[0]
+            take.problem = f"{why}; all {total} frames are read through the file's index"
+        meta["truncated"], meta["recovery"] = True, take.problem
+        return take
 
     @classmethod
     def preview(cls, path: str | Path, at_s: float = 0.0) -> TakePlayer | None:
@@ -100,6 +183,7 @@ class TakePlayer:
             take = cls(motion, gestures=[], source=str(path))
             take.complete, take._index = False, index
             take.duration = index.duration_s
+            take.frame_count = index.frames
             # the last frames (End shows the real end), and those at ``at_s``
             take.add_frames(index.read_chunk(len(index) - 1), read_to=take.duration)
             take.add_frames(index.frames_at(at_s), read_to=at_s)
@@ -109,13 +193,17 @@ class TakePlayer:
         take.seek(at_s)
         return take
 
-    def frames_for(self, t: float) -> FrameChunk | None:
+    def frames_for(self, t: float) -> NumberedFrames | None:
         """A preview's frames around take time ``t``, read from the file (on a worker thread: it reads
         the disk); hand them to :meth:`add_frames` (with ``read_to=t``) on the take's own thread."""
         return self._index.frames_at(t) if self._index is not None else None
 
-    def add_frames(self, chunk: FrameChunk | None, read_to: float | None = None) -> None:
-        """Merge frames read for a preview (a :class:`~glove_io.recording.mcap_io.FrameChunk`).
+    def frames_of(self, n: int) -> NumberedFrames | None:
+        """A preview's frames around the file's frame number ``n`` (on a worker, as :meth:`frames_for`)."""
+        return self._index.frames_of(n) if self._index is not None else None
+
+    def add_frames(self, chunk: NumberedFrames | None, read_to: float | None = None) -> None:
+        """Merge frames read for a preview (:class:`~glove_io.recording.mcap_index.NumberedFrames`).
         ``read_to``: the take time they were read for (:meth:`frames_for`): every frame of the file from
         their first to it is then held, so in a pause of the recording the preview shows the frame
         before it, as the whole take does."""
@@ -123,8 +211,10 @@ class TakePlayer:
             return
         times = np.concatenate([self.motion.times, chunk.times])
         angles = np.concatenate([self.motion.angles, chunk.angles])
+        numbers = np.concatenate([self.frame_numbers, chunk.numbers])
         times, keep = np.unique(times, return_index=True)  # sorted, each frame once
         self.motion = HandMotion(times, angles[keep], self.motion.left_hand, meta=self.motion.meta)
+        self.frame_numbers = numbers[keep]
         self.times = times - times[0]
         if read_to is not None:
             self._read_spans.append((float(chunk.times[0] - times[0]), float(read_to)))
@@ -137,6 +227,9 @@ class TakePlayer:
         i = int(np.searchsorted(self.times, t + 1e-9, side="right")) - 1
         if i < 0:
             return False
+        n = self.frame_numbers[i]
+        if n == self.frame_count - 1 or (i + 1 < len(self.times) and self.frame_numbers[i + 1] == n + 1):
+            return True  # the file's next frame is held, and it is after ``t``
         return t - self.times[i] < PREVIEW_GAP_S or any(lo <= t <= hi for lo, hi in self._read_spans)
 
     def close(self) -> None:
@@ -151,6 +244,20 @@ class TakePlayer:
         """The recorded frame at or before the playhead."""
         i = int(np.searchsorted(self.times, self.position_s + 1e-9, side="right")) - 1
         return min(max(i, 0), len(self.times) - 1)
+
+    @property
+    def frame_number(self) -> int:
+        """The number in the file (from 0, of ``frame_count``) of the frame at or before the playhead."""
+        return int(self.frame_numbers[self.frame_index])
+
+    def show_frame(self, n: int) -> bool:
+        """Put the playhead on the file's frame number ``n``; False, and the playhead stays, where that
+        frame is not held (a preview that has not read it yet, or a frame a damaged file lost)."""
+        i = int(np.searchsorted(self.frame_numbers, n))
+        if i >= len(self.frame_numbers) or self.frame_numbers[i] != n:
+            return False
+        self.position_s = float(self.times[i])
+        return True
 
     def pose(self) -> np.ndarray:
         """The pose (27, 3) degrees at the playhead: exactly a frame of the take."""
@@ -187,11 +294,23 @@ class TakePlayer:
     def seek(self, t: float) -> None:
         self.position_s = float(min(max(t, 0.0), self.duration))
 
-    def step(self, frames: int) -> None:
-        """Move by whole frames (pauses, as frame stepping does in every player)."""
+    def step(self, frames: int, from_frame: int | None = None) -> int | None:
+        """Move by whole recorded frames from the one shown, or from the file's frame number
+        ``from_frame`` (pauses, as frame stepping does in every player); None once moved. A preview that
+        has not read the frame stepped to stays where it is and returns that frame's number: read it
+        (:meth:`frames_of`), :meth:`add_frames`, then :meth:`show_frame`. Frames a damaged file lost
+        are stepped over."""
         self.playing = False
-        i = min(max(self.frame_index + int(frames), 0), len(self.times) - 1)
+        base = self.frame_number if from_frame is None else int(from_frame)
+        n = min(max(base + int(frames), 0), self.frame_count - 1)
+        if self.show_frame(n):
+            return None
+        if not self.complete:
+            return n
+        after = int(np.searchsorted(self.frame_numbers, n))  # the first frame held after the lost ones
+        i = min(after, len(self.times) - 1) if frames > 0 else max(after - 1, 0)
         self.position_s = float(self.times[i])
+        return None
 
     def home(self) -> None:
         self.seek(self._play_start() if self.in_s is not None and self.position_s > self.in_s else 0.0)
@@ -248,8 +367,24 @@ class TakePlayer:
         return (g.start_s, g.end_s) if g is not None else None
 
     def clip(self, start_s: float, end_s: float) -> HandMotion:
-        """The recorded frames from ``start_s`` to ``end_s`` (take time), times from 0."""
+        """The recorded frames from ``start_s`` to ``end_s`` (take time), times from 0. Refuses a range
+        across frames the file lost (see :meth:`open`)."""
+        for a, b in self.lost:
+            if a < end_s and b > start_s:
+                raise ValueError(f"the range {start_s:.3f}..{end_s:.3f} s crosses {a:.2f}-{b:.2f} s, whose "
+                                 "frames are lost in the file: choose a range on one side of it")
         return clip_motion(self.motion, start_s, end_s)
+
+
+def _lost_spans(times: np.ndarray, numbers: np.ndarray, total: int,
+                end_s: float) -> list[tuple[float, float]]:
+    """Take-time spans between held frames whose numbers in the file are not consecutive (and after
+    the last held one, to ``end_s``, when the file's last frames are lost)."""
+    gaps = np.flatnonzero(np.diff(numbers) > 1)
+    spans = [(float(times[i]), float(times[i + 1])) for i in gaps]
+    if len(numbers) and numbers[-1] < total - 1:
+        spans.append((float(times[-1]), float(end_s)))
+    return spans
 
 
 def clip_motion(motion: HandMotion, start_s: float, end_s: float) -> HandMotion:

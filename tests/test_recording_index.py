@@ -10,6 +10,7 @@ from glove_io.recording.io import save_hands
 from glove_io.recording.mcap_index import RecordingIndex
 from glove_io.synth.stream import perform
 from realtime.take import TakePlayer
+from tests.recording_helpers import damage_chunk
 
 
 @pytest.fixture(scope="module")
@@ -95,19 +96,12 @@ def _open_handles(path) -> int:
 
 
 def test_a_damaged_chunk_the_summary_lists_is_a_bad_recording_and_the_file_is_let_go(tmp_path):
-    from mcap.reader import SeekingReader
-
     from glove_io.errors import BadRecording
 
     motion, _ = perform(20.0, performer=1, seed=4, rate=120.0)
     path = tmp_path / "damaged.mcap"
     save_motion(path, motion)
-    with open(path, "rb") as f:
-        first = min(SeekingReader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
-    data = bytearray(path.read_bytes())
-    middle = first.chunk_start_offset + first.chunk_length // 2
-    data[middle: middle + 64] = bytes(64)  # the compressed frames of the first chunk, zeroed
-    path.write_bytes(bytes(data))
+    first = damage_chunk(path, 0.0)  # the compressed frames of the first chunk, zeroed
     with pytest.raises(BadRecording, match=f"chunk at byte {first.chunk_start_offset}"):
         RecordingIndex.open(path)
     assert _open_handles(path) == 0
@@ -169,5 +163,72 @@ def test_in_a_pause_of_the_recording_a_preview_shows_the_frame_before_it_as_the_
             assert whole.times[whole.frame_index] <= 20.0 + 1e-6
             np.testing.assert_allclose(preview.pose(), whole.pose())
         assert not preview.has_frame_at(35.0)
+    finally:
+        preview.close()
+
+
+def test_a_preview_counts_and_steps_through_the_files_own_frames(long_take):
+    """A preview numbers its frames as the file holds them (as the whole take counts them), and a step
+    moves exactly one recorded frame, also onto frames in a chunk it has not read yet."""
+    path, full = long_take
+    t = full.times - full.times[0]
+    preview = TakePlayer.preview(path, 100.0)
+    try:
+        assert preview.frame_count == len(full)
+        i = int(np.searchsorted(t, 100.0 + 1e-9, side="right")) - 1
+        assert preview.frame_number == i
+        fetched = 0
+        # 0.6 s on at 200 Hz, across chunks not read, and back
+        for k, step in [(k, 1) for k in range(1, 121)] + [(k, -1) for k in range(119, 60, -1)]:
+            wanted = preview.step(step)
+            if wanted is not None:  # not read yet: the playhead waits for it
+                assert wanted == i + k and preview.frame_number == i + k - step
+                preview.add_frames(preview.frames_of(wanted))
+                assert preview.show_frame(wanted)
+                fetched += 1
+            assert preview.frame_number == i + k
+            assert preview.position_s == pytest.approx(t[i + k], abs=1e-9)
+            np.testing.assert_allclose(preview.pose(), full.angles[i + k])
+        assert fetched >= 2  # the steps crossed into chunks that were not read
+        preview.end()
+        assert preview.frame_number == len(full) - 1
+        preview.home()
+        assert preview.frame_number == 0
+    finally:
+        preview.close()
+
+
+def test_a_damaged_chunk_in_the_middle_costs_only_its_own_frames(tmp_path):
+    """The read in order stops at a damaged chunk; the take reads on past it through the file's index:
+    every other frame, numbered as the file holds them, and one line naming the file, the byte offset
+    and the take time of what was lost. No range across the hole is given to transfer."""
+    motion, _ = perform(60.0, performer=1, seed=3, rate=120.0)
+    path = tmp_path / "damaged.mcap"
+    save_motion(path, motion)
+    intact = load_motion(path)
+    t = intact.times - intact.times[0]
+    chunk = damage_chunk(path, 0.5)
+    assert len(load_motion(path)) < 0.6 * len(intact)  # the read in order stops at the damage
+    take = TakePlayer.open(path)
+    assert take.complete and take.frame_count == len(intact)
+    missing = np.setdiff1d(np.arange(len(intact)), take.frame_numbers)
+    assert 0 < len(missing) <= 40  # one chunk: a quarter of a second at 120 Hz
+    np.testing.assert_allclose(take.times, t[take.frame_numbers], atol=1e-6)
+    np.testing.assert_allclose(take.motion.angles, intact.angles[take.frame_numbers], atol=1e-9)
+    assert take.duration == pytest.approx(t[-1])
+    [(a, b)] = take.lost
+    assert a == pytest.approx(t[missing[0] - 1]) and b == pytest.approx(t[missing[-1] + 1])
+    assert "\n" not in take.problem and str(path) in take.problem
+    assert f"byte {chunk.chunk_start_offset}" in take.problem and f"{a:.2f}-{b:.2f} s" in take.problem
+    assert any(g.start_s > b for g in take.gestures)  # gestures are found after the damage too
+    with pytest.raises(ValueError, match="lost in the file"):
+        take.clip(a - 1.0, b + 1.0)
+    assert len(take.clip(b + 1.0, b + 3.0)) == pytest.approx(2.0 * 120, abs=2)
+    assert take.show_frame(int(missing[0]) - 1)
+    take.step(1)  # over the lost frames, to the next one read
+    assert take.frame_number == missing[-1] + 1
+    preview = TakePlayer.preview(path)
+    try:
+        assert preview.frame_count == take.frame_count  # the preview counted the same frames
     finally:
         preview.close()

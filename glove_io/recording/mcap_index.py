@@ -9,6 +9,11 @@ The times it gives are the recording's own (the same :class:`~glove_io.timebase.
 uses, carried on from the first chunk as if the frames in between had been lost). For a glove with a
 device clock they equal the full read's; for host-stamped sources, and wherever the full read repaired
 a time stamp in between, they can differ by a few milliseconds: use the full read for anything exact.
+The summary's message index also gives each chunk's frame count, so every frame read through the
+index carries its number in the file (:class:`NumberedFrames`): a viewer can count and step through
+recorded frames before it has read them, and :meth:`RecordingIndex.frames_from` reads on past a damaged
+chunk (each chunk is decoded on its own, so a damaged one costs only its own frames).
+
 A file without a summary (cut off by a crash) has no index: :meth:`RecordingIndex.open` returns None
 and callers read it in order. So does a file whose device clock restarted (a glove that rebooted
 mid-take): timed on from the first chunk, the frames after the restart would land at the wrong times
@@ -21,7 +26,9 @@ from __future__ import annotations
 import copy
 import logging
 import os
+import struct
 from bisect import bisect_right
+from dataclasses import dataclass, fields
 from io import BytesIO
 
 import numpy as np
@@ -40,23 +47,54 @@ log = logging.getLogger(__name__)
 CLOCK_AGREEMENT_S = 1.0
 
 
+#: a message index record's head: opcode, record length, channel id, byte length of its entries
+_MESSAGE_INDEX_HEAD = struct.Struct("<BQHI")
+_MESSAGE_INDEX_OPCODE = 0x07
+_MESSAGE_INDEX_ENTRY_BYTES = 16  # log time and offset of one message
+
+
 class _Unplaceable(BadRecording):
     """A chunk the index cannot time as the full read would (its clock restarted before it)."""
 
 
+@dataclass
+class NumberedFrames(FrameChunk):
+    """Consecutive frames read through the index; ``first`` is the number in the file (from 0, the
+    full read's order) of the first of them."""
+
+    first: int = 0
+
+    @property
+    def numbers(self) -> np.ndarray:
+        return np.arange(self.first, self.first + len(self), dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class LostChunk:
+    """A chunk that :meth:`RecordingIndex.frames_from` could not read: its frames' numbers in the file
+    (``first`` and ``count``), where it is (``byte``) and why (``reason``, naming the file)."""
+
+    byte: int
+    first: int
+    count: int
+    reason: str
+
+
 class RecordingIndex:
     """See the module docstring. ``duration_s`` (first to last frame), ``left_hand`` and ``frames``
-    (the frame count the summary gives) are known as soon as it is open; ``hands`` lists a two-hand
-    file's hands (``hand`` picks the one read, as :class:`RecordingReader` does)."""
+    (how many the file holds, by its message index) are known as soon as it is open; ``hands`` lists
+    a two-hand file's hands (``hand`` picks the one read, as :class:`RecordingReader` does)."""
 
-    def __init__(self, reader: RecordingReader, chunks: list[ChunkIndex], frames: int) -> None:
+    def __init__(self, reader: RecordingReader, chunks: list[ChunkIndex], counts: list[int]) -> None:
         self._reader = reader
         self.hands = list(reader.hands)
         self._chunks = chunks
         self._starts = [c.message_start_time for c in chunks]
-        self.frames = frames
-        self._cache: dict[int, FrameChunk] = {}
-        first = self._decode(0, base=None)
+        self._counts = counts  # frames in each chunk, by its message index
+        self._firsts = [0, *np.cumsum(counts[:-1]).tolist()]  # the number of each chunk's first frame
+        self.frames = int(sum(counts))
+        self._cache: dict[int, NumberedFrames] = {}
+        first = self._numbered(0, self._decode(0, base=None))
         self._base = copy.deepcopy(reader.timebase)  # the time base as the first chunk leaves it
         self.first_time_s = float(first.times[0])
         self._first_host_s = float(first.host_time_s[0])
@@ -107,11 +145,11 @@ class RecordingIndex:
             raise BadRecording(f"{path}: no {ms.FRAMES_TOPIC} channel: not an emoglove recording")
         chunks = sorted((c for c in summary.chunk_indexes if channel in c.message_index_offsets),
                         key=lambda c: c.message_start_time)
-        counts = summary.statistics.channel_message_counts if summary.statistics else {}
-        if not chunks:
+        counts = _frame_counts(reader, chunks, channel) if chunks else None
+        if counts is None:
             reader.close()
             return None
-        return cls(reader, chunks, int(counts.get(channel, 0)))
+        return cls(reader, chunks, counts)
 
     def __len__(self) -> int:
         """How many chunks hold frames."""
@@ -122,33 +160,73 @@ class RecordingIndex:
         log_ns = (self._first_log_s + max(t, 0.0)) * 1e9
         return min(max(bisect_right(self._starts, log_ns) - 1, 0), len(self._chunks) - 1)
 
-    def frames_at(self, t: float) -> FrameChunk:
+    def chunk_of_frame(self, n: int) -> int:
+        """The chunk holding the file's frame number ``n`` (from 0)."""
+        return min(max(bisect_right(self._firsts, n) - 1, 0), len(self._chunks) - 1)
+
+    def frames_at(self, t: float) -> NumberedFrames:
         """The frames around take time ``t``: its chunk and the one before (so the frame at or before
         ``t`` is there even when ``t`` falls at a chunk's start)."""
-        i = self.chunk_at(t)
-        parts = [self.read_chunk(j) for j in (i - 1, i) if j >= 0]
-        parts = [p for p in parts if len(p)]
-        return FrameChunk(np.concatenate([p.times for p in parts]),
-                          np.concatenate([p.angles for p in parts]),
-                          np.concatenate([p.seq for p in parts]),
-                          np.concatenate([p.device_time_us for p in parts]),
-                          np.concatenate([p.host_time_s for p in parts]), self.left_hand)
+        return self._around(self.chunk_at(t))
 
-    def read_chunk(self, i: int) -> FrameChunk:
+    def frames_of(self, n: int) -> NumberedFrames:
+        """The frames around the file's frame number ``n``: its chunk and the one before."""
+        return self._around(self.chunk_of_frame(n))
+
+    def frames_from(self, n: int) -> tuple[NumberedFrames | None, list[LostChunk]]:
+        """Every frame numbered ``n`` or later that can be read, chunk by chunk (not kept in the
+        index's cache), and the chunks among them that cannot be (damaged: their frames are missing
+        from the first result). None when no frame is left to read. From a chunk whose device clock
+        restarted on, nothing more can be timed: those chunks are lost too."""
+        parts: list[NumberedFrames] = []
+        lost: list[LostChunk] = []
+        for i in range(self.chunk_of_frame(n), len(self._chunks)):
+            if self._firsts[i] + self._counts[i] <= n:
+                continue
+            try:
+                part = self._cache[i] if i in self._cache else self._placed(i)
+            except _Unplaceable as exc:
+                lost.extend(LostChunk(c.chunk_start_offset, self._firsts[j], self._counts[j], str(exc))
+                            for j, c in enumerate(self._chunks) if j >= i)
+                break
+            except BadRecording as exc:  # a damaged chunk: only its frames are missing
+                lost.append(LostChunk(self._chunks[i].chunk_start_offset, self._firsts[i], self._counts[i],
+                                      str(exc)))
+                continue
+            keep = part.numbers >= n
+            parts.append(part if keep.all() else _numbered(part, keep))
+        return (_joined(parts, self.left_hand) if parts else None), lost
+
+    def read_chunk(self, i: int) -> NumberedFrames:
         cache = self._cache
         if i in cache:
             return cache[i]
-        chunk = self._decode(i, base=self._base)
-        drift = np.abs((chunk.times - self.first_time_s) - (chunk.host_time_s - self._first_host_s))
-        if len(drift) and float(drift.max()) > CLOCK_AGREEMENT_S:
-            raise _Unplaceable(f"{self._reader.path}: the frames in the chunk at byte "
-                               f"{self._chunks[i].chunk_start_offset} are {float(drift.max()):.1f} s off "
-                               "the host clock (the device clock restarted?): read the file in order")
+        chunk = self._placed(i)
         if len(cache) > 64:  # a scrub over a long take must not keep it all
             cache.clear()
             cache[0] = self._first  # the time base starts in it: decoded again, it would be timed on
         cache[i] = chunk
         return chunk
+
+    def _around(self, i: int) -> NumberedFrames:
+        return _joined([self.read_chunk(j) for j in (i - 1, i) if j >= 0], self.left_hand)
+
+    def _placed(self, i: int) -> NumberedFrames:
+        """Chunk ``i`` decoded, timed on from the first chunk and checked against the host clock."""
+        chunk = self._numbered(i, self._decode(i, base=self._base))
+        drift = np.abs((chunk.times - self.first_time_s) - (chunk.host_time_s - self._first_host_s))
+        if len(drift) and float(drift.max()) > CLOCK_AGREEMENT_S:
+            raise _Unplaceable(f"{self._reader.path}: the frames in the chunk at byte "
+                               f"{self._chunks[i].chunk_start_offset} are {float(drift.max()):.1f} s off "
+                               "the host clock (the device clock restarted?): read the file in order")
+        return chunk
+
+    def _numbered(self, i: int, chunk: FrameChunk) -> NumberedFrames:
+        if len(chunk) != self._counts[i]:
+            raise BadRecording(f"{self._reader.path}: the chunk at byte {self._chunks[i].chunk_start_offset} "
+                               f"holds {len(chunk)} frames, its message index {self._counts[i]}")
+        return NumberedFrames(**{f.name: getattr(chunk, f.name) for f in fields(FrameChunk)},
+                              first=self._firsts[i])
 
     def close(self) -> None:
         self._reader.close()
@@ -177,3 +255,56 @@ class RecordingIndex:
         if base is not None:
             reader.timebase = copy.deepcopy(base)  # each chunk timed on from the first, not the last read
         return reader._decode(payloads, [index.chunk_start_offset] * len(payloads))
+
+
+def _frame_counts(reader: RecordingReader, chunks: list[ChunkIndex], channel: int) -> list[int] | None:
+    """Each chunk's frame count, from the head of its message index record for the frames channel
+    (15 bytes a chunk); None when a record is not where the summary says (then read in order)."""
+    f = reader._file
+    counts = []
+    for c in chunks:
+        head = _read_at(f, c.message_index_offsets[channel], _MESSAGE_INDEX_HEAD.size)
+        if len(head) < _MESSAGE_INDEX_HEAD.size:
+            log.info("%s: the message index of the chunk at byte %d is cut off; it is read in order",
+                     reader.path, c.chunk_start_offset)
+            return None
+        opcode, length, channel_id, entries = _MESSAGE_INDEX_HEAD.unpack(head)
+        if (opcode != _MESSAGE_INDEX_OPCODE or channel_id != channel or entries % _MESSAGE_INDEX_ENTRY_BYTES
+                or length != entries + 6):
+            log.info("%s: no message index of its frames where the summary says (chunk at byte %d); "
+                     "it is read in order", reader.path, c.chunk_start_offset)
+            return None
+        counts.append(entries // _MESSAGE_INDEX_ENTRY_BYTES)
+    return counts
+
+
+def _read_at(f, offset: int, size: int) -> bytes:
+    """``size`` bytes at ``offset`` (pread where there is one: a sixth of the cost of seek and read)."""
+    if hasattr(os, "pread"):
+        return os.pread(f.fileno(), size, offset)
+    f.seek(offset)
+    return f.read(size)
+
+
+def _numbered(part: NumberedFrames, keep: np.ndarray) -> NumberedFrames:
+    """The frames of ``part`` where ``keep`` (a run from its first kept frame to its end)."""
+    values = {f.name: getattr(part, f.name) for f in fields(FrameChunk)}
+    for name in ("times", "angles", "seq", "device_time_us", "host_time_s", "raw_angles"):
+        if values[name] is not None:
+            values[name] = values[name][keep]
+    return NumberedFrames(**values, first=int(part.numbers[keep][0]))
+
+
+def _joined(parts: list[NumberedFrames], left_hand: bool) -> NumberedFrames:
+    """Frames of consecutive chunks as one run (numbered from the first's first frame)."""
+    parts = [p for p in parts if len(p)] or parts[:1]
+    if len(parts) == 1:
+        return parts[0]
+    raw = [p.raw_angles for p in parts]
+    return NumberedFrames(np.concatenate([p.times for p in parts]),
+                          np.concatenate([p.angles for p in parts]),
+                          np.concatenate([p.seq for p in parts]),
+                          np.concatenate([p.device_time_us for p in parts]),
+                          np.concatenate([p.host_time_s for p in parts]), left_hand,
+                          np.concatenate(raw) if all(r is not None for r in raw) else None,
+                          first=parts[0].first)
