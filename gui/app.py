@@ -385,7 +385,9 @@ class MainWindow(QMainWindow):
 
     def open_recording(self, path: str) -> None:
         """Open a recording (MCAP, CSV or BVH) as a take: the timeline and the emotions view. A finished
-        MCAP file shows at once from its index (a preview you can seek in) while it is read whole."""
+        MCAP file shows at once from its index (a preview you can seek in) while it is read whole. A
+        damaged file opens with what can be read, the status line saying what was lost and where
+        (:meth:`realtime.take.TakePlayer.open`)."""
         from realtime.take import TakePlayer
 
         self._say(f"opening {path} ...", sticky=True)
@@ -399,10 +401,17 @@ class MainWindow(QMainWindow):
 
         def done(take, error):
             if error is not None:
-                self._say(f"cannot open {path}: {_one_line(error)}", sticky=True)
+                if self.take_workspace.whole_read_failed(path, _one_line(error)):  # its preview stays
+                    self._say(f"cannot read {path} whole: {_one_line(error)}; the preview stays, without "
+                              "playback, gestures or emotions", sticky=True)
+                else:
+                    self._say(f"cannot open {path}: {_one_line(error)}", sticky=True)
                 return
             self.show_take(take)
-            self._say(f"{Path(path).name}: {take.duration:.2f} s, {len(take.gestures)} gestures")
+            if take.problem:  # a damaged file: what was lost, and where
+                self._say(take.problem, sticky=True)
+            else:
+                self._say(f"{Path(path).name}: {take.duration:.2f} s, {len(take.gestures)} gestures")
 
         self._in_background(lambda: TakePlayer.preview(path), previewed)
         self._in_background(lambda: TakePlayer.open(path), done)

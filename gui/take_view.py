@@ -5,6 +5,14 @@ timer calls :meth:`TakeWorkspace.tick`. Two pages share the timeline bar: *take*
 playhead) and *emotions* (the selection re-performed in all five emotions side by side, cameras linked,
 the input drawn faintly over each, with each variant's duration, range and speed under it).
 Computing variants runs on a worker thread; the window never waits for the model.
+
+A finished MCAP take shows first as a preview (:meth:`TakePlayer.preview`): its frames are read on
+the worker wherever the playhead goes, frame steps move exactly one recorded frame (reading the next
+chunk when it is not read yet) and the frame label counts the file's frames, as the whole take does.
+A damaged file opens with all that can be read of it: the status line says in one line what was lost
+and where, the timeline marks the lost spans in red, and no emotions are made across one. When the
+whole read fails altogether after the preview is shown (:meth:`TakeWorkspace.whole_read_failed`), the
+preview stays to look at, and Play and the emotions view say why they are not available.
 """
 
 from __future__ import annotations
@@ -71,10 +79,13 @@ class TimelineBar(QWidget):
         self.in_s: float | None = None
         self.out_s: float | None = None
         self.loop = False
-        self.setToolTip("Click or drag to scrub; gestures found in the take are marked")
+        self.lost: list[tuple[float, float]] = []
+        self.setToolTip("Click or drag to scrub; gestures found in the take are marked, frames lost in a "
+                        "damaged file in red")
 
-    def set_take(self, duration: float, gestures: list[tuple[float, float]]) -> None:
-        self.duration, self.gestures = float(duration), list(gestures)
+    def set_take(self, duration: float, gestures: list[tuple[float, float]],
+                 lost: list[tuple[float, float]] = ()) -> None:
+        self.duration, self.gestures, self.lost = float(duration), list(gestures), list(lost)
         self.update()
 
     def set_state(self, position: float, in_s: float | None, out_s: float | None, loop: bool) -> None:
@@ -101,6 +112,9 @@ class TimelineBar(QWidget):
         for start, end in self.gestures:
             p.fillRect(QRectF(self.x_of(start), h * 0.25, max(self.x_of(end) - self.x_of(start), 2.0),
                               h * 0.5), QColor(90, 170, 220))
+        for start, end in self.lost:
+            p.fillRect(QRectF(self.x_of(start), 0, max(self.x_of(end) - self.x_of(start), 2.0), h),
+                       QColor(220, 60, 60))
         if self.in_s is not None or self.out_s is not None:
             a = self.x_of(self.in_s if self.in_s is not None else 0.0)
             b = self.x_of(self.out_s if self.out_s is not None else self.duration)
@@ -206,7 +220,9 @@ class TakeWorkspace(QWidget):
         self.strength = 1.0
         self._ticks = 0
         self._fill: concurrent.futures.Future | None = None  # a preview's frames being read
-        self._fill_at = 0.0  # the take time they are read for
+        self._fill_at: float | None = None  # the take time they are read for (None: for a frame step)
+        self._step_to: int | None = None  # a preview's frame stepped to, not read yet (its number)
+        self._steps_due = 0  # frame steps asked for where the frame shown is not read yet
         self.drawn_frame_s: float | None = None  # take time of the frame the take's hand shows
 
         self.take_view = make_view("take", TAKE_COLOUR)
@@ -331,11 +347,24 @@ class TakeWorkspace(QWidget):
 
     def _do(self, action: Callable[[TakePlayer], None]) -> None:
         if self.take is not None:
+            self._step_to, self._steps_due = None, 0  # a seek or a jump overrides a step being read
             action(self.take)
             self._after_move()
 
     def _step(self, frames: int) -> None:
-        self._do(lambda t: t.step(frames))
+        """One recorded frame (or ``frames``) on, in a preview too: a frame not read yet is read on the
+        worker and shown when it is in (steps pressed meanwhile count on from it)."""
+        take = self.take
+        if take is None:
+            return
+        if not take.complete and self._step_to is None and not take.has_frame_at(take.position_s):
+            take.pause()
+            self._steps_due += frames  # from the frame at the playhead, once it is read
+            return
+        self._step_to = take.step(frames, from_frame=self._step_to)
+        if self._step_to is not None:
+            self._fetch(take.frames_of, self._step_to)
+        self._after_move()
 
     # --- the take ----------------------------------------------------------------------------
     def set_take(self, take: TakePlayer) -> None:
@@ -345,6 +374,10 @@ class TakeWorkspace(QWidget):
         if old is not None and old is not take:
             if not old.complete and take.complete and old.source == take.source:
                 take.seek(old.position_s)
+                if self._step_to is not None:  # frames are numbered as the file holds them, in both
+                    take.show_frame(self._step_to)
+                elif self._steps_due:
+                    take.step(self._steps_due)
                 if old.in_s is not None:
                     take.set_in(old.in_s)
                 if old.out_s is not None:
@@ -355,10 +388,23 @@ class TakeWorkspace(QWidget):
         self.variants_key = None
         self._pending = self._pending_key = None  # variants of the old take's selection: not this one's
         self._fill = None
-        self.bar.set_take(take.duration, [(g.start_s, g.end_s) for g in take.gestures])
+        self._step_to, self._steps_due = None, 0
+        self.bar.set_take(take.duration, [(g.start_s, g.end_s) for g in take.gestures], take.lost)
         take.speed = self.speed_box.value()
         take.loop = self.loop_box.isChecked()
         self._after_move()
+
+    def whole_read_failed(self, source: str | Path, reason: str) -> bool:
+        """The whole read of ``source`` failed (``reason``, one line). A preview of it on screen stays,
+        with every frame its index can still read, and says from now on that it will not be complete:
+        Play and the emotions view give ``reason`` instead of "still reading". False (nothing shown
+        changes) when no preview of ``source`` is shown."""
+        take = self.take
+        if take is None or take.complete or take.source != str(source):
+            return False
+        take.problem = reason
+        self._after_move()
+        return True
 
     def seek(self, t: float) -> None:
         self._do(lambda take: take.seek(t))
@@ -367,7 +413,9 @@ class TakeWorkspace(QWidget):
         if self.take is None:
             return
         if not self.take.complete and not self.take.playing:
-            self.message.emit(f"still reading {Path(self.take.source).name}: it plays once it is read")
+            name = Path(self.take.source).name
+            self.message.emit(f"{name} does not play: {self.take.problem}" if self.take.problem
+                              else f"still reading {name}: it plays once it is read")
             return
         self.take.toggle_play()
         self.play_button.setText("Pause" if self.take.playing else "Play")
@@ -414,7 +462,9 @@ class TakeWorkspace(QWidget):
         if self.take is None or not self.emotions_shown:
             return
         if not self.take.complete:  # a preview holds only the frames read so far: a clip would miss some
-            self.message.emit(f"still reading {Path(self.take.source).name}: emotions once it is read")
+            name = Path(self.take.source).name
+            self.message.emit(f"no emotions of {name}: {self.take.problem}" if self.take.problem
+                              else f"still reading {name}: emotions once it is read")
             return
         selection = self.take.selection()
         if selection is None:
@@ -439,22 +489,41 @@ class TakeWorkspace(QWidget):
         take = self.take
         if take is None or take.complete or take.has_frame_at(take.position_s):
             return
+        self._fetch(take.frames_for, take.position_s, read_to=take.position_s)
+
+    def _fetch(self, read: Callable, where: float | int, read_to: float | None = None) -> None:
+        """Read a preview's frames on the worker: ``read(where)`` (frames_for a time, frames_of a frame)."""
         if self._fill is not None and not self._fill.done():
-            return  # one read at a time; the next tick asks again for wherever the playhead is then
-        self._fill_at = take.position_s
-        self._fill = self._worker.submit(take.frames_for, take.position_s)
+            return  # one read at a time; what is still missing is asked for when it is in
+        self._fill_at = read_to
+        self._fill = self._worker.submit(read, where)
 
     def _collect_fill(self) -> None:
         if self._fill is None or not self._fill.done():
             return
         future, self._fill = self._fill, None
+        take = self.take
+        if take is None or take.complete:
+            return
         if future.exception() is not None:
             log.error("reading the take's frames failed", exc_info=future.exception())
-            self.message.emit(f"cannot read {self.take.source}: {future.exception()}")
+            self._step_to, self._steps_due = None, 0
+            self.message.emit(f"cannot read {take.source}: {future.exception()}")
             return
-        if self.take is not None and not self.take.complete:
-            self.take.add_frames(future.result(), read_to=self._fill_at)
-            self._after_move(redraw_only=True)
+        take.add_frames(future.result(), read_to=self._fill_at)
+        if self._step_to is not None:
+            wanted = self._step_to
+            self._step_to = take.step(0, from_frame=wanted)
+            if self._step_to is not None and self._fill_at is None:  # read for the step, yet not held
+                log.error("frame %d of %s was read but is not held", wanted, take.source)
+                self._step_to = None
+            elif self._step_to is not None:  # the frames read were for the playhead: now the step's
+                self._fetch(take.frames_of, self._step_to)
+        elif self._steps_due and take.has_frame_at(take.position_s):
+            steps, self._steps_due = self._steps_due, 0
+            self._step(steps)
+            return
+        self._after_move(redraw_only=True)
 
     def _collect_variants(self) -> None:
         if self._pending is None or not self._pending.done():
@@ -520,7 +589,8 @@ class TakeWorkspace(QWidget):
         take = self.take
         if decor:
             self.bar.set_state(take.position_s, take.in_s, take.out_s, take.loop)
-            frame = f"frame {take.frame_index + 1}/{len(take.times)}"
+            shown = take.frame_number + 1 if take.has_frame_at(take.position_s) else "?"  # "?": not read yet
+            frame = f"frame {shown}/{take.frame_count}"
             self.time_label.setText(f"{take.position_s:7.3f} s  {frame}")
             if self.emotions_shown and self.variants is not None:
                 self.plots.show_variants(self.variants, self.variant_time)
