@@ -221,6 +221,7 @@ class TakeWorkspace(QWidget):
         self._ticks = 0
         self._fill: concurrent.futures.Future | None = None  # a preview's frames being read
         self._fill_at: float | None = None  # the take time they are read for (None: for a frame step)
+        self._fill_frame: int | None = None  # the frame number they are read for (a frame step)
         self._step_to: int | None = None  # a preview's frame stepped to, not read yet (its number)
         self._steps_due = 0  # frame steps asked for where the frame shown is not read yet
         self.drawn_frame_s: float | None = None  # take time of the frame the take's hand shows
@@ -496,6 +497,7 @@ class TakeWorkspace(QWidget):
         if self._fill is not None and not self._fill.done():
             return  # one read at a time; what is still missing is asked for when it is in
         self._fill_at = read_to
+        self._fill_frame = None if read_to is not None else int(where)
         self._fill = self._worker.submit(read, where)
 
     def _collect_fill(self) -> None:
@@ -503,21 +505,22 @@ class TakeWorkspace(QWidget):
             return
         future, self._fill = self._fill, None
         take = self.take
-        if take is None or take.complete:
-            return
         if future.exception() is not None:
             log.error("reading the take's frames failed", exc_info=future.exception())
             self._step_to, self._steps_due = None, 0
-            self.message.emit(f"cannot read {take.source}: {future.exception()}")
+            if take is not None and not take.complete:
+                self.message.emit(f"cannot read {take.source}: {future.exception()}")
+            return
+        if take is None or take.complete:
             return
         take.add_frames(future.result(), read_to=self._fill_at)
         if self._step_to is not None:
             wanted = self._step_to
             self._step_to = take.step(0, from_frame=wanted)
-            if self._step_to is not None and self._fill_at is None:  # read for the step, yet not held
+            if self._step_to is not None and self._fill_frame == wanted:  # read for it, yet not held
                 log.error("frame %d of %s was read but is not held", wanted, take.source)
                 self._step_to = None
-            elif self._step_to is not None:  # the frames read were for the playhead: now the step's
+            elif self._step_to is not None:  # read for the playhead or an earlier step: now this one's
                 self._fetch(take.frames_of, self._step_to)
         elif self._steps_due and take.has_frame_at(take.position_s):
             steps, self._steps_due = self._steps_due, 0
@@ -543,6 +546,12 @@ class TakeWorkspace(QWidget):
             label.setText(fig.text().replace("   ", "\n") if fig else "-")
         self._show_mix("mix" in self.variants.variants)
         self._draw_variants()
+
+    @property
+    def reading(self) -> bool:
+        """Whether a preview's frames are being read for the playhead or a frame step (the window's
+        next ticks show them)."""
+        return self._fill is not None or self._step_to is not None or self._steps_due != 0
 
     def wait_for_variants(self, timeout_s: float = 10.0) -> bool:
         """Block until pending variants are in (for scripts, screenshots and tests)."""

@@ -218,3 +218,140 @@ def test_in_and_out_closer_than_two_frames_is_said_not_raised(qtbot, take_file, 
     assert ws._pending is None and ws.variants is None
     assert any("fewer than two frames" in text for text in said)
     ws.shutdown()
+
+
+def _frame_label(ws) -> tuple[int, int]:
+    """The "frame i/N" of the time label, as numbers."""
+    shown, total = ws.time_label.text().split("frame")[1].strip().split("/")
+    return int(shown), int(total)
+
+
+def test_in_a_preview_the_keys_step_one_recorded_frame_and_the_label_counts_the_files_frames(
+        qtbot, tmp_path, transfer_model):
+    """Right and Left move exactly one recorded frame while only the preview is loaded (the next chunk is
+    read on the worker when it is not read yet); "frame i/N" is the shown frame's number in the file
+    and the file's frame count, the same once the whole take replaces the preview."""
+    from glove_io.synth.stream import perform
+    from gui.hand_view_2d import HandView2D, hand_row, link_cameras
+    from gui.take_view import TakeWorkspace
+    from realtime.take import TakePlayer
+
+    motion, _ = perform(60.0, performer=1, seed=3, rate=120.0)  # 30 frames to a chunk
+    path = tmp_path / "long.mcap"
+    save_motion(path, motion)
+    whole = load_motion(path)
+    t = whole.times - whole.times[0]
+    ws = TakeWorkspace(HandView2D, hand_row, link_cameras, lambda: transfer_model)
+    qtbot.addWidget(ws)
+    with qtbot.waitActive(ws, timeout=5000):  # the keys are the workspace's shortcuts
+        ws.show()
+        ws.activateWindow()
+    ws.setFocus()
+    ws.set_take(TakePlayer.preview(path))
+
+    def settled() -> bool:
+        ws.tick(0.0)  # the window's timer: collects what the worker read
+        return ws.drawn_frame_s is not None and not ws.reading
+
+    ws.seek(20.0)
+    qtbot.waitUntil(settled, timeout=5000)
+    i = int(np.searchsorted(t, 20.0 + 1e-9, side="right")) - 1
+    assert _frame_label(ws) == (i + 1, len(whole))
+    for k in (*range(1, 41), 39, 38):  # 40 frames on, into chunks not read yet, and two back
+        qtbot.keyClick(ws, Qt.Key.Key_Right if k > ws.take.frame_number - i else Qt.Key.Key_Left)
+        qtbot.waitUntil(settled, timeout=5000)
+        assert ws.drawn_frame_s == pytest.approx(t[i + k], abs=1e-6)
+        np.testing.assert_allclose(drawn_joints(ws.take_view), forward_kinematics(whole.angles[i + k]),
+                                   atol=1e-3)
+        assert _frame_label(ws) == (i + k + 1, len(whole))
+    # presses faster than the chunks are read, from the last frame read before chunks not read: each
+    # press counts, once the frames are in
+    unread = int(np.setdiff1d(np.arange(len(whole)), ws.take.frame_numbers)[0])
+    ws._do(lambda take: take.show_frame(unread - 1))
+    for _ in range(35):  # more than a chunk on
+        qtbot.keyClick(ws, Qt.Key.Key_Right)
+    qtbot.waitUntil(settled, timeout=5000)
+    assert ws.take.frame_number == unread + 34
+    label = ws.time_label.text()
+    assert _frame_label(ws) == (unread + 35, len(whole))
+    ws.set_take(TakePlayer.open(path))  # the whole take: the same frame, counted the same
+    assert ws.time_label.text() == label
+    ws.shutdown()
+
+
+def test_a_damaged_take_opens_with_what_can_be_read_and_says_what_was_lost(open_window, qtbot, tmp_path):
+    """A chunk in the middle of a finished take is damaged: the status line says in one line what was
+    lost and where; every frame after it stays viewable; the timeline marks the hole; no emotions are
+    made across it (and the view says why), while a gesture after it transfers."""
+    from glove_io.synth.stream import perform
+    from tests.recording_helpers import damage_chunk
+
+    motion, _ = perform(60.0, performer=1, seed=3, rate=120.0)
+    path = tmp_path / "damaged.mcap"
+    save_motion(path, motion)
+    intact = load_motion(path)
+    t = intact.times - intact.times[0]
+    chunk = damage_chunk(path, 0.5)
+    window = open_window(QUIET_SIM, use_gl=False)
+    ws = opened(window, qtbot, path)
+    take = ws.take
+    qtbot.waitUntil(lambda: window.message == take.problem != "", timeout=5000)
+    text = window.message
+    assert "\n" not in text and str(path) in text and f"byte {chunk.chunk_start_offset}" in text
+    [(a, b)] = take.lost
+    assert f"lost at {a:.2f}-{b:.2f} s" in text and 25.0 < a < b < 35.0
+    assert take.duration == pytest.approx(t[-1]) and ws.bar.lost == take.lost
+    ws.seek(45.0)  # after the damage: the recording's own frame, counted as the file counts it
+    i = int(np.searchsorted(t, 45.0 + 1e-9, side="right")) - 1
+    assert ws.drawn_frame_s == pytest.approx(t[i], abs=1e-6)
+    np.testing.assert_allclose(drawn_joints(ws.take_view), forward_kinematics(intact.angles[i]), atol=1e-3)
+    assert _frame_label(ws) == (i + 1, len(intact))
+    said: list[str] = []
+    ws.message.connect(said.append)
+    ws._do(lambda tk: (tk.set_in(a - 1.0), tk.set_out(b + 1.0)))
+    ws.emotions_button.setChecked(True)
+    assert ws._pending is None and ws.variants is None
+    assert any("lost in the file" in s for s in said)
+    after = next(g for g in take.gestures if g.start_s > b)
+    ws._do(lambda tk: (tk.clear_range(), tk.seek((after.start_s + after.end_s) / 2)))
+    assert ws.wait_for_variants(30.0)
+    assert ws.variants.input.duration == pytest.approx(after.duration, abs=0.02)
+
+
+def test_a_whole_read_that_fails_after_the_preview_keeps_the_preview_and_says_why(
+        qtbot, tmp_path, transfer_model):
+    """The file goes away while its preview is shown (a network share, an unplugged disk): the whole
+    read fails. The preview stays, with every frame the open file still gives, and Play and the
+    emotions view say why they are not available rather than "still reading"."""
+    from glove_io.errors import BadRecording
+    from glove_io.synth.stream import perform
+    from gui.hand_view_2d import HandView2D, hand_row, link_cameras
+    from gui.take_view import TakeWorkspace
+    from realtime.take import TakePlayer
+
+    motion, _ = perform(30.0, performer=1, seed=3, rate=120.0)
+    path = tmp_path / "gone.mcap"
+    save_motion(path, motion)
+    whole = load_motion(path)
+    t = whole.times - whole.times[0]
+    ws = TakeWorkspace(HandView2D, hand_row, link_cameras, lambda: transfer_model)
+    qtbot.addWidget(ws)
+    said: list[str] = []
+    ws.message.connect(said.append)
+    ws.set_take(TakePlayer.preview(path))
+    path.unlink()
+    with pytest.raises(BadRecording) as failure:
+        TakePlayer.open(path)
+    reason = str(failure.value)
+    assert ws.whole_read_failed(path, reason)
+    assert not ws.whole_read_failed(tmp_path / "other.mcap", reason)  # not the take shown
+    ws.seek(17.0)  # what could be read stays viewable
+    qtbot.waitUntil(lambda: (ws.tick(0.0), ws.drawn_frame_s is not None)[1], timeout=5000)
+    i = int(np.searchsorted(t, 17.0 + 1e-9, side="right")) - 1
+    assert ws.drawn_frame_s == pytest.approx(t[i], abs=1e-6)
+    ws.toggle_play()
+    assert not ws.take.playing and said[-1] == f"gone.mcap does not play: {reason}"
+    ws.emotions_button.setChecked(True)
+    assert ws._pending is None and said[-1] == f"no emotions of gone.mcap: {reason}"
+    assert not any("still reading" in s for s in said)
+    ws.shutdown()
