@@ -133,17 +133,19 @@ class TakePlayer:
             if len(index.hands) > 1:  # the full read refused to pick a hand; so does this
                 return None
             read = len(motion) if motion is not None else 0
-            rest, lost_chunks = index.frames_from(read)
-            total, end_s = index.frames, index.duration_s
-        if rest is None and motion is None:
-            return None
+            runs, lost_chunks = index.frames_from(read)
+            total, end_s, left_hand = index.frames, index.duration_s, index.left_hand
         parts = [(motion.times, motion.angles, np.arange(read))] if motion is not None else []
-        if rest is not None:
-            after = rest.times > (motion.times[-1] if motion is not None else -np.inf)
-            parts.append((rest.times[after], rest.angles[after], rest.numbers[after]))
+        last = motion.times[-1] if motion is not None else -np.inf
+        for run in runs:
+            after = run.times > last  # in time order, each frame once (the time bases may differ by ms)
+            parts.append((run.times[after], run.angles[after], run.numbers[after]))
+            last = run.times[-1] if len(run) else last
+        if not parts:
+            return None
         meta = dict(motion.meta) if motion is not None else {"source": str(path)}
         whole = HandMotion(np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
-                           motion.left_hand if motion is not None else rest.left_hand, meta=meta)
+                           left_hand, meta=meta)
         take = cls(whole, source=str(path))
         take.frame_numbers = np.concatenate([p[2] for p in parts]).astype(np.int64)
         take.frame_count = total

@@ -232,3 +232,31 @@ def test_a_damaged_chunk_in_the_middle_costs_only_its_own_frames(tmp_path):
         assert preview.frame_count == take.frame_count  # the preview counted the same frames
     finally:
         preview.close()
+
+
+def test_a_malformed_frame_in_the_middle_costs_only_its_chunks_frames(tmp_path):
+    """A file with one frame message that is not a frame, in its middle (as another tool might write
+    it): the read in order refuses the file, and the take reads every other chunk through its index."""
+    from glove_io.errors import BadRecording
+    from glove_io.recording import RecordingWriter
+    from glove_io.recording import mcap_schema as ms
+
+    motion, _ = perform(20.0, performer=1, seed=3, rate=120.0)
+    t = motion.times - motion.times[0]
+    dev = np.round(t * 1e6).astype(np.int64)
+    half = len(motion) // 2
+    path = tmp_path / "malformed.mcap"
+    with RecordingWriter(path, host_time_base_s=0.0, epoch_ns=0, recording_clock=True) as writer:
+        writer.write_frames(np.arange(half), dev[:half], t[:half], motion.angles[:half])
+        writer._add_bytes(writer._channels[ms.FRAMES_TOPIC], float(t[half]), b'{"seq":1}', half)
+        writer.write_frames(np.arange(half, len(t)), dev[half:], t[half:], motion.angles[half:])
+    with pytest.raises(BadRecording, match="lacks host_time_s"):
+        load_motion(path)
+    take = TakePlayer.open(path)
+    assert take.frame_count == len(t) + 1  # the file's frame messages, the malformed one too
+    [(a, b)] = take.lost
+    assert a < t[half] < b and b - a < 0.5  # one chunk of a quarter of a second
+    assert "lacks host_time_s" in take.problem and str(path) in take.problem and "\n" not in take.problem
+    kept = (t < a + 1e-9) | (t > b - 1e-9)
+    np.testing.assert_allclose(take.times, t[kept], atol=1e-6)
+    np.testing.assert_allclose(take.motion.angles, motion.angles[kept], atol=1e-3)

@@ -173,11 +173,11 @@ class RecordingIndex:
         """The frames around the file's frame number ``n``: its chunk and the one before."""
         return self._around(self.chunk_of_frame(n))
 
-    def frames_from(self, n: int) -> tuple[NumberedFrames | None, list[LostChunk]]:
-        """Every frame numbered ``n`` or later that can be read, chunk by chunk (not kept in the
-        index's cache), and the chunks among them that cannot be (damaged: their frames are missing
-        from the first result). None when no frame is left to read. From a chunk whose device clock
-        restarted on, nothing more can be timed: those chunks are lost too."""
+    def frames_from(self, n: int) -> tuple[list[NumberedFrames], list[LostChunk]]:
+        """Every frame numbered ``n`` or later that can be read, a run of frames for each chunk read
+        (not kept in the index's cache), and the chunks that cannot be read (damaged: their frames are
+        missing from the runs). From a chunk whose device clock restarted on, nothing more can be
+        timed: those chunks are lost too."""
         parts: list[NumberedFrames] = []
         lost: list[LostChunk] = []
         for i in range(self.chunk_of_frame(n), len(self._chunks)):
@@ -195,7 +195,7 @@ class RecordingIndex:
                 continue
             keep = part.numbers >= n
             parts.append(part if keep.all() else _numbered(part, keep))
-        return (_joined(parts, self.left_hand) if parts else None), lost
+        return parts, lost
 
     def read_chunk(self, i: int) -> NumberedFrames:
         cache = self._cache
