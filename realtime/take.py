@@ -154,12 +154,12 @@ class TakePlayer:
         if lost_chunks:
             missing = sum(c.count for c in lost_chunks)
             more = f" (and {len(lost_chunks) - 1} more damaged chunks)" if len(lost_chunks) > 1 else ""
-            a, b = take.lost[0]
-            take.problem = (f"{lost_chunks[0].reason}{more}: {missing} frames lost at {a:.2f}-{b:.2f} s; "
+            at = f" at {take.lost[0][0]:.2f}-{take.lost[0][1]:.2f} s" if take.lost else ""
+            take.problem = (f"{lost_chunks[0].reason}{more}: {missing} frames lost{at}; "
                             f"the other {len(whole)} of {total} frames are read")
-        else:
+        else:  # what stopped the read in order was not in the frames
             why = str(error) if error is not None else meta.get("recovery", "").split("; recovered")[0]
-            take.problem = f"{why}; all {total} frames are read through the file's index"
+            take.problem = f"{why}; all {total} frames are read"
         meta["truncated"], meta["recovery"] = True, take.problem
         return take
 
