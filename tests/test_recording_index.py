@@ -64,6 +64,9 @@ def test_no_index_no_preview(tmp_path, long_take):
     cut.write_bytes(data[: len(data) * 2 // 3])
     assert RecordingIndex.open(cut) is None
     assert TakePlayer.preview(cut) is None
+    take = TakePlayer.open(cut)  # read up to its last complete chunk, and it says so
+    assert take.problem.startswith(f"{cut}: truncated at byte") and "\n" not in take.problem
+    assert take.frame_count == len(take.times) < len(full)
     csv = tmp_path / "take.csv"
     save_motion(csv, full.slice(0, 500))
     assert TakePlayer.preview(csv) is None
