@@ -65,7 +65,9 @@ log = logging.getLogger(__name__)
 
 
 class MainWindow(QMainWindow):
-    """``session`` is a started-or-not LiveSession (anything with its API); the window owns its life."""
+    """``session`` is a started-or-not LiveSession (anything with its API); the window owns its life.
+    ``device_url`` and ``second_device_url`` (the other hand's glove) default to those of the last
+    session that connected, as the settings remember them."""
 
     progress_said = Signal(str)  # from the worker: a long job's progress, shown on the status line
 
@@ -158,8 +160,9 @@ class MainWindow(QMainWindow):
         if not (geometry and self.restoreGeometry(QByteArray(geometry))):
             self.resize(*default_window_size(self.screen().availableGeometry().size()))
         url = device_url or self.settings.device_url or DEFAULT_DEVICE
+        second_url = second_device_url or self.settings.second_device_url
         self.device_picker.set_url(url)
-        self.device_picker.second_url_edit.setText(second_device_url or "")
+        self.device_picker.second_url_edit.setText(second_url)
 
         self.hands.set_emotion(self.emotion_panel.emotion)
         self.hands.set_strength(self.emotion_panel.strength)
@@ -169,7 +172,7 @@ class MainWindow(QMainWindow):
         self.timer.start(FRAME_INTERVAL_MS)
         # Start with keyboard focus off the text fields, so 1-5, R and P work at once.
         self.emotion_panel.buttons[self.emotion_panel.emotion].setFocus()
-        self.connect_device(url, second_device_url or "")
+        self.connect_device(url, second_url)
 
     # --- layout ------------------------------------------------------------------------------
     def _build_layout(self) -> None:
@@ -334,6 +337,7 @@ class MainWindow(QMainWindow):
             if error is None:
                 self._say("")
                 self.settings.device_url = url
+                self.settings.second_device_url = second_url
             else:
                 self._say(f"cannot connect: {_one_line(error)}", sticky=True)
 
@@ -384,7 +388,9 @@ class MainWindow(QMainWindow):
 
     def open_recording(self, path: str) -> None:
         """Open a recording (MCAP, CSV or BVH) as a take: the timeline and the emotions view. A finished
-        MCAP file shows at once from its index (a preview you can seek in) while it is read whole."""
+        MCAP file shows at once from its index (a preview you can seek in) while it is read whole. A
+        damaged file opens with what can be read, the status line saying what was lost and where
+        (:meth:`realtime.take.TakePlayer.open`)."""
         from realtime.take import TakePlayer
 
         self._say(f"opening {path} ...", sticky=True)
@@ -398,10 +404,17 @@ class MainWindow(QMainWindow):
 
         def done(take, error):
             if error is not None:
-                self._say(f"cannot open {path}: {_one_line(error)}", sticky=True)
+                if self.take_workspace.whole_read_failed(path, _one_line(error)):  # its preview stays
+                    self._say(f"cannot read {path} whole: {_one_line(error)}; the preview stays, without "
+                              "playback, gestures or emotions", sticky=True)
+                else:
+                    self._say(f"cannot open {path}: {_one_line(error)}", sticky=True)
                 return
             self.show_take(take)
-            self._say(f"{Path(path).name}: {take.duration:.2f} s, {len(take.gestures)} gestures")
+            if take.problem:  # a damaged file: what was lost, and where
+                self._say(take.problem, sticky=True)
+            else:
+                self._say(f"{Path(path).name}: {take.duration:.2f} s, {len(take.gestures)} gestures")
 
         self._in_background(lambda: TakePlayer.preview(path), previewed)
         self._in_background(lambda: TakePlayer.open(path), done)
@@ -840,7 +853,8 @@ def run_gui(device_url: str | None = None, screenshot: str | None = None, after_
             model_path: str | None = None, open_path: str | None = None, seek_s: float | None = None,
             view: str = "take", second_device_url: str | None = None) -> int:
     """Open the window on ``device_url`` (default: the last one used, else the simulated glove), and
-    ``second_device_url`` for the other hand when given, and run until it is closed. With
+    ``second_device_url`` for the other hand (default: the last session's, if it had two gloves), and
+    run until it is closed. With
     ``screenshot``, save the whole window as PNG after ``after_s`` s and quit.
     ``open_path`` opens a recording as a take at ``seek_s``, in the ``view`` ("take" or "emotions").
     """
