@@ -7,8 +7,8 @@ and painting is one ``drawPolyline`` per curve.
 
 A curve with more points than two per pixel column is reduced to each column's lowest and highest
 value (the curve looks the same; a 2 kHz glove or a ten-minute take costs what a short 120 Hz trace
-does). Points that are not finite are left out (the line joins their neighbours). The plot's range is
-its owner's to set (:meth:`bounds` gives the data's).
+does). Points outside the view are not drawn; points that are not finite are left out (the line joins
+their neighbours). The plot's range is its owner's to set (:meth:`bounds` gives the data's).
 """
 
 from __future__ import annotations
@@ -34,13 +34,16 @@ def peak_reduce(x: np.ndarray, y: np.ndarray, columns: int) -> tuple[np.ndarray,
 
 class CurvesItem(pg.GraphicsObject):
     """``len(pens)`` curves; :meth:`set_curve` gives curve ``i`` its points, :meth:`curve_data` returns
-    what is drawn. Curves are drawn in order (the last on top)."""
+    what is drawn. Curves are drawn in order (the last on top). Only the part in view is drawn, reduced
+    to the view's pixel columns, and drawn again from all the points when the view moves (a zoom into a
+    ten-minute take shows every frame there)."""
 
     def __init__(self, pens: list[QPen]) -> None:
         super().__init__()
         self.pens = list(pens)
         empty = (np.zeros(0), np.zeros(0))
-        self._data: list[tuple[np.ndarray, np.ndarray]] = [empty] * len(pens)
+        self._full: list[tuple[np.ndarray, np.ndarray]] = [empty] * len(pens)
+        self._drawn: list[tuple[np.ndarray, np.ndarray]] = [empty] * len(pens)
         self._polygons: list[QPolygonF | None] = [None] * len(pens)
         self._extents: list[tuple[float, float, float, float] | None] = [None] * len(pens)
         self._rect = QRectF()
@@ -51,10 +54,9 @@ class CurvesItem(pg.GraphicsObject):
         finite = np.isfinite(x) & np.isfinite(y)
         if not finite.all():
             x, y = x[finite], y[finite]
-        x, y = peak_reduce(x, y, self._columns())
-        self._data[i] = (x, y)
-        self._polygons[i] = pg.functions.arrayToQPolygonF(x, y) if len(x) > 1 else None
+        self._full[i] = (x, y)
         self._extents[i] = (float(x[0]), float(x[-1]), float(y.min()), float(y.max())) if len(x) else None
+        self._draw_from_full(i, self._view_x())
         rect = self._drawn_rect()
         if rect != self._rect:
             self.prepareGeometryChange()  # Qt's index of what is where must hear of a new extent
@@ -62,8 +64,8 @@ class CurvesItem(pg.GraphicsObject):
         self.update()
 
     def curve_data(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """Curve ``i``'s points as drawn (reduced where it had more than the plot's pixels)."""
-        return self._data[i]
+        """Curve ``i``'s points as drawn (those in view, reduced where more than the plot's pixels)."""
+        return self._drawn[i]
 
     def bounds(self) -> tuple[float, float, float, float] | None:
         """(x low, x high, y low, y high) over every curve; None when all are empty."""
@@ -73,6 +75,34 @@ class CurvesItem(pg.GraphicsObject):
         lows = np.min(extents, axis=0)
         highs = np.max(extents, axis=0)
         return float(lows[0]), float(highs[1]), float(lows[2]), float(highs[3])
+
+    def _draw_from_full(self, i: int, view_x: tuple[float, float] | None) -> None:
+        x, y = self._full[i]
+        if view_x is not None and len(x) > 2:  # what is in view, and one point beyond each side
+            first = max(int(np.searchsorted(x, view_x[0])) - 1, 0)
+            last = int(np.searchsorted(x, view_x[1], side="right")) + 1
+            x, y = x[first:last], y[first:last]
+        x, y = peak_reduce(x, y, self._columns())
+        self._drawn[i] = (x, y)
+        self._polygons[i] = pg.functions.arrayToQPolygonF(x, y) if len(x) > 1 else None
+
+    def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph's hook)
+        """The view moved: curves drawn from part of their points are drawn again for the new view."""
+        view_x = self._view_x()
+        changed = False
+        for i, (x, _) in enumerate(self._full):
+            if len(self._drawn[i][0]) != len(x):  # cut to the old view or reduced for it
+                self._draw_from_full(i, view_x)
+                changed = True
+        if changed:
+            self.update()
+
+    def _view_x(self) -> tuple[float, float] | None:
+        view = self.getViewBox()
+        if view is None or not hasattr(view, "viewRange"):
+            return None
+        low, high = view.viewRange()[0]
+        return float(low), float(high)
 
     def _drawn_rect(self) -> QRectF:
         """The data's extent and two pixels more each way: a one-pixel pen reaches past its points, and a

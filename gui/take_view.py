@@ -42,6 +42,7 @@ from PySide6.QtWidgets import (
 
 from glove_io.labels import EMOTIONS
 from glove_io.skeleton import CHANNEL_NAMES
+from gui.curves_item import CurvesItem
 from gui.emotion_panel import EMOTION_COLOURS
 from gui.plots import PLOTTABLE_CHANNELS
 from gui.progress_text import progress_messages
@@ -147,11 +148,15 @@ class TakePlots(QWidget):
         self.plot.setLabel("bottom", "time", units="s")
         self.plot.showGrid(x=True, y=True, alpha=0.25)
         self.plot.setMinimumHeight(120)
-        self.curves: dict[str, pg.PlotDataItem] = {}
-        for name in ("input", *EMOTIONS, "mix"):
+        self.plot.disableAutoRange()  # the range is set when the curves change (_fit), not at each paint
+        self.names = ("input", *EMOTIONS, "mix")
+        pens = []
+        for name in self.names:
             colour = TAKE_COLOUR if name == "input" else EMOTION_COLOURS.get(name, MIX_COLOUR)
-            pen = pg.mkPen(tuple(int(255 * c) for c in colour[:3]), width=2 if name == "input" else 1)
-            self.curves[name] = self.plot.plot(pen=pen)
+            pens.append(pg.mkPen(tuple(int(255 * c) for c in colour[:3]), width=2 if name == "input" else 1))
+        # one item for all the curves: only the playhead moves while playing, and each move repaints them
+        self.curves = CurvesItem(pens)
+        self.plot.addItem(self.curves)
         self.playhead = pg.InfiniteLine(angle=90, pen=pg.mkPen((255, 255, 255), width=1))
         self.plot.addItem(self.playhead)
         row = QHBoxLayout()
@@ -173,10 +178,10 @@ class TakePlots(QWidget):
         key = ("take", id(take), self.channel_index)
         if key != self._shown:
             self._shown = key
-            for curve in self.curves.values():
-                curve.setData([], [])
-            self.curves["input"].setData(take.times, take.motion.flat[:, self.channel_index])
-            self.plot.enableAutoRange()
+            for i, _ in enumerate(self.names):
+                self.curves.set_curve(i, np.zeros(0), np.zeros(0))
+            self.curves.set_curve(0, take.times, take.motion.flat[:, self.channel_index])
+            self._fit()
         self.playhead.setValue(take.position_s)
 
     def show_variants(self, variants: EmotionVariants, t: float) -> None:
@@ -184,18 +189,24 @@ class TakePlots(QWidget):
         if key != self._shown:
             self._shown = key
             c = self.channel_index
-            for name, curve in self.curves.items():
+            for i, name in enumerate(self.names):
                 motion = variants.input if name == "input" else variants.variants.get(name)
                 if motion is None:
-                    curve.setData([], [])
+                    self.curves.set_curve(i, np.zeros(0), np.zeros(0))
                 else:
-                    curve.setData(motion.times - motion.times[0], motion.flat[:, c])
-            self.plot.enableAutoRange()
+                    self.curves.set_curve(i, motion.times - motion.times[0], motion.flat[:, c])
+            self._fit()
         self.playhead.setValue(t)
 
+    def _fit(self) -> None:
+        """Show all of the curves (what pyqtgraph's auto range did; a zoom by the user holds until the
+        take, the selection or the joint changes)."""
+        bounds = self.curves.bounds()
+        if bounds is not None:
+            self.plot.setRange(xRange=bounds[:2], yRange=bounds[2:])
+
     def curve_data(self, name: str) -> tuple[np.ndarray, np.ndarray]:
-        x, y = self.curves[name].getData()
-        return (np.zeros(0), np.zeros(0)) if x is None else (np.asarray(x), np.asarray(y))
+        return self.curves.curve_data(self.names.index(name))
 
 
 class TakeWorkspace(QWidget):
@@ -313,8 +324,10 @@ class TakeWorkspace(QWidget):
                   self.export_button):
             compare.addWidget(w)
         compare.addStretch(1)
-        self.time_label.setMinimumWidth(self.time_label.fontMetrics().horizontalAdvance(
-            "0000.000 s  frame 000000/000000") + 8)
+        # A fixed size: a label whose size may change re-lays-out the whole window on every new text
+        # (30 times a second while playing, 4 ms each time).
+        self.time_label.setFixedSize(self.time_label.fontMetrics().horizontalAdvance(
+            "00000.000 s  frame 0000000/0000000") + 8, self.time_label.sizeHint().height())
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         self.plots = TakePlots()

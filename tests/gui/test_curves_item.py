@@ -66,3 +66,21 @@ def test_a_curve_with_more_points_than_pixels_is_reduced_to_the_plots_width(qtbo
     item.set_curve(0, x, np.cos(x))
     width = int(plot.getPlotItem().getViewBox().width())
     assert 0 < len(item.curve_data(0)[0]) <= 2 * width
+
+
+def test_zooming_into_a_long_curve_draws_every_point_in_view(qtbot):
+    item = CurvesItem([pg.mkPen((255, 0, 0), width=1)])
+    plot = _plot_with(item, qtbot)
+    x = np.arange(72_000) / 120.0  # ten minutes at 120 Hz
+    y = np.sin(x * 3.0)
+    plot.setRange(xRange=(0, 600), padding=0)
+    item.set_curve(0, x, y)
+    assert len(item.curve_data(0)[0]) <= 2 * int(plot.getPlotItem().getViewBox().width())
+    plot.setRange(xRange=(300, 302), padding=0)  # two seconds: 240 frames, fewer than the pixels
+    drawn_x, drawn_y = item.curve_data(0)
+    inside = (x >= 300) & (x <= 302)
+    np.testing.assert_array_equal(drawn_x[(drawn_x >= 300) & (drawn_x <= 302)], x[inside])
+    np.testing.assert_array_equal(drawn_y[(drawn_x >= 300) & (drawn_x <= 302)], y[inside])
+    assert drawn_x[0] < 300 and drawn_x[-1] > 302  # a point beyond each side: the line reaches the edges
+    plot.setRange(xRange=(0, 600), padding=0)  # and back out: reduced again
+    assert len(item.curve_data(0)[0]) <= 2 * int(plot.getPlotItem().getViewBox().width())
