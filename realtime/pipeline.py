@@ -193,6 +193,9 @@ class Pipeline:
         # pipeline thread appends (an array.array would refuse to grow while numpy holds its buffer)
         self._latencies: list[float] = []
         self._end_to_ready: list[float] = []
+        # (last, p50, p99, end-to-ready p99) ms, worked out once a gesture here, not at every read-out
+        # (the GUI reads the stats 60 times a second per glove; the percentiles were a tenth of its tick)
+        self._latency_summary = (0.0, 0.0, 0.0, 0.0)
         self._process_lock = threading.RLock()  # one consumer at a time (thread or synchronous caller)
         self._commands: queue.SimpleQueue = queue.SimpleQueue()
         self._observers: list[PipelineObserver] = []
@@ -433,6 +436,9 @@ class Pipeline:
                 log.exception("gesture %d: transferring the other emotions failed", seg.index)
         self._latencies.append(latency)
         self._end_to_ready.append(end_to_ready)
+        p50, p99 = np.percentile(self._latencies, [50, 99])
+        self._latency_summary = (float(latency), float(p50), float(p99),
+                                 float(np.percentile(self._end_to_ready, 99)))
         if not self.keep_input:
             # the segment keeps only its times (its frames are in recent_input); the outputs still hold the
             # prepared gesture they were decoded from, so each emotion can be decoded when first asked for
@@ -544,8 +550,7 @@ class Pipeline:
         return np.array(list(self._latencies))
 
     def stats(self) -> PipelineStats:
-        lat = np.array(list(self._latencies) or [0.0])  # list(): one atomic copy of a growing list
-        e2r = np.array(list(self._end_to_ready) or [0.0])
+        last, p50, p99, e2r_p99 = self._latency_summary  # one atomic read of the tuple
         return PipelineStats(
             frames_in=self.input.written, frames_processed=self._processed, frames_lost=self._lost,
             gestures=self.segmenter.segments_emitted, gestures_rejected=self.segmenter.rejected,
@@ -553,8 +558,7 @@ class Pipeline:
             pipeline_errors=self._pipeline_errors, gestures_transferred=self._transferred,
             last_error=self._last_error,
             in_gesture=self.segmenter.in_gesture, energy_deg_s=self.segmenter.energy,
-            latency_ms_last=float(lat[-1]), latency_ms_p50=float(np.percentile(lat, 50)),
-            latency_ms_p99=float(np.percentile(lat, 99)), end_to_ready_ms_p99=float(np.percentile(e2r, 99)),
+            latency_ms_last=last, latency_ms_p50=p50, latency_ms_p99=p99, end_to_ready_ms_p99=e2r_p99,
             emotion=self._emotion, strength=self._strength,
         )
 
