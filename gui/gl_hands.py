@@ -8,17 +8,19 @@ renderer. Here the hands share one index buffer (same topology) and one position
 (each hand at its own offset), so a frame is one upload and a draw call per hand.
 
 The caller owns the GL context: every method here but the constructor runs with it current (in
-``initializeGL``/``paintGL``).
+``initializeGL``/``paintGL``). A frame is one :meth:`HandsRenderer.draw` of the hands' columns.
 """
 
 from __future__ import annotations
 
 import ctypes
 import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from OpenGL import GL
-from OpenGL.raw.GL.VERSION.GL_1_1 import glDrawElements as _draw_elements
+from OpenGL.raw.GL.VERSION import GL_1_1 as _gl  # unwrapped calls: PyOpenGL's wrappers cost per call
 from PySide6.QtGui import QMatrix4x4, QVector4D
 from PySide6.QtOpenGL import QOpenGLBuffer, QOpenGLShader, QOpenGLShaderProgram
 
@@ -92,6 +94,18 @@ def _buffer(kind: QOpenGLBuffer.Type, data: np.ndarray, dynamic: bool) -> QOpenG
     return buffer
 
 
+@dataclass(frozen=True)
+class Column:
+    """One hand's part of the picture: its viewport (x, y, width, height) pixels, its model-view-
+    projection matrix, which hand (its vertices' row), its colour, and whether its ghost is drawn."""
+
+    viewport: tuple[int, int, int, int]
+    mvp: QMatrix4x4
+    hand: int
+    colour: tuple[float, float, float, float]
+    ghost: bool = False
+
+
 class HandsRenderer:
     """Draws ``positions``/``normals`` (hands, vertices, 3) float32 with the shared ``faces``, and
     ``lines`` (hands, points, 3) float32 skeletons; the arrays are the caller's, read at each upload."""
@@ -111,6 +125,9 @@ class HandsRenderer:
         self._line_buffer = _buffer(QOpenGLBuffer.Type.VertexBuffer, self.lines, dynamic=True)
         self._index_buffer = _buffer(QOpenGLBuffer.Type.IndexBuffer, self._faces, dynamic=False)
         self._floor_buffer = _buffer(QOpenGLBuffer.Type.VertexBuffer, self._floor, dynamic=False)
+        self._mesh_position = self._mesh.attributeLocation("a_position")
+        self._mesh_normal = self._mesh.attributeLocation("a_normal")
+        self._line_position = self._line.attributeLocation("a_position")
         self._ready = True
 
     @property
@@ -125,67 +142,77 @@ class HandsRenderer:
             buffer.write(0, data.tobytes(), data.nbytes)
             buffer.release()
 
-    def begin(self) -> None:
-        # Blending only where something is see-through (the ghost, a translucent hand): a software
-        # renderer pays for it on every pixel drawn, and the floor and solid hands do not need it.
-        GL.glEnable(GL.GL_DEPTH_TEST)
-        GL.glDisable(GL.GL_CULL_FACE)
-        GL.glDisable(GL.GL_BLEND)
-        GL.glBlendFunc(GL.GL_SRC_ALPHA, GL.GL_ONE_MINUS_SRC_ALPHA)
+    def draw(self, columns: Sequence[Column], normal_matrix, floor_colour, ghost_colour) -> None:
+        """One frame: each column's floor, then each column's solid hand, then the ghosts, each pass with
+        its program and buffers bound once (per hand only the viewport, the uniforms and an offset
+        change). ``floor_colour`` must be opaque: blended over the background already (the floor is
+        drawn first, on the cleared picture, so that is what blending would have given).
 
-    def draw_floor(self, mvp: QMatrix4x4, colour: tuple[float, float, float, float]) -> None:
-        """The floor grid, opaque: pass its colour already blended over the background (it is drawn
-        first, on the cleared picture, so that is what blending would have given)."""
-        self._draw_lines(self._floor_buffer, 0, len(self._floor), mvp, colour, width=1.0)
-
-    def draw_hand(self, hand: int, mvp: QMatrix4x4, normal_matrix, colour) -> None:
-        """Hand number ``hand``'s solid mesh."""
-        program = self._mesh
-        if colour[3] < 1.0:
-            GL.glEnable(GL.GL_BLEND)
-        program.bind()
-        program.setUniformValue("u_mvp", mvp)
-        program.setUniformValue("u_normal", normal_matrix)
-        program.setUniformValue("u_colour", QVector4D(*colour))
-        stride = self.positions.shape[1] * 3 * 4  # one hand's vertices, in bytes
-        for buffer, name in ((self._position_buffer, "a_position"), (self._normal_buffer, "a_normal")):
-            location = program.attributeLocation(name)
-            buffer.bind()
-            program.enableAttributeArray(location)
-            program.setAttributeBuffer(location, GL.GL_FLOAT, hand * stride, 3, 0)
-            buffer.release()
+        Blending only where something is see-through (the ghosts, a translucent hand): a software
+        renderer pays for it on every pixel drawn, and the floor and solid hands do not need it."""
+        _gl.glEnable(GL.GL_DEPTH_TEST)
+        _gl.glDisable(GL.GL_CULL_FACE)
+        _gl.glDisable(GL.GL_BLEND)
+        _gl.glBlendFunc(GL.GL_SRC_ALPHA, GL.GL_ONE_MINUS_SRC_ALPHA)
+        line, mesh = self._line, self._mesh
+        # the floors
+        line.bind()
+        line.setUniformValue("u_colour", QVector4D(*floor_colour))
+        self._floor_buffer.bind()
+        line.enableAttributeArray(self._line_position)
+        line.setAttributeBuffer(self._line_position, GL.GL_FLOAT, 0, 3, 0)
+        _gl.glLineWidth(1.0)
+        for column in columns:
+            _gl.glViewport(*column.viewport)
+            line.setUniformValue("u_mvp", column.mvp)
+            _gl.glDrawArrays(GL.GL_LINES, 0, len(self._floor))
+        line.disableAttributeArray(self._line_position)  # attribute arrays are shared by the programs
+        self._floor_buffer.release()
+        # the hands: one shared index buffer, each hand's vertices at its own offset
+        mesh.bind()
+        mesh.setUniformValue("u_normal", normal_matrix)
+        mesh.enableAttributeArray(self._mesh_position)
+        mesh.enableAttributeArray(self._mesh_normal)
         self._index_buffer.bind()
-        # the raw entry point: PyOpenGL's wrapped glDrawElements converts its pointer argument each call
-        # (a quarter of a millisecond); with an index buffer bound the pointer is an offset, 0
-        _draw_elements(GL.GL_TRIANGLES, self._faces.size, GL.GL_UNSIGNED_INT, ctypes.c_void_p(0))
+        stride = self.positions.shape[1] * 3 * 4  # one hand's vertices, in bytes
+        for column in columns:
+            _gl.glViewport(*column.viewport)
+            mesh.setUniformValue("u_mvp", column.mvp)
+            mesh.setUniformValue("u_colour", QVector4D(*column.colour))
+            see_through = column.colour[3] < 1.0
+            if see_through:
+                _gl.glEnable(GL.GL_BLEND)
+            for buffer, location in ((self._position_buffer, self._mesh_position),
+                                     (self._normal_buffer, self._mesh_normal)):
+                buffer.bind()
+                mesh.setAttributeBuffer(location, GL.GL_FLOAT, column.hand * stride, 3, 0)
+            # the raw entry point: PyOpenGL's wrapped glDrawElements converts its pointer argument each
+            # call (a quarter of a millisecond); with an index buffer bound the pointer is an offset, 0
+            _gl.glDrawElements(GL.GL_TRIANGLES, self._faces.size, GL.GL_UNSIGNED_INT, ctypes.c_void_p(0))
+            if see_through:
+                _gl.glDisable(GL.GL_BLEND)
         self._index_buffer.release()
-        for name in ("a_position", "a_normal"):
-            program.disableAttributeArray(name)
-        program.release()
-        if colour[3] < 1.0:
-            GL.glDisable(GL.GL_BLEND)
-
-    def draw_skeleton(self, hand: int, mvp: QMatrix4x4, colour) -> None:
-        """Hand number ``hand``'s line skeleton (drawn over what is there, not hidden by it)."""
-        GL.glDisable(GL.GL_DEPTH_TEST)
-        GL.glEnable(GL.GL_BLEND)
-        points = self.lines.shape[1]
-        self._draw_lines(self._line_buffer, hand * points * 3 * 4, points, mvp, colour, width=2.0)
-        GL.glDisable(GL.GL_BLEND)
-        GL.glEnable(GL.GL_DEPTH_TEST)
-
-    def _draw_lines(self, buffer: QOpenGLBuffer, offset: int, count: int, mvp: QMatrix4x4, colour,
-                    width: float) -> None:
-        program = self._line
-        program.bind()
-        program.setUniformValue("u_mvp", mvp)
-        program.setUniformValue("u_colour", QVector4D(*colour))
-        location = program.attributeLocation("a_position")
-        buffer.bind()
-        program.enableAttributeArray(location)
-        program.setAttributeBuffer(location, GL.GL_FLOAT, offset, 3, 0)
-        GL.glLineWidth(width)
-        GL.glDrawArrays(GL.GL_LINES, 0, count)
-        program.disableAttributeArray(location)
-        buffer.release()
-        program.release()
+        self._normal_buffer.release()
+        mesh.disableAttributeArray(self._mesh_position)
+        mesh.disableAttributeArray(self._mesh_normal)
+        # the ghosts: over what is there, not hidden by it
+        ghosts = [c for c in columns if c.ghost]
+        if ghosts:
+            _gl.glDisable(GL.GL_DEPTH_TEST)
+            _gl.glEnable(GL.GL_BLEND)
+            line.bind()
+            line.setUniformValue("u_colour", QVector4D(*ghost_colour))
+            self._line_buffer.bind()
+            line.enableAttributeArray(self._line_position)
+            _gl.glLineWidth(2.0)
+            points = self.lines.shape[1]
+            for column in ghosts:
+                _gl.glViewport(*column.viewport)
+                line.setUniformValue("u_mvp", column.mvp)
+                line.setAttributeBuffer(self._line_position, GL.GL_FLOAT, column.hand * points * 3 * 4, 3, 0)
+                _gl.glDrawArrays(GL.GL_LINES, 0, points)
+            line.disableAttributeArray(self._line_position)
+            self._line_buffer.release()
+            _gl.glDisable(GL.GL_BLEND)
+            _gl.glEnable(GL.GL_DEPTH_TEST)
+        line.release()

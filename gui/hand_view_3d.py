@@ -31,7 +31,7 @@ from PySide6.QtOpenGL import QOpenGLWindow
 from PySide6.QtWidgets import QWidget
 
 from glove_io.skeleton import N_JOINTS, forward_kinematics
-from gui.gl_hands import HandsRenderer, floor_lines
+from gui.gl_hands import Column, HandsRenderer, floor_lines
 from gui.hand_geometry import BONES, HAND_CENTRE_MM, HandGeometry
 from gui.hand_mesh import N_VERTICES, HandMesh, mesh_vertices
 from gui.paint_timing import PaintTiming
@@ -267,20 +267,18 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
         if not self._uploaded:
             renderer.upload()
             self._uploaded = True
-        renderer.begin()
         view = self.viewMatrix()
-        normal_matrix = view.normalMatrix()
+        columns, mvps = [], {}
         for scene in self.scenes:
             if not scene.shown:
                 continue
             x0, x1 = self.column_of(scene, width)
             viewport = (x0, 0, x1 - x0, height)
-            GL.glViewport(*viewport)
-            mvp = self.projectionMatrix(viewport, viewport) * view
-            renderer.draw_floor(mvp, _GRID_COLOUR)
-            renderer.draw_hand(scene.index, mvp, normal_matrix, scene.drawn_colour)
-            if scene.ghost_shown:
-                renderer.draw_skeleton(scene.index, mvp, _GHOST_COLOUR)
+            if viewport[2:] not in mvps:  # columns of one size share their projection
+                mvps[viewport[2:]] = self.projectionMatrix(viewport, viewport) * view
+            columns.append(Column(viewport, mvps[viewport[2:]], scene.index, scene.drawn_colour,
+                                  scene.ghost_shown))
+        renderer.draw(columns, view.normalMatrix(), _GRID_COLOUR, _GHOST_COLOUR)
         self._painted()
 
 

@@ -109,6 +109,32 @@ def test_3d_cameras_follow_each_other(qtbot):
 
 
 @pytest.mark.gl
+def test_the_ghost_is_drawn_over_every_hand_that_shows_it_and_only_there(qtbot):
+    from gui.hand_view_3d import hand_row
+
+    row = hand_row([("a", (0.9, 0.2, 0.2, 1.0)), ("b", (0.2, 0.9, 0.2, 1.0))])
+    row.widget.resize(700, 320)
+    qtbot.addWidget(row.widget)
+    row.widget.show()
+    qtbot.waitUntil(row.isExposed, timeout=3000)
+
+    def picture(ghost) -> np.ndarray:
+        row.set_poses([flexed_pose(80), flexed_pose(80)], ghost=ghost)
+        if ghost is not None:
+            row.hands[1].set_ghost(None)  # the second hand: no ghost
+        before = row.frames_drawn
+        row.paint_now()
+        qtbot.waitUntil(lambda: row.frames_drawn > before, timeout=3000)
+        return image_rgb(row.grab_image()).astype(int)
+
+    plain, ghosted = picture(None), picture(flexed_pose(0))  # the ghost open, the hands a fist
+    changed = np.abs(ghosted - plain).sum(axis=2) > 30
+    half = changed.shape[1] // 2
+    assert changed[:, :half].sum() > 200  # the first hand's ghost: an open hand's lines over its fist
+    assert changed[:, half:].sum() == 0  # the second shows none
+
+
+@pytest.mark.gl
 def test_hands_in_one_window_each_draw_their_own_pose_in_their_own_column(qtbot):
     from gui.hand_mesh import HandMesh
     from gui.hand_view_3d import hand_row
