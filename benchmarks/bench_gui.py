@@ -120,7 +120,8 @@ def bench_live(seconds: float = 5) -> dict:
             return {
                 "gui_fps": float(median),
                 "gui_fps_spread": float(q3 - q1),
-                # glove to screen: a frame's arrival on the host to the live view's paint that shows it
+                # glove to screen: a frame's arrival on the host to the buffer swap that puts the live
+                # view's picture of it on screen
                 "gui_frame_to_screen_ms_p50": float(np.percentile(to_screen, 50)) if len(to_screen) else None,
                 "gui_frame_to_screen_ms_p99": float(np.percentile(to_screen, 99)) if len(to_screen) else None,
                 "gui_output_view_fps": (output.frames_drawn - start[2]) / elapsed,

@@ -155,6 +155,9 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
     def __init__(self, hands: Sequence[tuple[str, tuple[float, float, float, float]]]) -> None:
         super().__init__()
         self._init_paint_timing()
+        # a frame counts, and its glove-to-screen time is taken, when its picture has been swapped onto
+        # the screen (the swap waits for the software renderer: a few ms after paintGL returns)
+        self.frameSwapped.connect(self._painted)
         self.widget = QWidget.createWindowContainer(self)
         _keep_alive(self, self.widget)
         self.widget.setMinimumSize(min(200 * len(hands), 480), 200)
@@ -279,7 +282,6 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
             columns.append(Column(viewport, mvps[viewport[2:]], scene.index, scene.drawn_colour,
                                   scene.ghost_shown))
         renderer.draw(columns, view.normalMatrix(), _GRID_COLOUR, _GHOST_COLOUR)
-        self._painted()
 
 
 class HandView3D(HandsView3D):

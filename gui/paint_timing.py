@@ -7,8 +7,9 @@ from collections import deque
 
 
 class PaintTiming:
-    """Mixed into a hand view: ``frames_drawn`` counts paints; ``arrival_to_paint_s`` holds, per shown
-    frame, the seconds from its arrival on the host (monotonic clock) to the paint that showed it."""
+    """Mixed into a hand view: ``frames_drawn`` counts pictures put on screen; ``arrival_to_paint_s``
+    holds, per shown frame, the seconds from its arrival on the host (monotonic clock) to the picture
+    that showed it (the 3D view: its buffer swap; the 2D view: the end of its paint)."""
 
     def _init_paint_timing(self) -> None:
         self.frames_drawn = 0
