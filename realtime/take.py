@@ -81,86 +81,28 @@ class TakePlayer:
     def open(cls, path: str | Path) -> TakePlayer:
         """A take from an MCAP, CSV or BVH file.
 
-        A damaged MCAP file opens with all that can be read of it, and ``problem`` says in one line
-        what could not be (naming the file, the byte offset and the take time):
-
-        - a file cut off by a crash (no index) is read up to its last complete chunk;
-        - a finished file whose read in order stops at a damaged chunk, or fails on a bad message, is
-          read on past it through its index (:meth:`RecordingIndex.frames_from
-          <glove_io.recording.mcap_index.RecordingIndex.frames_from>`): only the damaged chunks'
-          frames are missing. ``lost`` holds their take-time spans (the timeline marks them, and
-          :meth:`clip` refuses a range across one, so no emotion is transferred over a hole), and the
-          frames keep their numbers in the file, as the preview counted them. Gestures are found in
-          what was read.
+        A damaged MCAP file opens with all that can be read of it, as
+        :func:`~glove_io.recording.load_motion` reads it, and ``problem`` says in one line what could
+        not be (naming the file, the byte offset and the take time): a file cut off by a crash up to
+        its last complete chunk; a finished file with damaged chunks (or a bad message) with every
+        other chunk, read through its index. ``lost`` then holds the take-time spans of the frames
+        the file lost (the timeline marks them, and :meth:`clip` refuses a range across one, so no
+        emotion is transferred over a hole), and the frames keep their numbers in the file, as the
+        preview counted them. Gestures are found in what was read.
 
         Raises :class:`~glove_io.errors.BadRecording` when nothing of the file can be read."""
-        from glove_io.errors import BadRecording
         from glove_io.recording import load_motion
+        from glove_io.recording.io import frame_numbers, lost_spans
 
-        try:
-            motion, error = load_motion(path), None
-        except BadRecording as exc:
-            motion, error = None, exc
-        if motion is not None and not motion.meta.get("truncated"):
-            return cls(motion, source=str(path))
-        take = cls._read_on_past_damage(path, motion, error)
-        if take is not None:
-            return take
-        if motion is None:
-            raise error
+        motion = load_motion(path)
         take = cls(motion, source=str(path))
-        take.problem = motion.meta.get("recovery", "")
-        return take
-
-    @classmethod
-    def _read_on_past_damage(cls, path: str | Path, motion: HandMotion | None,
-                             error: BaseException | None) -> TakePlayer | None:
-        """The take of a finished MCAP file whose read in order gave only ``motion`` (None: it failed
-        with ``error``), completed through its index; None where the index cannot help."""
-        from glove_io.errors import BadRecording
-        from glove_io.recording.mcap_index import RecordingIndex
-
-        if Path(path).suffix.lower() != ".mcap":
-            return None
-        try:
-            index = RecordingIndex.open(path)
-        except BadRecording as exc:
-            log.info("%s: its index cannot be read either (%s)", path, exc)
-            return None
-        if index is None:
-            return None
-        with index:
-            if len(index.hands) > 1:  # the full read refused to pick a hand; so does this
-                return None
-            read = len(motion) if motion is not None else 0
-            runs, lost_chunks = index.frames_from(read)
-            total, end_s, left_hand = index.frames, index.duration_s, index.left_hand
-        parts = [(motion.times, motion.angles, np.arange(read))] if motion is not None else []
-        last = motion.times[-1] if motion is not None else -np.inf
-        for run in runs:
-            after = run.times > last  # in time order, each frame once (the time bases may differ by ms)
-            parts.append((run.times[after], run.angles[after], run.numbers[after]))
-            last = run.times[-1] if len(run) else last
-        if not parts:
-            return None
-        meta = dict(motion.meta) if motion is not None else {"source": str(path)}
-        whole = HandMotion(np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
-                           left_hand, meta=meta)
-        take = cls(whole, source=str(path))
-        take.frame_numbers = np.concatenate([p[2] for p in parts]).astype(np.int64)
-        take.frame_count = total
-        take.duration = max(take.duration, end_s)  # lost last frames: the take still ends where the file does
-        take.lost = _lost_spans(take.times, take.frame_numbers, total, take.duration)
-        if lost_chunks:
-            missing = sum(c.count for c in lost_chunks)
-            more = f" (and {len(lost_chunks) - 1} more damaged chunks)" if len(lost_chunks) > 1 else ""
-            at = f" at {take.lost[0][0]:.2f}-{take.lost[0][1]:.2f} s" if take.lost else ""
-            take.problem = (f"{lost_chunks[0].reason}{more}: {missing} frames lost{at}; "
-                            f"the other {len(whole)} of {total} frames are read")
-        else:  # what stopped the read in order was not in the frames
-            why = str(error) if error is not None else meta.get("recovery", "").split("; recovered")[0]
-            take.problem = f"{why}; all {total} frames are read"
-        meta["truncated"], meta["recovery"] = True, take.problem
+        take.problem = motion.meta.get("problem", "")
+        if "frames_in_file" in motion.meta:  # read on past its damage
+            take.frame_numbers = frame_numbers(motion)
+            take.frame_count = int(motion.meta["frames_in_file"])
+            take.lost = lost_spans(motion.meta)
+            # lost last frames: the take still ends where the file does
+            take.duration = max([take.duration, *(b for _, b in take.lost)])
         return take
 
     @classmethod
@@ -371,22 +313,14 @@ class TakePlayer:
     def clip(self, start_s: float, end_s: float) -> HandMotion:
         """The recorded frames from ``start_s`` to ``end_s`` (take time), times from 0. Refuses a range
         across frames the file lost (see :meth:`open`)."""
-        for a, b in self.lost:
-            if a < end_s and b > start_s:
-                raise ValueError(f"the range {start_s:.3f}..{end_s:.3f} s crosses {a:.2f}-{b:.2f} s, whose "
-                                 "frames are lost in the file: choose a range on one side of it")
+        from glove_io.recording.io import crossed_span
+
+        crossed = crossed_span(self.lost, start_s, end_s)
+        if crossed is not None:
+            a, b = crossed
+            raise ValueError(f"the range {start_s:.3f}..{end_s:.3f} s crosses {a:.2f}-{b:.2f} s, whose "
+                             "frames are lost in the file: choose a range on one side of it")
         return clip_motion(self.motion, start_s, end_s)
-
-
-def _lost_spans(times: np.ndarray, numbers: np.ndarray, total: int,
-                end_s: float) -> list[tuple[float, float]]:
-    """Take-time spans between held frames whose numbers in the file are not consecutive (and after
-    the last held one, to ``end_s``, when the file's last frames are lost)."""
-    gaps = np.flatnonzero(np.diff(numbers) > 1)
-    spans = [(float(times[i]), float(times[i + 1])) for i in gaps]
-    if len(numbers) and numbers[-1] < total - 1:
-        spans.append((float(times[-1]), float(end_s)))
-    return spans
 
 
 def clip_motion(motion: HandMotion, start_s: float, end_s: float) -> HandMotion:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from glove_io.errors import BadRecording
 from glove_io.recording import load_motion, save_motion
 from glove_io.recording.io import save_hands
 from glove_io.recording.mcap_index import RecordingIndex
@@ -99,8 +100,6 @@ def _open_handles(path) -> int:
 
 
 def test_a_damaged_chunk_the_summary_lists_is_a_bad_recording_and_the_file_is_let_go(tmp_path):
-    from glove_io.errors import BadRecording
-
     motion, _ = perform(20.0, performer=1, seed=4, rate=120.0)
     path = tmp_path / "damaged.mcap"
     save_motion(path, motion)
@@ -211,7 +210,8 @@ def test_a_damaged_chunk_in_the_middle_costs_only_its_own_frames(tmp_path):
     intact = load_motion(path)
     t = intact.times - intact.times[0]
     chunk = damage_chunk(path, 0.5)
-    assert len(load_motion(path)) < 0.6 * len(intact)  # the read in order stops at the damage
+    with pytest.raises(BadRecording, match=f"byte {chunk.chunk_start_offset}"):
+        load_motion(path, strict=True)  # the read in order stops at the damage
     take = TakePlayer.open(path)
     assert take.complete and take.frame_count == len(intact)
     missing = np.setdiff1d(np.arange(len(intact)), take.frame_numbers)
@@ -240,7 +240,6 @@ def test_a_damaged_chunk_in_the_middle_costs_only_its_own_frames(tmp_path):
 def test_a_malformed_frame_in_the_middle_costs_only_its_chunks_frames(tmp_path):
     """A file with one frame message that is not a frame, in its middle (as another tool might write
     it): the read in order refuses the file, and the take reads every other chunk through its index."""
-    from glove_io.errors import BadRecording
     from glove_io.recording import RecordingWriter
     from glove_io.recording import mcap_schema as ms
 
@@ -254,7 +253,7 @@ def test_a_malformed_frame_in_the_middle_costs_only_its_chunks_frames(tmp_path):
         writer._add_bytes(writer._channels[ms.FRAMES_TOPIC], float(t[half]), b'{"seq":1}', half)
         writer.write_frames(np.arange(half, len(t)), dev[half:], t[half:], motion.angles[half:])
     with pytest.raises(BadRecording, match="lacks host_time_s"):
-        load_motion(path)
+        load_motion(path, strict=True)
     take = TakePlayer.open(path)
     assert take.frame_count == len(t) + 1  # the file's frame messages, the malformed one too
     [(a, b)] = take.lost

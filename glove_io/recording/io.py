@@ -18,7 +18,8 @@ log = logging.getLogger(__name__)
 
 MOTION_EXTENSIONS: tuple[str, ...] = (".mcap", ".csv", ".bvh")
 # meta keys that describe where a motion was read from, not the motion itself
-_READ_ONLY_META = ("source", "truncated", "recovery", "device_url", "time_repairs", "hand", "raw_angles")
+_READ_ONLY_META = ("source", "truncated", "recovery", "problem", "lost", "frames_in_file", "device_url",
+                   "time_repairs", "hand", "raw_angles")
 
 
 def _extension(path: Path) -> str:
@@ -30,8 +31,17 @@ def _extension(path: Path) -> str:
 
 
 def load_motion(path: str | os.PathLike, *, strict: bool = False, hand: str | None = None) -> HandMotion:
-    """The hand motion in a recording (MCAP: the raw frames; a truncated file is recovered and
-    ``meta["truncated"]``/``meta["recovery"]`` say so, unless ``strict``). Raises :class:`BadRecording`.
+    """The hand motion in a recording (MCAP: the raw frames). Raises :class:`BadRecording`.
+
+    A damaged MCAP file gives all that can be read of it, unless ``strict`` (which raises, naming the
+    file and the byte offset): a file cut off by a crash up to its last complete chunk; a finished file
+    with damaged chunks every other chunk, read through its index. ``meta["truncated"]`` then marks it,
+    and ``meta["problem"]`` (also ``meta["recovery"]``) says in one line what was lost, naming the
+    file, byte offset and take time (it is logged as a warning too). A finished file read past its
+    damage also has ``meta["frames_in_file"]`` (the frames it holds, read or not) and ``meta["lost"]``
+    (each hole: ``start_s``/``end_s`` in seconds from the first frame, ``first_frame``, ``frames``,
+    ``byte``; see :func:`lost_spans`, :func:`frame_numbers`).
+
     A two-hand MCAP needs ``hand`` ("left"/"right"; :func:`load_hands` reads both); asking a one-hand
     file for the other hand is refused."""
     path = Path(path)
@@ -57,6 +67,39 @@ def load_motion(path: str | os.PathLike, *, strict: bool = False, hand: str | No
     if hand is not None and ext != ".mcap":  # the MCAP reader checks the side itself
         _check_side(path, motion.left_hand, hand)
     return motion
+
+
+def lost_spans(meta: dict) -> list[tuple[float, float]]:
+    """The spans (seconds from the first frame) whose frames a damaged file lost, from a motion's
+    ``meta`` as :func:`load_motion` gives it: from the frame read before each hole to the one after it
+    (or to the file's end); [] for a file read whole."""
+    return [(float(h["start_s"]), float(h["end_s"])) for h in meta.get("lost", [])]
+
+
+def crossed_span(spans: list[tuple[float, float]], start_s: float,
+                 end_s: float) -> tuple[float, float] | None:
+    """The first of ``spans`` (lost frames, as :func:`lost_spans` gives them) that the range
+    ``start_s``..``end_s`` crosses, else None: no emotion is made from frames on both sides of a hole.
+    A range that ends at the frame before a hole, or starts at the frame after it, does not cross it."""
+    for a, b in spans:
+        if a < end_s and b > start_s:
+            return a, b
+    return None
+
+
+def frame_numbers(motion: HandMotion) -> np.ndarray:
+    """Each frame's number in the file it was read from (0 .. ``meta["frames_in_file"]`` - 1): the
+    frames a damaged file lost (``meta["lost"]``) are skipped; 0 .. n - 1 for a file read whole."""
+    numbers = np.arange(int(motion.meta.get("frames_in_file", len(motion))), dtype=np.int64)
+    keep = np.ones(len(numbers), dtype=bool)
+    for hole in motion.meta.get("lost", []):
+        keep[int(hole["first_frame"]): int(hole["first_frame"]) + int(hole["frames"])] = False
+    numbers = numbers[keep]
+    if len(numbers) != len(motion):  # not the meta of this motion (a slice, an edit): count what is held
+        log.warning("the frame numbers of %s do not match its %d frames; counted from 0",
+                    motion.meta.get("source", "a motion"), len(motion))
+        return np.arange(len(motion), dtype=np.int64)
+    return numbers
 
 
 def recording_hands(path: str | os.PathLike) -> list[str]:
@@ -85,12 +128,14 @@ def _check_side(path: Path, left_hand: bool, hand: str) -> None:
 @dataclass
 class MotionChunk:
     """Consecutive frames of a motion: times (n,) s, angles (n, 27, 3) degrees, and the device's seq
-    and clock where the file has them."""
+    and clock where the file has them; ``lost_before``: how many frames a damaged file lost right
+    before the first of them (see :func:`load_motion`)."""
 
     times: np.ndarray
     angles: np.ndarray
     seq: np.ndarray | None = None
     device_time_us: np.ndarray | None = None
+    lost_before: int = 0
 
     def __len__(self) -> int:
         return len(self.times)
@@ -110,8 +155,9 @@ class MotionSummary:
 
 class MotionSource:
     """A recording's frames chunk by chunk, by extension. MCAP is read as it streams (memory does not
-    grow with the file); CSV and BVH are read whole, then handed on in chunks. ``meta`` is
-    :func:`load_motion`'s, complete once :meth:`chunks` is exhausted; ``left_hand`` once it started."""
+    grow with the file); CSV and BVH are read whole, then handed on in chunks. A damaged MCAP file is
+    read as :func:`load_motion` reads it, each chunk after a hole saying so (``lost_before``). ``meta``
+    is :func:`load_motion`'s, complete once :meth:`chunks` is exhausted; ``left_hand`` once it started."""
 
     def __init__(self, path: str | os.PathLike, *, strict: bool = False, chunk_frames: int = 4096,
                  hand: str | None = None) -> None:
@@ -158,7 +204,7 @@ class MotionSource:
             for c in self._reader.chunks():
                 self.left_hand = c.left_hand
                 self.frames += len(c)
-                yield MotionChunk(c.times, c.angles, c.seq, c.device_time_us)
+                yield MotionChunk(c.times, c.angles, c.seq, c.device_time_us, c.lost_before)
         else:
             m = self._motion
             self.left_hand, self._meta = m.left_hand, dict(m.meta)

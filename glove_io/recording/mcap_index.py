@@ -28,6 +28,7 @@ import logging
 import os
 import struct
 from bisect import bisect_right
+from collections.abc import Iterator
 from dataclasses import dataclass, fields
 from io import BytesIO
 
@@ -177,25 +178,37 @@ class RecordingIndex:
         """Every frame numbered ``n`` or later that can be read, a run of frames for each chunk read
         (not kept in the index's cache), and the chunks that cannot be read (damaged: their frames are
         missing from the runs). From a chunk whose device clock restarted on, nothing more can be
-        timed: those chunks are lost too."""
+        timed: those chunks are lost too. :meth:`read_from` gives the same one chunk at a time."""
         parts: list[NumberedFrames] = []
         lost: list[LostChunk] = []
+        for item in self.read_from(n):
+            (lost if isinstance(item, LostChunk) else parts).append(item)
+        return parts, lost
+
+    def read_from(self, n: int) -> Iterator[NumberedFrames | LostChunk]:
+        """:meth:`frames_from` as it reads, in the file's order: a run of frames for each chunk read, a
+        :class:`LostChunk` for each that cannot be (memory does not grow with the file)."""
         for i in range(self.chunk_of_frame(n), len(self._chunks)):
             if self._firsts[i] + self._counts[i] <= n:
                 continue
             try:
                 part = self._cache[i] if i in self._cache else self._placed(i)
             except _Unplaceable as exc:
-                lost.extend(LostChunk(c.chunk_start_offset, self._firsts[j], self._counts[j], str(exc))
-                            for j, c in enumerate(self._chunks) if j >= i)
-                break
+                for j in range(i, len(self._chunks)):
+                    yield LostChunk(self._chunks[j].chunk_start_offset, self._firsts[j], self._counts[j],
+                                    str(exc))
+                return
             except BadRecording as exc:  # a damaged chunk: only its frames are missing
-                lost.append(LostChunk(self._chunks[i].chunk_start_offset, self._firsts[i], self._counts[i],
-                                      str(exc)))
+                yield LostChunk(self._chunks[i].chunk_start_offset, self._firsts[i], self._counts[i],
+                                str(exc))
                 continue
             keep = part.numbers >= n
-            parts.append(part if keep.all() else _numbered(part, keep))
-        return parts, lost
+            yield part if keep.all() else _numbered(part, keep)
+
+    @property
+    def metadata(self) -> dict[str, dict[str, str]]:
+        """The file's metadata records by name, as its summary lists them (the closing copies)."""
+        return self._reader.metadata
 
     def read_chunk(self, i: int) -> NumberedFrames:
         cache = self._cache

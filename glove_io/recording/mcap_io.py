@@ -6,12 +6,18 @@ timer (``Writer.flush()``, every ``flush_interval_s`` = 0.25 s) and fsyncs, so a
 loses at most the frames of the chunk in progress. A killed file has no summary or footer; the
 reader walks the records in order (``mcap.stream_reader.StreamReader``, which needs no footer)
 and keeps every chunk whose CRC checks, reporting where and why the file stops.
+
+A finished file (with its summary) whose read in order stops at a damaged chunk, or at a frame message
+that is not a frame, is read on past it through the summary's chunk index
+(:meth:`RecordingIndex.read_from <glove_io.recording.mcap_index.RecordingIndex.read_from>`): only the
+damaged chunks' frames are lost, and the reader says which (``lost``, ``problem``).
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import json
+import logging
 import math
 import os
 import re
@@ -39,6 +45,8 @@ from glove_io.recording import mcap_schema as ms
 from glove_io.recording.csv_io import format_rows
 from glove_io.skeleton import N_CHANNELS, N_JOINTS
 from glove_io.timebase import TimeBase
+
+log = logging.getLogger(__name__)
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -306,6 +314,9 @@ class Recording:
     #: a two-hand recording: "left"/"right" -> that hand's recording (``motion`` etc. above are the
     #: right hand's); empty for a one-hand file
     hands: dict[str, Recording] = field(default_factory=dict)
+    #: one line naming what of a damaged file could not be read, when it was read on past the damage
+    #: (see :class:`RecordingReader`); "" otherwise
+    problem: str = ""
 
     @property
     def truncated(self) -> bool:
@@ -313,6 +324,8 @@ class Recording:
 
     def recovery_message(self) -> str:
         """One line saying what was recovered from a damaged file ("" for a complete one)."""
+        if self.problem:
+            return self.problem
         if self.recovery.complete:
             return ""
         r = self.recovery
@@ -347,9 +360,28 @@ class FrameChunk:
     host_time_s: np.ndarray
     left_hand: bool
     raw_angles: np.ndarray | None = None  # (n, 27, 3): a calibrated device's own readings, when all have them
+    lost_before: int = 0  # frames of the file lost (damaged) right before the first of these
 
     def __len__(self) -> int:
         return len(self.times)
+
+
+@dataclass(frozen=True)
+class LostSpan:
+    """Consecutive frames a damaged file lost: ``frames`` of them from the file's frame number
+    ``first_frame`` (from 0), between the frames read either side of them, at ``start_s`` and ``end_s``
+    (seconds from the first frame read; ``end_s`` is the file's last frame time when its last frames
+    are lost), in the chunk at byte ``byte`` (None where no damaged chunk accounts for them)."""
+
+    start_s: float
+    end_s: float
+    first_frame: int
+    frames: int
+    byte: int | None
+
+    def as_dict(self) -> dict:
+        return {"start_s": self.start_s, "end_s": self.end_s, "first_frame": self.first_frame,
+                "frames": self.frames, "byte": self.byte}
 
 
 class RecordingReader:
@@ -364,6 +396,13 @@ class RecordingReader:
     A two-hand recording (per-hand topics) is read one hand at a time: ``hand`` ("left"/"right") picks
     it, else the right hand (or the only one present) is read; ``hands`` lists the hands the file
     holds. Asking a one-hand file for the other hand raises :class:`BadRecording`.
+
+    A finished file whose read in order stops at a damaged chunk (or fails on a frame message that is
+    not a frame) is read on past it through its index, unless ``strict`` (which raises, naming the file
+    and the byte offset): every chunk that can be read is, each :class:`FrameChunk` after a hole saying
+    how many frames it follows (``lost_before``). Then ``lost`` lists the holes (:class:`LostSpan`),
+    ``frames_in_file`` counts the frames the file holds, read or not, and ``problem`` says in one
+    line what was lost (file, byte offset, take time, frames), and is logged as a warning.
     """
 
     def __init__(self, path: str | os.PathLike, *, strict: bool = False,
@@ -403,6 +442,9 @@ class RecordingReader:
         self._frames_channel: int | None = None
         self._footer = False
         self._done = False
+        self.lost: list[LostSpan] = []  # a file read on past its damage: the frames it lost
+        self.frames_in_file: int | None = None  # ... and the frames it holds (read or not)
+        self.problem = ""  # ... and what was lost, in one line
 
     # -- what the file says about itself ----------------------------------------------------------
     @property
@@ -442,12 +484,17 @@ class RecordingReader:
             meta["hand"] = self.hand
         if self.timebase is not None and self.timebase.repaired:
             meta["time_repairs"] = self.timebase.repaired
-        if self._done and self.truncated:
-            meta["truncated"] = True
-            meta["recovery"] = self.recovery_message()
+        if self._done and (self.truncated or self.problem):
+            meta["truncated"] = True  # not all of the file could be read: meta["problem"] says what
+            meta["recovery"] = meta["problem"] = self.recovery_message()
+        if self._done and self.frames_in_file is not None:
+            meta["frames_in_file"] = self.frames_in_file
+            meta["lost"] = [span.as_dict() for span in self.lost]
         return meta
 
     def recovery_message(self) -> str:
+        if self.problem:
+            return self.problem
         if self.recovery.complete:
             return ""
         r = self.recovery
@@ -457,6 +504,23 @@ class RecordingReader:
 
     # -- reading ----------------------------------------------------------------------------------
     def chunks(self) -> Iterator[FrameChunk]:
+        error: BadRecording | None = None
+        try:
+            yield from self._chunks_in_order()
+        except BadRecording as exc:  # a frame message that is not one, or not our file: the index decides
+            if self.strict:
+                raise
+            error = exc
+        if error is not None or (not self.recovery.complete and not self.strict):
+            yield from self._read_on(error)
+        if self._frames_channel is None and self._hand_frames:
+            self._pick_hand()
+        self._done = True
+        self._check_end()
+        if self.truncated or self.problem:
+            log.warning("%s", self.recovery_message())
+
+    def _chunks_in_order(self) -> Iterator[FrameChunk]:
         pending: list[bytes] = []
         offsets: list[int] = []
         for record, offset in self._records():
@@ -477,10 +541,81 @@ class RecordingReader:
                 self._take(record, offset)
         if pending:
             yield self._decode(pending, offsets)
-        if self._frames_channel is None and self._hand_frames:
-            self._pick_hand()
-        self._done = True
-        self._check_end()
+
+    def _read_on(self, error: BadRecording | None) -> Iterator[FrameChunk]:
+        """After the read in order stopped early (``recovery.fault``, or ``error`` from a frame message),
+        the frames after it that a finished file's index can still read (see the class docstring); where
+        there is no index, nothing (and ``error`` is raised)."""
+        from glove_io.recording.mcap_index import LostChunk, RecordingIndex
+
+        try:
+            index = RecordingIndex.open(self.path, hand=self.hand)
+        except BadRecording as exc:
+            log.info("%s: its index cannot be read either (%s)", self.path, exc)
+            index = None
+        if index is None:
+            if error is not None:
+                raise error
+            return
+        with index:
+            self.metadata.update(index.metadata)  # the closing copies, written after the damage
+            if self.frames_read == 0:
+                self.left_hand = index.left_hand
+            held_before = self.frames_read
+            damaged: list[LostChunk] = []
+            expected = self.frames_read  # the file's number of the next frame, were none lost
+            last = self._last_time
+            for item in index.read_from(self.frames_read):
+                if isinstance(item, LostChunk):
+                    damaged.append(item)
+                    continue
+                keep = item.times > last if last is not None else np.ones(len(item), dtype=bool)
+                if not keep.any():  # in time order, each frame once (the time bases may differ by ms)
+                    continue
+                numbers = item.numbers[keep]
+                first_number = int(numbers[0])
+                times = item.times[keep]
+                if last is None:
+                    self._first_time = float(times[0])
+                    self.first_host_s = float(item.host_time_s[keep][0])
+                elif first_number > expected:
+                    self.lost.append(self._lost_span(expected, first_number, last, float(times[0]), damaged))
+                chunk = FrameChunk(times, item.angles[keep], item.seq[keep], item.device_time_us[keep],
+                                   item.host_time_s[keep], self.left_hand,
+                                   None if item.raw_angles is None else item.raw_angles[keep],
+                                   lost_before=max(first_number - expected, 0))
+                expected, last = int(numbers[-1]) + 1, float(times[-1])
+                self._last_time = last
+                self.frames_read += len(chunk)
+                yield chunk
+            total = index.frames
+            if expected < total and last is not None:  # the last frames are lost
+                end = max(index.first_time_s + index.duration_s, last)
+                self.lost.append(self._lost_span(expected, total, last, end, damaged))
+        if error is not None and self.frames_read == 0:
+            raise error
+        if not damaged and error is None and self.frames_read == held_before:
+            return  # the index holds no frame the read in order did not: the fault stands as it is
+        self.frames_in_file = total
+        self.problem = self._problem(error, damaged, total)
+
+    def _lost_span(self, first: int, stop: int, before_s: float, after_s: float, damaged: list) -> LostSpan:
+        """The frames numbered ``first`` .. ``stop - 1``, lost between the frames at ``before_s`` and
+        ``after_s``."""
+        byte = next((c.byte for c in damaged if c.first < stop and c.first + c.count > first), None)
+        return LostSpan(before_s - self._first_time, after_s - self._first_time, first, stop - first, byte)
+
+    def _problem(self, error: BadRecording | None, damaged: list, total: int) -> str:
+        if damaged:
+            more = f" (and {len(damaged) - 1} more damaged chunks)" if len(damaged) > 1 else ""
+            at = f" at {self.lost[0].start_s:.2f}-{self.lost[0].end_s:.2f} s" if self.lost else ""
+            return (f"{damaged[0].reason}{more}: {total - self.frames_read} frames lost{at}; "
+                    f"the other {self.frames_read} of {total} frames are read")
+        why = str(error) if error is not None else f"{self.path}: {self.recovery.fault}"
+        if self.frames_read < total:  # frames out of time order, left out
+            return (f"{why}: {total - self.frames_read} frames lost; the other {self.frames_read} of {total} "
+                    "frames are read")
+        return f"{why}; all {total} frames are read"  # what stopped the read in order was not in the frames
 
     def _pick_hand(self) -> None:
         """A two-hand file: every channel is registered before the first message; read the hand asked
@@ -751,6 +886,7 @@ def _read_one(path: str | os.PathLike, strict: bool, hand: str | None) -> tuple[
             device_url=reader.device_url,
             device_stats=_decode_values(reader.metadata.get(ms.DEVICE_STATS_METADATA, {})),
             app_version=reader.recording_metadata.get("app_version", ""),
+            problem=reader.problem,
         ), list(reader.hands)
 
 
