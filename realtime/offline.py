@@ -11,6 +11,16 @@ gesture is resampled at the input's frame rate and cross-faded (``blend_s``, the
 :func:`~realtime.playback.blend_weights`) from the pose where the input's gesture began and back to the
 pose where it ended, so the hand never jumps. Nothing
 here depends on the wall clock or on thread timing: the same input and model give the same output.
+
+A damaged recording is transferred with all that can be read of it (:func:`glove_io.recording.load_motion`),
+and no emotion is made across frames the file lost. A hole longer than the segmenter's ``gap_s`` (every
+damaged chunk of our writers': a quarter of a second) splits a gesture as a glove that stopped sending
+does live: the part before it ends at its last frame, the part after it is a gesture of its own, and
+each is re-performed on its own (a part shorter than ``min_length_s`` is left as recorded); these are
+listed in ``meta["cut_by_lost_frames"]`` and logged. A gesture that still has frames on both sides of a
+hole (a shorter one, in a file written with smaller chunks) is not re-performed: a model given the two
+halves as one would make a motion the hand never made. It passes through as recorded (its hole with
+it), as rests do, and is listed in ``meta["skipped_gestures"]`` with the reason, which is logged.
 """
 
 from __future__ import annotations
@@ -24,7 +34,7 @@ import numpy as np
 from glove_io.errors import BadInput
 from glove_io.labels import check_emotion, check_strength
 from glove_io.motion import HandMotion
-from glove_io.recording.io import MotionSummary
+from glove_io.recording.io import MotionSummary, crossed_span
 from glove_io.skeleton import N_CHANNELS, N_JOINTS
 from realtime.playback import blend_weights, sample_motion
 from realtime.segmenter import GestureSegmenter, Segment, SegmenterConfig
@@ -45,12 +55,14 @@ class TransferStream:
     the segmenter has settled and each ended gesture's transferred version. It holds only the frames
     a gesture still to come may include (the open gesture and its pre-roll), so memory does not grow
     with the file. :meth:`finish` closes the last gesture and returns the rest; ``spans`` lists, per
-    gesture, its span in the input and in the output.
+    gesture, its span in the input and in the output. ``lost`` (input times) are spans whose frames the
+    input lost; :meth:`push` adds one for each chunk that follows a hole. A gesture across one is
+    passed through (see the module docstring) and listed in ``skipped``.
     """
 
     def __init__(self, emotion: str, strength: float = 1.0, transfer=None,
                  segmenter: SegmenterConfig | None = None, blend_s: float = 0.15,
-                 source: str = "neutral") -> None:
+                 source: str = "neutral", lost: list[tuple[float, float]] | None = None) -> None:
         if transfer is None:
             from realtime.transfer import EmotionTransfer
 
@@ -62,16 +74,30 @@ class TransferStream:
         self.passthrough = float(strength) == 0.0 or emotion == source
         self.segmenter = GestureSegmenter(segmenter)
         self.spans: list[dict] = []
+        self.lost = list(lost or [])
+        self.skipped: list[dict] = []  # gestures across lost frames, passed through
+        self.cut: list[int] = []  # gestures that end or start at lost frames (re-performed in parts)
+        self._notes: list[str] = []  # what became of those, logged at the end (after what the file lost)
+        self._first_t: float | None = None  # the input's first and last frame times
+        self._last_t: float | None = None
         self.rate = 0.0  # the input's frame rate, measured on its first frames
         self._shift = 0.0  # output time minus input time for the frames after the last gesture
         self._cursor = 0  # global index of the first input frame not yet passed on
         self._held_t = np.zeros(0)  # input frames from _cursor on
         self._held_a = np.zeros((0, N_CHANNELS))
 
-    def push(self, times: np.ndarray, angles: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Feed input frames (times (n,) s, angles (n, 27, 3)); returns output pieces (times, (m, 81))."""
+    def push(self, times: np.ndarray, angles: np.ndarray,
+             lost_before: bool = False) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Feed input frames (times (n,) s, angles (n, 27, 3)); returns output pieces (times, (m, 81)).
+        ``lost_before``: the input lost frames right before these (a damaged file)."""
         times = np.asarray(times, dtype=np.float64)
         flat = np.asarray(angles, dtype=np.float64).reshape(len(times), N_CHANNELS)
+        if len(times):
+            if lost_before and self._last_t is not None:
+                self.lost.append((self._last_t, float(times[0])))
+            if self._first_t is None:
+                self._first_t = float(times[0])
+            self._last_t = float(times[-1])
         if not self.rate and len(self._held_t) + len(times) > 2:
             first = np.concatenate([self._held_t, times])[:4096]
             self.rate = 1.0 / float(np.median(np.diff(first)))
@@ -83,6 +109,8 @@ class TransferStream:
     def finish(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """Close the open gesture and pass everything left on."""
         out = self._gestures(self.segmenter.flush())
+        for note in self._notes:
+            log.warning("%s", note)
         return out + self._rest_until(self._cursor + len(self._held_t))
 
     def _rest_until(self, stop: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -104,6 +132,13 @@ class TransferStream:
                             seg.index, seg.start_frame, self._cursor)
             s, e = 0, seg.end_frame - self._cursor  # positions in the held frames
             t_s, t_e = float(self._held_t[s]), float(self._held_t[e])
+            hole = None if self.passthrough else crossed_span(self.lost, t_s, t_e)
+            if hole is not None:
+                self._skip(seg.index, t_s, t_e, hole)
+                out += self._rest_until(seg.end_frame + 1)
+                continue
+            if not self.passthrough:
+                self._note_cut(seg, t_s, t_e)
             if self.passthrough:
                 self.spans.append({"index": seg.index, "input_start_s": t_s, "input_end_s": t_e,
                                    "output_start_s": t_s + self._shift, "output_end_s": t_e + self._shift})
@@ -122,6 +157,27 @@ class TransferStream:
             self._cursor = seg.end_frame + 1
         return out
 
+    def _note_cut(self, seg: Segment, t_s: float, t_e: float) -> None:
+        """Log a gesture that a hole of lost frames closed (the segmenter's "gap", before the gesture
+        came to rest), or that starts at the frame after one."""
+        t0 = self._first_t or 0.0
+        hold = self.segmenter.config.hold_s
+        for a, b in self.lost:
+            closed = seg.reason == "gap" and t_e - 1e-9 <= a <= t_e + hold
+            if closed or abs(t_s - b) < 1e-9:
+                side = "is cut off by" if closed else "starts right after"
+                self._notes.append(f"gesture {seg.index} ({t_s - t0:.2f}-{t_e - t0:.2f} s) {side} frames "
+                                   f"lost in the file ({a - t0:.2f}-{b - t0:.2f} s): re-performed as read")
+                self.cut.append(seg.index)
+                return
+
+    def _skip(self, index: int, t_s: float, t_e: float, hole: tuple[float, float]) -> None:
+        t0 = self._first_t or 0.0
+        reason = (f"it crosses {hole[0] - t0:.2f}-{hole[1] - t0:.2f} s, whose frames are lost in the file: "
+                  "passed through as recorded")
+        self._notes.append(f"gesture {index} ({t_s - t0:.2f}-{t_e - t0:.2f} s) not re-performed: {reason}")
+        self.skipped.append({"index": index, "input_start_s": t_s, "input_end_s": t_e, "reason": reason})
+
 
 def transfer_motion(motion: HandMotion, emotion: str, strength: float = 1.0, transfer=None,
                     segmenter: SegmenterConfig | None = None, blend_s: float = 0.15,
@@ -131,9 +187,14 @@ def transfer_motion(motion: HandMotion, emotion: str, strength: float = 1.0, tra
     ``transfer`` is a :class:`realtime.transfer.GestureModel` (default: the shipped
     :class:`realtime.transfer.EmotionTransfer`). ``meta["segments"]`` of the result lists, per gesture,
     its span in the input and in the output. The motion goes through :class:`TransferStream`
-    ``block`` frames at a time.
+    ``block`` frames at a time; a gesture across frames a damaged file lost (``meta["lost"]``, as
+    :func:`~glove_io.recording.load_motion` gives it) is passed through.
     """
-    stream = TransferStream(emotion, strength, transfer, segmenter, blend_s, source)
+    from glove_io.recording.io import lost_spans
+
+    t0 = float(motion.times[0]) if len(motion) else 0.0
+    lost = [(t0 + a, t0 + b) for a, b in lost_spans(motion.meta)]
+    stream = TransferStream(emotion, strength, transfer, segmenter, blend_s, source, lost)
     if len(motion) < 2:
         return HandMotion(motion.times.copy(), motion.angles.copy(), motion.left_hand, meta=dict(motion.meta))
     pieces = []
@@ -146,8 +207,13 @@ def transfer_motion(motion: HandMotion, emotion: str, strength: float = 1.0, tra
 
 
 def _output_meta(meta: dict, stream: TransferStream, source: str) -> dict:
-    return {**meta, "emotion": stream.emotion, "strength": float(stream.strength), "transferred_from": source,
-            "segments": stream.spans}
+    out = {**meta, "emotion": stream.emotion, "strength": float(stream.strength), "transferred_from": source,
+           "segments": stream.spans}
+    if stream.skipped:  # only then: an intact input's output stays byte for byte what it was
+        out["skipped_gestures"] = stream.skipped
+    if stream.cut:
+        out["cut_by_lost_frames"] = stream.cut
+    return out
 
 
 def _resampled(motion: HandMotion, rate: float) -> tuple[np.ndarray, np.ndarray]:
@@ -211,12 +277,15 @@ def _transfer_into(sink, in_path: str | Path, hand: str | None, emotion: str, st
         for chunk in reader.chunks():
             if sink.frames == 0:
                 sink.meta, sink.left_hand = _kept_meta(reader.meta), reader.left_hand
-            for t, a in stream.push(chunk.times, chunk.angles):
+            for t, a in stream.push(chunk.times, chunk.angles, chunk.lost_before > 0):
                 sink.write(t, a, hand=hand if shared else None)
             if progress is not None:
                 progress(reader.fraction_read)
         for t, a in stream.finish():
             sink.write(t, a, hand=hand if shared else None)
+        problem = reader.meta.get("problem")
+    if problem and not shared:  # what the input lost, for the caller (not written: the sink skips it)
+        sink.meta["problem"] = problem
     return stream
 
 
@@ -230,25 +299,36 @@ def _transfer_hands(in_path: str | Path, out_path: Path, hands: list[str], emoti
     sinks = ({h: MotionSink(out_path, hands={x: urls.get(x, "") for x in hands}) for h in hands[:1]}
              if one_file else {h: MotionSink(hand_output_path(out_path, h)) for h in hands})
     spans: list[dict] = []
+    skipped: list[dict] = []
+    cut: list[dict] = []
     streams: dict[str, TransferStream] = {}
     try:
         for hand in hands:
             sink = sinks[hands[0]] if one_file else sinks[hand]
             streams[hand] = _transfer_into(sink, in_path, hand, emotion, strength, transfer)
             spans += [{**span, "hand": hand} for span in streams[hand].spans]
+            skipped += [{**gesture, "hand": hand} for gesture in streams[hand].skipped]
+            cut += [{"index": i, "hand": hand} for i in streams[hand].cut]
         summaries = []
         for hand, sink in sinks.items():
             meta = _output_meta(_kept_meta(sink.meta), streams[hand], source)
             meta.pop("hand", None)
             if one_file:
                 meta["segments"] = spans
+                meta.update(_damage_notes(skipped, cut))
             summaries.append(sink.close(meta))
     except BaseException:
         for sink in sinks.values():
             sink.abort()
         raise
-    meta = {**summaries[-1].meta, "segments": spans}
+    meta = {**summaries[-1].meta, "segments": spans, **_damage_notes(skipped, cut)}
     return MotionSummary(sum(s.frames for s in summaries), max(s.duration for s in summaries), meta)
+
+
+def _damage_notes(skipped: list[dict], cut: list[dict]) -> dict:
+    """Both hands' gestures across or at lost frames, for a two-hand output (only where there are any)."""
+    notes = {"skipped_gestures": skipped, "cut_by_lost_frames": cut}
+    return {k: v for k, v in notes.items() if v}
 
 
 def _kept_meta(meta: dict) -> dict:

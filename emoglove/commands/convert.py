@@ -1,8 +1,9 @@
 """Convert a hand recording between MCAP, CSV and BVH, by file extension.
 
 OUT is never IN, an existing OUT is replaced only with --overwrite, and missing folders are made.
-A truncated MCAP (a killed recording) is converted up to its last complete chunk, with a warning
-saying how much was recovered; --strict refuses damaged input instead (exit 2). --topic transferred
+A truncated MCAP (a killed recording) is converted up to its last complete chunk, and a finished one
+with damaged chunks with every other chunk, with a warning saying what was lost (file, byte offset,
+take time, frames); --strict refuses damaged input instead (exit 2). --topic transferred
 writes a recorded session's output hand instead of the glove's frames: each transferred gesture played
 over the live hand where it played, as the GUI showed it. A recording of two hands becomes one file per
 hand (both.mcap out.csv -> out.left.csv, out.right.csv), or the hand --hand names.
@@ -13,7 +14,6 @@ Examples: emoglove convert take1.mcap take1.csv     emoglove convert take1.csv t
 from __future__ import annotations
 
 import argparse
-import sys
 
 from emoglove.paths import add_overwrite_argument, output_file
 from glove_io.argtypes import float_range
@@ -60,8 +60,7 @@ def run(args: argparse.Namespace) -> int:
             with file_progress("convert") as progress:
                 motion = convert_motion(args.input, out, strict=args.strict, hand=hand, progress=progress,
                                         start_s=args.start, end_s=args.end)
-        if motion.meta.get("truncated"):
-            print(f"emoglove convert: warning: {motion.meta['recovery']}", file=sys.stderr)
+        # a damaged input: the reader has warned (stderr) what it could not read
         side = f" ({hand} hand)" if len(targets) > 1 else ""
         print(f"wrote {out}{side}: {len(motion)} frames, {motion.duration:.3f} s")
     return 0

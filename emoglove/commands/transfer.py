@@ -6,7 +6,10 @@ to the same name in OUT, with a progress bar; subfolders are not searched, and t
 OUT is never IN, nor IN's folder, and an existing file is replaced only with --overwrite. Gestures are
 found by the live segmenter, re-performed by the model with the new timing, the rests passed through and
 the boundaries blended; OUT's time axis follows the new durations. The same input and model always give
-byte-identical output.
+byte-identical output. A damaged MCAP input is transferred with all that can be read of it (a warning
+says what was lost), and no emotion is made across the lost frames: a gesture they cut is re-performed
+as the parts read either side, each on its own (as the live path does when a glove stops sending); one
+across a hole too short to cut it passes through as recorded. Each such gesture is named.
 """
 
 from __future__ import annotations
@@ -69,12 +72,17 @@ def run(args: argparse.Namespace) -> int:
     with file_progress(f"transfer to {args.emotion}") as progress:
         out = transfer_file(source, target, args.emotion, args.strength, model, progress=progress)
     gestures = out.meta.get("segments", [])
+    skipped, cut = out.meta.get("skipped_gestures", []), out.meta.get("cut_by_lost_frames", [])
+    # a damaged input: the reader warned what it lost, and each gesture at or across a hole was named
+    passed = (f" ({len(cut)} cut short by frames lost in the file, re-performed as read)" if cut else "")
+    passed += (f"; {len(skipped)} more passed through as recorded (across frames lost in the file)"
+               if skipped else "")
     if len(hands) > 1:  # each hand on its own
         files = [target] if target.suffix.lower() == ".mcap" else [hand_output_path(target, h) for h in hands]
         counts = ", ".join(f"{h} {sum(g.get('hand') == h for g in gestures)}" for h in hands)
         print(f"{', '.join(map(str, files))}: {len(gestures)} gesture(s) ({counts}) re-performed as "
-              f"{args.emotion} (strength {args.strength:g}), {out.duration:.2f} s")
+              f"{args.emotion} (strength {args.strength:g}), {out.duration:.2f} s{passed}")
         return 0
     print(f"{target}: {len(gestures)} gesture(s) re-performed as {args.emotion} "
-          f"(strength {args.strength:g}), {out.duration:.2f} s")
+          f"(strength {args.strength:g}), {out.duration:.2f} s{passed}")
     return 0
