@@ -70,6 +70,16 @@ def test_strict_refuses_the_damaged_file_naming_it_and_the_byte(take, tmp_path):
     assert not (tmp_path / "out.csv").exists()
 
 
+def test_a_damaged_last_chunk_is_read_up_to_as_a_cut_off_file_is(take, tmp_path):
+    """The index needs the last chunk (it times the take's end): without it the file is read in order."""
+    path, whole, (chunk,) = _damaged(take, tmp_path, 1.0)
+    motion = load_motion(path)
+    assert 0 < len(whole) - len(motion) <= 31 and "lost" not in motion.meta
+    np.testing.assert_allclose(motion.angles, whole.angles[:len(motion)], atol=1e-9)
+    problem = motion.meta["problem"]
+    assert f"damaged chunk at byte {chunk.chunk_start_offset}" in problem and "recovered" in problem
+
+
 def test_two_damaged_chunks_are_two_holes(take, tmp_path):
     path, whole, chunks = _damaged(take, tmp_path, IN_A_REST, MID_GESTURE)
     motion = load_motion(path)

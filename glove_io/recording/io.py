@@ -360,7 +360,8 @@ def convert_motion(src: str | os.PathLike, dst: str | os.PathLike, *, strict: bo
                    start_s: float | None = None, end_s: float | None = None) -> MotionSummary:
     """Convert between .mcap, .csv and .bvh by extension, chunk by chunk (an MCAP input streams:
     memory does not grow with its length); returns what was written (``meta`` as
-    :func:`load_motion` gives it, so ``meta["truncated"]`` marks a recovered input). A two-hand MCAP
+    :func:`load_motion` gives it, so ``meta["truncated"]`` marks a recovered input and
+    ``meta["problem"]`` says what was lost; a damaged input's holes stay gaps in the times). A two-hand MCAP
     needs ``hand`` (or :func:`convert_hands`). ``progress`` is called with the fraction of the input
     read after every chunk. ``start_s``/``end_s`` (seconds from the first frame) keep only that
     range, its times from 0.
