@@ -11,7 +11,7 @@ device clock they equal the full read's; for host-stamped sources, and wherever 
 a time stamp in between, they can differ by a few milliseconds: use the full read for anything exact.
 The summary's message index also gives each chunk's frame count, so every frame read through the
 index carries its number in the file (:class:`NumberedFrames`): a viewer can count and step through
-recorded frames before it has read them, and :meth:`RecordingIndex.frames_from` reads on past a damaged
+recorded frames before it has read them, and :meth:`RecordingIndex.read_from` reads on past a damaged
 chunk (each chunk is decoded on its own, so a damaged one costs only its own frames).
 
 A file without a summary (cut off by a crash) has no index: :meth:`RecordingIndex.open` returns None
@@ -72,7 +72,7 @@ class NumberedFrames(FrameChunk):
 
 @dataclass(frozen=True)
 class LostChunk:
-    """A chunk that :meth:`RecordingIndex.frames_from` could not read: its frames' numbers in the file
+    """A chunk that :meth:`RecordingIndex.read_from` could not read: its frames' numbers in the file
     (``first`` and ``count``), where it is (``byte``) and why (``reason``, naming the file)."""
 
     byte: int
@@ -174,20 +174,12 @@ class RecordingIndex:
         """The frames around the file's frame number ``n``: its chunk and the one before."""
         return self._around(self.chunk_of_frame(n))
 
-    def frames_from(self, n: int) -> tuple[list[NumberedFrames], list[LostChunk]]:
-        """Every frame numbered ``n`` or later that can be read, a run of frames for each chunk read
-        (not kept in the index's cache), and the chunks that cannot be read (damaged: their frames are
-        missing from the runs). From a chunk whose device clock restarted on, nothing more can be
-        timed: those chunks are lost too. :meth:`read_from` gives the same one chunk at a time."""
-        parts: list[NumberedFrames] = []
-        lost: list[LostChunk] = []
-        for item in self.read_from(n):
-            (lost if isinstance(item, LostChunk) else parts).append(item)
-        return parts, lost
-
     def read_from(self, n: int) -> Iterator[NumberedFrames | LostChunk]:
-        """:meth:`frames_from` as it reads, in the file's order: a run of frames for each chunk read, a
-        :class:`LostChunk` for each that cannot be (memory does not grow with the file)."""
+        """Every frame numbered ``n`` or later that can be read, in the file's order: a run of frames for
+        each chunk read (not kept in the index's cache), and a :class:`LostChunk` for each chunk that
+        cannot be (damaged: its frames are missing). From a chunk whose device clock restarted on,
+        nothing more can be timed: those chunks are lost too. Read as it goes: memory does not grow
+        with the file."""
         for i in range(self.chunk_of_frame(n), len(self._chunks)):
             if self._firsts[i] + self._counts[i] <= n:
                 continue
