@@ -1,7 +1,8 @@
 """The main window: a thin shell over :class:`realtime.session.LiveSession`, one per hand
 (:class:`realtime.hands.HandsSession`: one glove, or a pair with a live and a transferred view per hand).
 
-A 60 Hz QTimer polls ``session.snapshot()`` (non-blocking) and redraws; the device and pipeline threads
+A 60 Hz frame clock (:class:`gui.frame_clock.FrameClock`) polls ``session.snapshot()`` (non-blocking) and
+redraws; the device and pipeline threads
 live in the session and never wait on the GUI. Calls that may block (connect, disconnect, start and stop
 recording, export) run on one worker thread and report back on a later tick, so a device that hangs or a
 slow disk never freezes the window. Replaying a gesture is a command to the session's pipeline thread,
@@ -39,6 +40,7 @@ from glove_io.errors import BadInput
 from glove_io.labels import EMOTIONS
 from gui.device_picker import DevicePicker
 from gui.emotion_panel import EMOTION_COLOURS, EmotionPanel
+from gui.frame_clock import FrameClock
 from gui.gl_support import opengl_support
 from gui.plots import DEFAULT_CHANNELS, AnglePlots
 from gui.progress_text import progress_messages
@@ -166,10 +168,8 @@ class MainWindow(QMainWindow):
 
         self.hands.set_emotion(self.emotion_panel.emotion)
         self.hands.set_strength(self.emotion_panel.strength)
-        self.timer = QTimer(self)
-        self.timer.setTimerType(Qt.TimerType.PreciseTimer)
-        self.timer.timeout.connect(self.tick)
-        self.timer.start(FRAME_INTERVAL_MS)
+        self.frame_clock = FrameClock(FRAME_INTERVAL_MS / 1000, self.tick, self)
+        self.frame_clock.start()
         # Start with keyboard focus off the text fields, so 1-5, R and P work at once.
         self.emotion_panel.buttons[self.emotion_panel.emotion].setFocus()
         self.connect_device(url, second_url)
@@ -740,7 +740,7 @@ class MainWindow(QMainWindow):
 
     # --- shutdown ----------------------------------------------------------------------------
     def closeEvent(self, event) -> None:
-        self.timer.stop()
+        self.frame_clock.stop()
         self.settings.window_geometry = bytes(self.saveGeometry())
         # Let a call in flight finish (a queued one is cancelled), so stop() really stops what it opened.
         self._worker.shutdown(wait=True, cancel_futures=True)
