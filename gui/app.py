@@ -92,9 +92,13 @@ class MainWindow(QMainWindow):
         self._message_until = 0.0
         self._panels_due = False  # refresh the text panels on the next tick, not in up to 6
         self._output_emotion = ""
-        self._gestures: list[dict] = []
-        self._ghost: tuple[object, float] | None = None
-        self._replaying: tuple[str, float] | None = None  # (emotion, until) of a replay from the list
+        # the gesture list's rows: (glove, gesture summary), in the order the gestures were first seen
+        # (with two gloves both gloves' gestures, the glove being the session's hand key)
+        self._gestures: list[tuple[str, dict]] = []
+        # a replay from the list: its recorded input drawn faintly over it, (motion, started, glove); and
+        # (emotion, until, glove), its colour while it plays
+        self._ghost: tuple[object, float, str] | None = None
+        self._replaying: tuple[str, float, str] | None = None
         self._drawn_key: tuple | None = None  # what the views show now: skip repainting the same frames
         self._last_frame_at = time.monotonic()
         self._no_data = False  # (input gesture HandMotion, replay start)
@@ -514,44 +518,70 @@ class MainWindow(QMainWindow):
         self._in_background(lambda: self.hands.export_output(path, progress=progress), done)
 
     def replay_gesture(self, row: int) -> None:
-        """Play the transferred version of the timeline's ``row`` again, beside the live hand."""
+        """Play the transferred version of the timeline's ``row`` again, beside its glove's live hand."""
         if not 0 <= row < len(self._gestures):
             return
-        index = int(self._gestures[row]["index"])
+        glove, gesture = self._gestures[row]
+        index = int(gesture["index"])
+        name = self.timeline.item(row, 0).text() if self.timeline.item(row, 0) else str(row + 1)
         emotion = self.emotion_panel.emotion
+        session = self.hands.sessions.get(glove, self.session)
         try:
-            replay = self.session.replay_gesture(index)  # a command to the pipeline thread; never waits
+            replay = session.replay_gesture(index)  # a command to the pipeline thread; never waits
         except BadInput as exc:
-            self._say(f"cannot replay gesture {row + 1}: {_one_line(exc)}")
+            self._say(f"cannot replay gesture {name}: {_one_line(exc)}")
             return
 
         def done(result, error):
             if error is not None:
                 log.error("replaying gesture %d failed", index, exc_info=error)
-                self._say(f"cannot replay gesture {row + 1}: {_one_line(error)}")
+                self._say(f"cannot replay gesture {name}: {_one_line(error)}")
             elif result is None:
-                self._say(f"gesture {row + 1} has no transferred version to replay")
+                self._say(f"gesture {name} has no transferred version to replay")
             else:
-                self._say(f"replaying gesture {row + 1} as {emotion}")
+                self._say(f"replaying gesture {name} as {emotion}")
                 # the recorded input, drawn faintly over the replay to compare (none once it is too old)
                 recorded = result.recorded_input
-                self._ghost = (recorded, time.monotonic()) if recorded is not None else None
+                self._ghost = (recorded, time.monotonic(), glove) if recorded is not None else None
                 # drawn in its emotion's colour while it plays
-                self._replaying = (result.emotion, time.monotonic() + result.output.duration + 0.5)
+                self._replaying = (result.emotion, time.monotonic() + result.output.duration + 0.5, glove)
                 self._panels_due = True
 
         self._pending.append((replay, done))
 
+    def _replay_view(self, glove: str):
+        """The transferred view a replay of ``glove``'s gesture plays in (the second glove's when it is
+        shown and the gesture is its)."""
+        second = self._second_glove()
+        if second is not None and glove == second and self.second_output_view is not None:
+            return self.second_output_view
+        return self.output_view
+
+    def _second_glove(self) -> str | None:
+        gloves = list(self.hands.sessions)
+        return gloves[1] if len(gloves) > 1 else None
+
+    def replay_emotion(self, glove: str) -> str | None:
+        """The emotion a replay from the list is playing on ``glove`` now (None: none is)."""
+        if self._replaying is None:
+            return None
+        emotion, until, replayed = self._replaying
+        if time.monotonic() >= until:
+            self._replaying = None
+            return None
+        return emotion if replayed == glove else None
+
     def _draw_ghost(self) -> None:
         """During a replay, the original gesture plays faintly in the transferred view, to compare."""
-        motion, started = self._ghost
+        motion, started, glove = self._ghost
+        view = self._replay_view(glove)
         t = motion.times[0] + time.monotonic() - started
         if t > motion.times[-1]:
             self._ghost = None
-            self.output_view.set_ghost(None)
+            view.set_ghost(None)
             return
         frame = min(int(np.searchsorted(motion.times, t)), len(motion) - 1)
-        self.output_view.set_ghost(motion.angles[frame], motion.left_hand)
+        view.set_ghost(motion.angles[frame], motion.left_hand)
 
     def _on_emotion(self, name: str) -> None:
         self.hands.set_emotion(name)
@@ -660,7 +690,7 @@ class MainWindow(QMainWindow):
         live.note_arrival(snap.live_arrival_s)
         output.set_pose(snap.live_pose if snap.status == "finished" else snap.output_pose, snap.left_hand)
         playing = None if snap.status == "finished" else playing_gesture(snap)
-        emotion = playing["emotion"] if playing else ""
+        emotion = self.replay_emotion(self._second_glove() or "") or (playing["emotion"] if playing else "")
         if emotion != self._second_emotion:
             self._second_emotion = emotion
             output.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
@@ -674,15 +704,10 @@ class MainWindow(QMainWindow):
         return rows
 
     def _update_panels(self, snap) -> None:
-        self._gestures = snap.gestures
         finished = snap.status == "finished"
         playing = None if finished else playing_gesture(snap)  # a finished replay plays nothing more
-        emotion = playing["emotion"] if playing else ""
-        if self._replaying is not None:
-            if time.monotonic() < self._replaying[1]:
-                emotion = self._replaying[0]
-            else:
-                self._replaying = None
+        first_glove = next(iter(self.hands.sessions))
+        emotion = self.replay_emotion(first_glove) or (playing["emotion"] if playing else "")
         if emotion != self._output_emotion:
             self._output_emotion = emotion
             self.output_view.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
@@ -694,11 +719,33 @@ class MainWindow(QMainWindow):
                 self.device_picker.stats_labels["frames_per_s"].setText("0.0")
             if snap.error:
                 self.device_picker.stats_labels["last_error"].setText(snap.error)
-        self.timeline.set_rows([gesture_row(i, g) for i, g in enumerate(snap.gestures)])
+        self._gestures = self._gesture_rows(snap)
+        two = self.hands.two_hands
+        numbers: dict[str, int] = {}
+        rows = []
+        for glove, gesture in self._gestures:
+            numbers[glove] = numbers.get(glove, 0) + 1
+            label = f"{glove[:1].upper()}{numbers[glove]}" if two else str(numbers[glove])
+            rows.append((label, *gesture_row(numbers[glove] - 1, gesture)[1:]))
+        self.timeline.set_rows(rows)
         if not self._recording_busy and (self.recording_panel.recording != snap.recording or snap.recording):
             self.recording_panel.set_recording(snap.recording, snap.recording_elapsed_s)
         self.status_label.setText(self._status_text(snap, playing))
         self.fps_label.setText(f"GUI {self.gui_fps:.0f} fps")
+
+    def _gesture_rows(self, snap) -> list[tuple[str, dict]]:
+        """Every glove's gestures, each glove's in its own order, the gloves' merged in the order their
+        gestures were first seen here (their clocks are their own, so their times do not compare)."""
+        if not self.hands.two_hands:
+            return [(next(iter(self.hands.sessions)), g) for g in snap.gestures]
+        latest = {glove: {int(g["index"]): g for g in session.snapshot(traces=False).gestures}
+                  for glove, session in self.hands.sessions.items()}
+        seen = {(glove, int(g["index"])) for glove, g in self._gestures}
+        kept = [(glove, latest[glove][int(g["index"])]) for glove, g in self._gestures
+                if glove in latest and int(g["index"]) in latest[glove]]
+        for glove, gestures in latest.items():
+            kept += [(glove, g) for i, g in gestures.items() if (glove, i) not in seen]
+        return kept
 
     def _say(self, text: str, sticky: bool = False) -> None:
         """Show ``text`` in the status line (for MESSAGE_S seconds unless sticky) from the next tick."""

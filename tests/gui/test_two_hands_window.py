@@ -236,3 +236,30 @@ def test_four_hands_set_in_one_pass_are_the_hands_set_one_by_one(qtbot):
         assert left == (not np.allclose(a.hand.joints, forward_kinematics(pose, False), atol=1.0))
     np.testing.assert_allclose(together.positions, one_by_one.positions, atol=1e-3)
     np.testing.assert_allclose(together.normals, one_by_one.normals, atol=1e-4)
+
+
+@pytest.mark.gl
+def test_both_gloves_gestures_are_listed_and_one_replays_on_its_own_hand(window_on, qtbot):
+    window = window_on(LEFT, RIGHT)
+    qtbot.waitUntil(lambda: window.second_live_view is not None, timeout=15000)
+
+    def labels() -> list[str]:
+        return [window.timeline.item(r, 0).text() for r in range(window.timeline.rowCount())
+                if window.timeline.item(r, 0) is not None]
+
+    qtbot.waitUntil(lambda: {t[:1] for t in labels()} >= {"L", "R"}, timeout=30000)
+    gloves = list(window.hands.sessions)
+    assert gloves == ["left", "right"]
+    # each glove's gestures are its own, numbered in its own order
+    for glove in gloves:
+        rows = [g for hand, g in window._gestures if hand == glove]
+        assert [int(g["index"]) for g in rows] == sorted(int(g["index"]) for g in rows)
+        assert len(rows) == len(window.hands.sessions[glove].snapshot(traces=False).gestures)
+    row = next(r for r, text in enumerate(labels()) if text.startswith("R"))
+    window.timeline.cellClicked.emit(row, 0)
+    qtbot.waitUntil(lambda: window.message.startswith(f"replaying gesture {labels()[row]}"), timeout=5000)
+    # the right glove's transferred hand shows the replay's ghost; the left one's does not
+    qtbot.waitUntil(lambda: window.second_output_view.ghost_shown, timeout=3000)
+    assert not window.output_view.ghost_shown
+    assert window.replay_emotion("right") == window.emotion_panel.emotion
+    assert window.replay_emotion("left") is None
