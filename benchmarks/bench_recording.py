@@ -8,7 +8,7 @@ The motion is the synthetic corpus (a real-looking hand), the writer flushes and
 
 Memory (``memory=True``): each command runs in its own process on a ten-minute 1 kHz recording
 (600,000 frames) and on an hour at 120 Hz (432,000 frames), both made by `emoglove simulate`; the
-figure is that process's peak resident set size (``os.wait4``'s ``ru_maxrss``), in MB. The target is
+figure is that process's peak resident set size (its ``VmHWM``, see :func:`peak_rss_mb`), in MB. The target is
 300 MB each: memory must not grow with the length of the file. Wall times are reported beside them
 (the machine's load shows in them).
 """
@@ -39,17 +39,39 @@ LONG_RECORDINGS = (("10min_1khz", 600, 1000), ("1h_120hz", 3600, 120))
 
 
 def peak_rss_mb(args: list[str]) -> tuple[float, float]:
-    """Run ``python -m emoglove ARGS`` in its own process; its peak RSS (MB) and wall time (s)."""
+    """Run ``python -m emoglove ARGS`` in its own process; its peak RSS (MB) and wall time (s).
+
+    The peak is the child's ``VmHWM`` (its resident high-water mark since it started the program),
+    read every 20 ms until it exits. Not ``os.wait4``'s ``ru_maxrss``: that keeps the size the child
+    had before its exec, which is this process's (the benchmark runner's, hundreds of MB after the GUI
+    figures), and every command then read as that."""
     root = str(Path(__file__).resolve().parents[1])
     env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
     start = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "emoglove", *args], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - start
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise RuntimeError(f"emoglove {' '.join(args)} failed: {proc.stderr.read().decode()[-400:]}")
-    return usage.ru_maxrss / 1024.0, wall  # ru_maxrss is in KiB on Linux
+    with tempfile.TemporaryFile() as errors:  # a file, not a pipe: a pipe left unread blocks the child
+        proc = subprocess.Popen([sys.executable, "-m", "emoglove", *args], env=env,
+                                stdout=subprocess.DEVNULL, stderr=errors)
+        peak_kb = 0
+        while proc.poll() is None:
+            peak_kb = max(peak_kb, _high_water_kb(proc.pid))
+            time.sleep(0.02)
+        wall = time.perf_counter() - start
+        if proc.returncode != 0:
+            errors.seek(0)
+            raise RuntimeError(f"emoglove {' '.join(args)} failed: {errors.read().decode()[-400:]}")
+    return peak_kb / 1024.0, wall
+
+
+def _high_water_kb(pid: int) -> int:
+    """``VmHWM`` of process ``pid`` in kB (0 once it has gone)."""
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
 
 
 def bench_memory(recordings=LONG_RECORDINGS) -> dict:

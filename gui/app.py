@@ -101,7 +101,7 @@ class MainWindow(QMainWindow):
         self._replaying: tuple[str, float, str] | None = None
         self._drawn_key: tuple | None = None  # what the views show now: skip repainting the same frames
         self._last_frame_at = time.monotonic()
-        self._no_data = False  # (input gesture HandMotion, replay start)
+        self._no_data = False  # the device fell silent: the hands are greyed
         self._recording_busy = False  # a start or stop is on the worker: the panel shows the request
         self.calibration_wizard = None
 
@@ -243,7 +243,7 @@ class MainWindow(QMainWindow):
         self._row_hands = list(self.hands_row.hands)
         if hasattr(self.hands_row, "setCameraPosition"):  # 3D: columns half as wide, so come closer
             self.hands_row.setCameraPosition(distance=TWO_GLOVES_CAMERA_DISTANCE_MM)
-            # the four poses set in one pass in each tick (a third of the time of four)
+            # the four poses set in one pass in each tick, before the paint (a third of the time of four)
             self._row_hands = [DeferredPose(hand) for hand in self._row_hands]
         self.hands_box = QWidget()
         inner = QVBoxLayout(self.hands_box)
@@ -262,6 +262,9 @@ class MainWindow(QMainWindow):
         """After a connect: with two gloves, the four-hand row (made the first time) with captions naming
         each glove's hand, in place of the one-glove views; with one glove, the one-glove views."""
         two = self.hands.two_hands
+        # a replay playing in the views being left ends with them (its ghost would land on another hand)
+        self._clear_ghost()
+        self._replaying = None
         if two and self.hands_row is None:
             self._make_hands_row()
         self.one_glove_box.setVisible(not two)
@@ -542,6 +545,7 @@ class MainWindow(QMainWindow):
                 self._say(f"replaying gesture {name} as {emotion}")
                 # the recorded input, drawn faintly over the replay to compare (none once it is too old)
                 recorded = result.recorded_input
+                self._clear_ghost()  # a replay still playing gives way, its ghost with it
                 self._ghost = (recorded, time.monotonic(), glove) if recorded is not None else None
                 # drawn in its emotion's colour while it plays
                 self._replaying = (result.emotion, time.monotonic() + result.output.duration + 0.5, glove)
@@ -556,6 +560,11 @@ class MainWindow(QMainWindow):
         if second is not None and glove == second and self.second_output_view is not None:
             return self.second_output_view
         return self.output_view
+
+    def _clear_ghost(self) -> None:
+        if self._ghost is not None:
+            self._replay_view(self._ghost[2]).set_ghost(None)
+            self._ghost = None
 
     def _second_glove(self) -> str | None:
         gloves = list(self.hands.sessions)
@@ -689,12 +698,17 @@ class MainWindow(QMainWindow):
         live.set_pose(snap.live_pose, snap.left_hand)
         live.note_arrival(snap.live_arrival_s)
         output.set_pose(snap.live_pose if snap.status == "finished" else snap.output_pose, snap.left_hand)
+        self._colour_second_output(snap)
+        return True
+
+    def _colour_second_output(self, snap) -> None:
+        """The second glove's transferred hand in the colour of what it plays (a replay from the list, a
+        gesture's transfer, or nothing: pass-through)."""
         playing = None if snap.status == "finished" else playing_gesture(snap)
         emotion = self.replay_emotion(self._second_glove() or "") or (playing["emotion"] if playing else "")
         if emotion != self._second_emotion:
             self._second_emotion = emotion
-            output.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
-        return True
+            self.second_output_view.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
 
     def _hand_rows(self) -> list[tuple[str, str, object, str]]:
         rows = []
@@ -713,6 +727,9 @@ class MainWindow(QMainWindow):
             self.output_view.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
         if self.hands.two_hands:
             self.device_picker.show_hands(self._hand_rows())
+            second = self._second_session()
+            if second is not None and self.second_output_view is not None:  # also when it sends nothing
+                self._colour_second_output(second.snapshot(traces=False))
         else:
             self.device_picker.show_stats(snap.device, _state_text(snap.status))
             if finished or self._no_data:

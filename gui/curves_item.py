@@ -47,6 +47,7 @@ class CurvesItem(pg.GraphicsObject):
         self._polygons: list[QPolygonF | None] = [None] * len(pens)
         self._extents: list[tuple[float, float, float, float] | None] = [None] * len(pens)
         self._rect = QRectF()
+        self._drawn_columns = 0  # the view's width the curves were last reduced for
 
     def set_curve(self, i: int, x: np.ndarray, y: np.ndarray) -> None:
         """Curve ``i``'s points (x ascending); empty arrays clear it. Redrawn at the next paint."""
@@ -82,18 +83,29 @@ class CurvesItem(pg.GraphicsObject):
             first = max(int(np.searchsorted(x, view_x[0])) - 1, 0)
             last = int(np.searchsorted(x, view_x[1], side="right")) + 1
             x, y = x[first:last], y[first:last]
-        x, y = peak_reduce(x, y, self._columns())
+        self._drawn_columns = self._columns()
+        x, y = peak_reduce(x, y, self._drawn_columns)
         self._drawn[i] = (x, y)
         self._polygons[i] = pg.functions.arrayToQPolygonF(x, y) if len(x) > 1 else None
 
     def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph's hook)
         """The view moved: curves drawn from part of their points are drawn again for the new view."""
-        view_x = self._view_x()
+        self._redraw_for_view()
+
+    def viewTransformChanged(self) -> None:  # noqa: N802 (pyqtgraph's hook: also on a resize)
+        """The plot was resized: reduced to the old width, a long curve would look coarse when wider."""
+        if self._columns() != self._drawn_columns:
+            self._redraw_for_view()
+
+    def _redraw_for_view(self) -> None:
+        view_x, columns = self._view_x(), self._columns()
         changed = False
         for i, (x, _) in enumerate(self._full):
-            if len(self._drawn[i][0]) != len(x):  # cut to the old view or reduced for it
+            # cut to the old view or reduced for it, or now longer than the view is wide
+            if len(self._drawn[i][0]) != len(x) or len(x) > 2 * columns:
                 self._draw_from_full(i, view_x)
                 changed = True
+        self._drawn_columns = columns
         if changed:
             self.update()
 

@@ -24,6 +24,7 @@ class FrameClock(QObject):
         self._tick = tick
         self._clock = clock
         self._due = 0.0
+        self._running = False
         self._timer = QTimer(self)
         self._timer.setSingleShot(True)
         self._timer.setTimerType(Qt.TimerType.PreciseTimer)
@@ -32,9 +33,11 @@ class FrameClock(QObject):
     def start(self) -> None:
         now = self._clock()
         self._due = now + self.interval_s
+        self._running = True
         self._arm(now)
 
     def stop(self) -> None:
+        self._running = False
         self._timer.stop()
 
     @property
@@ -45,11 +48,12 @@ class FrameClock(QObject):
         try:
             self._tick()
         finally:  # a tick that raised must not stop the clock (the tick logs its own faults)
-            now = self._clock()
-            self._due += self.interval_s
-            if self._due < now - self.interval_s:
-                self._due = now
-            self._arm(now)
+            if self._running:  # unless the tick stopped it
+                now = self._clock()
+                self._due += self.interval_s
+                if self._due < now - self.interval_s:
+                    self._due = now
+                self._arm(now)
 
     def _arm(self, now: float) -> None:
         self._timer.start(max(0, round((self._due - now) * 1000)))

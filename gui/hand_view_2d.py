@@ -132,8 +132,9 @@ class HandView2D(PaintTiming, pg.PlotWidget):
         self.viewport().update()
 
     def paint_now(self) -> None:
-        """Paint now, not after the events already queued (as the 3D view's)."""
-        self.viewport().repaint()
+        """As :meth:`request_redraw`: a synchronous repaint here would paint twice (the scene queues its
+        own update for the pose just set), and the 2D view has no renderer to hurry."""
+        self.request_redraw()
 
     def grab_image(self):
         return self.grab().toImage()

@@ -148,7 +148,8 @@ class HandsView3D(PaintTiming, GLViewMixin, QOpenGLWindow):
     them all). One window, not one per hand: under a software renderer every window's buffer swap costs
     milliseconds, so five hands in five windows could not be drawn 60 times a second. The drawing itself
     is :class:`gui.gl_hands.HandsRenderer`; pyqtgraph's mixin gives the camera and the mouse.
-    ``camera_changed`` fires on orbit, pan or zoom; ``frames_drawn`` counts paints."""
+    ``camera_changed`` fires on orbit, pan or zoom; ``frames_drawn`` counts buffer swaps (pictures put
+    on screen)."""
 
     camera_changed = Signal()
 

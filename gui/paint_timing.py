@@ -17,7 +17,8 @@ class PaintTiming:
         self._arrival: float | None = None
 
     def note_arrival(self, arrival_s: float | None) -> None:
-        """The pose just set is the frame that arrived at ``arrival_s``; the next paint measures it."""
+        """The pose just set is the frame that arrived at ``arrival_s``; the next picture put on screen
+        measures it."""
         if arrival_s is not None and self._arrival is None:
             self._arrival = arrival_s
 

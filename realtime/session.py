@@ -139,12 +139,13 @@ class LiveSession:
             except BadInput as exc:
                 self._set_status("error", str(exc))
                 raise
+            # an emotion or strength chosen on another thread while the model loaded is the one that holds;
+            # under the lock, so that one chosen now is not overtaken by this older one (each call only
+            # sets the value or queues it for the pipeline thread)
             with self._lock:
                 self.pipeline = pipe
-                emotion, strength = self._emotion, self._strength
-            # an emotion or strength chosen on another thread while the model loaded is the one that holds
-            pipe.set_emotion(emotion)
-            pipe.set_strength(strength)
+                pipe.set_emotion(self._emotion)
+                pipe.set_strength(self._strength)
         self.pipeline.start()
         return self.pipeline
 
@@ -239,16 +240,16 @@ class LiveSession:
         """The emotion of the next gesture that ends (a command to the pipeline thread)."""
         emotion = check_emotion(name)
         with self._lock:  # against a pipeline being made on another thread (see _ensure_pipeline)
-            self._emotion, pipe = emotion, self.pipeline
-        if pipe is not None:
-            pipe.set_emotion(emotion)
+            if self.pipeline is not None:
+                self.pipeline.set_emotion(emotion)  # the model's own check first: BadInput changes nothing
+            self._emotion = emotion
 
     def set_strength(self, value: float) -> None:
         strength = float(check_strength(value, "emotion strength"))
         with self._lock:
-            self._strength, pipe = strength, self.pipeline
-        if pipe is not None:
-            pipe.set_strength(strength)
+            if self.pipeline is not None:
+                self.pipeline.set_strength(strength)
+            self._strength = strength
 
     def replay_gesture(self, index: int, emotion: str | None = None) -> Future:
         """Play gesture ``index``'s transferred version again (``emotion``, default the current one), as a

@@ -84,3 +84,14 @@ def test_zooming_into_a_long_curve_draws_every_point_in_view(qtbot):
     assert drawn_x[0] < 300 and drawn_x[-1] > 302  # a point beyond each side: the line reaches the edges
     plot.setRange(xRange=(0, 600), padding=0)  # and back out: reduced again
     assert len(item.curve_data(0)[0]) <= 2 * int(plot.getPlotItem().getViewBox().width())
+
+
+def test_a_long_curve_is_reduced_again_for_a_wider_plot(qtbot):
+    item = CurvesItem([pg.mkPen((255, 0, 0), width=1)])
+    plot = _plot_with(item, qtbot)
+    plot.setRange(xRange=(0, 600), padding=0)
+    item.set_curve(0, np.arange(72_000) / 120.0, np.sin(np.arange(72_000) / 40.0))
+    narrow = len(item.curve_data(0)[0])
+    plot.resize(1200, 200)
+    qtbot.waitUntil(lambda: len(item.curve_data(0)[0]) > narrow, timeout=3000)
+    assert len(item.curve_data(0)[0]) <= 2 * int(plot.getPlotItem().getViewBox().width())

@@ -40,3 +40,10 @@ def test_a_tick_that_raises_does_not_stop_the_clock(qapp):
         pass
     assert clock.active
     clock.stop()
+
+
+def test_a_tick_that_stops_the_clock_is_the_last(qapp):
+    clock = FrameClock(0.016, lambda: clock.stop())
+    clock.start()
+    clock._fire()
+    assert not clock.active
