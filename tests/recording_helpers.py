@@ -1,11 +1,26 @@
-"""Shared pieces for tests on damaged recordings: a real MCAP file with one chunk's bytes overwritten."""
+"""Shared pieces for tests on takes and damaged recordings: a real MCAP file of a simulated performance,
+and the same with one chunk's bytes overwritten."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from mcap.reader import SeekingReader
 from mcap.records import ChunkIndex
+
+from glove_io.motion import HandMotion
+from glove_io.recording import load_motion, save_motion
+from glove_io.synth.stream import perform
+
+
+def written_take(path: str | Path, seconds: float) -> tuple[HandMotion, np.ndarray]:
+    """Write ``seconds`` of a simulated 120 Hz performance (performer 1, seed 3) to the MCAP file
+    ``path`` and read it back: the take as read, and its times from zero."""
+    motion, _ = perform(seconds, performer=1, seed=3, rate=120.0)
+    save_motion(path, motion)
+    read = load_motion(path)
+    return read, read.times - read.times[0]
 
 
 def damage_chunk(path: str | Path, where: float = 0.0) -> ChunkIndex:

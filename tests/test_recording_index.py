@@ -11,7 +11,7 @@ from glove_io.recording.io import save_hands
 from glove_io.recording.mcap_index import RecordingIndex
 from glove_io.synth.stream import perform
 from realtime.take import TakePlayer
-from tests.recording_helpers import damage_chunk
+from tests.recording_helpers import damage_chunk, written_take
 
 
 @pytest.fixture(scope="module")
@@ -204,11 +204,8 @@ def test_a_damaged_chunk_in_the_middle_costs_only_its_own_frames(tmp_path):
     """The read in order stops at a damaged chunk; the take reads on past it through the file's index:
     every other frame, numbered as the file holds them, and one line naming the file, the byte offset
     and the take time of what was lost. No range across the hole is given to transfer."""
-    motion, _ = perform(60.0, performer=1, seed=3, rate=120.0)
     path = tmp_path / "damaged.mcap"
-    save_motion(path, motion)
-    intact = load_motion(path)
-    t = intact.times - intact.times[0]
+    intact, t = written_take(path, 60.0)
     chunk = damage_chunk(path, 0.5)
     with pytest.raises(BadRecording, match=f"byte {chunk.chunk_start_offset}"):
         load_motion(path, strict=True)  # the read in order stops at the damage

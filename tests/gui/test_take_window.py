@@ -13,6 +13,7 @@ from PySide6.QtCore import QPoint, Qt
 from glove_io.recording import load_motion, save_motion
 from glove_io.skeleton import forward_kinematics
 from glove_io.synth import generate_session
+from tests.recording_helpers import written_take
 
 QUIET_SIM = "sim://?action=gripping&seed=1&emotion=neutral&rate=30"
 
@@ -231,16 +232,12 @@ def test_in_a_preview_the_keys_step_one_recorded_frame_and_the_label_counts_the_
     """Right and Left move exactly one recorded frame while only the preview is loaded (the next chunk is
     read on the worker when it is not read yet); "frame i/N" is the shown frame's number in the file
     and the file's frame count, the same once the whole take replaces the preview."""
-    from glove_io.synth.stream import perform
     from gui.hand_view_2d import HandView2D, hand_row, link_cameras
     from gui.take_view import TakeWorkspace
     from realtime.take import TakePlayer
 
-    motion, _ = perform(60.0, performer=1, seed=3, rate=120.0)  # 30 frames to a chunk
     path = tmp_path / "long.mcap"
-    save_motion(path, motion)
-    whole = load_motion(path)
-    t = whole.times - whole.times[0]
+    whole, t = written_take(path, 60.0)  # 30 frames to a chunk
     ws = TakeWorkspace(HandView2D, hand_row, link_cameras, lambda: transfer_model)
     qtbot.addWidget(ws)
     with qtbot.waitActive(ws, timeout=5000):  # the keys are the workspace's shortcuts
@@ -283,14 +280,10 @@ def test_a_damaged_take_opens_with_what_can_be_read_and_says_what_was_lost(open_
     """A chunk in the middle of a finished take is damaged: the status line says in one line what was
     lost and where; every frame after it stays viewable; the timeline marks the hole; no emotions are
     made across it (and the view says why), while a gesture after it transfers."""
-    from glove_io.synth.stream import perform
     from tests.recording_helpers import damage_chunk
 
-    motion, _ = perform(60.0, performer=1, seed=3, rate=120.0)
     path = tmp_path / "damaged.mcap"
-    save_motion(path, motion)
-    intact = load_motion(path)
-    t = intact.times - intact.times[0]
+    intact, t = written_take(path, 60.0)
     chunk = damage_chunk(path, 0.5)
     window = open_window(QUIET_SIM, use_gl=False)
     ws = opened(window, qtbot, path)
@@ -324,16 +317,12 @@ def test_a_whole_read_that_fails_after_the_preview_keeps_the_preview_and_says_wh
     read fails. The preview stays, with every frame the open file still gives, and Play and the
     emotions view say why they are not available rather than "still reading"."""
     from glove_io.errors import BadRecording
-    from glove_io.synth.stream import perform
     from gui.hand_view_2d import HandView2D, hand_row, link_cameras
     from gui.take_view import TakeWorkspace
     from realtime.take import TakePlayer
 
-    motion, _ = perform(30.0, performer=1, seed=3, rate=120.0)
     path = tmp_path / "gone.mcap"
-    save_motion(path, motion)
-    whole = load_motion(path)
-    t = whole.times - whole.times[0]
+    whole, t = written_take(path, 30.0)
     ws = TakeWorkspace(HandView2D, hand_row, link_cameras, lambda: transfer_model)
     qtbot.addWidget(ws)
     said: list[str] = []
