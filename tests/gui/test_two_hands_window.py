@@ -263,3 +263,14 @@ def test_both_gloves_gestures_are_listed_and_one_replays_on_its_own_hand(window_
     assert not window.output_view.ghost_shown
     assert window.replay_emotion("right") == window.emotion_panel.emotion
     assert window.replay_emotion("left") is None
+    # a left gesture replayed meanwhile takes over: the right hand's ghost goes with its replay
+    left_row = next(r for r, text in enumerate(labels()) if text.startswith("L"))
+    window.timeline.cellClicked.emit(left_row, 0)
+    qtbot.waitUntil(lambda: window.output_view.ghost_shown, timeout=5000)
+    assert not window.second_output_view.ghost_shown
+    assert window.replay_emotion("right") is None
+    # back to one glove mid-replay: no ghost is left on any hand, shown or hidden
+    window.connect_device(LEFT, "")
+    qtbot.waitUntil(lambda: window.second_live_view is None, timeout=10000)
+    assert window._ghost is None and window._replaying is None
+    assert not any(view.ghost_shown for view in window._row_hands)

@@ -374,3 +374,21 @@ def test_wait_until_runs_the_event_loop_and_a_failing_condition_raises(qtbot):
 
     with pytest.raises(KeyError, match="no take"):
         wait_until(broken, 30.0)
+
+
+def test_the_2d_row_paints_once_for_each_pose_set_and_painted(qtbot):
+    from gui.hand_view_2d import hand_row
+
+    row = hand_row([("a", (0.9, 0.2, 0.2, 1.0)), ("b", (0.2, 0.9, 0.2, 1.0))])
+    qtbot.addWidget(row)
+    row.resize(600, 300)
+    row.show()
+    qtbot.waitExposed(row)
+    qtbot.wait(100)
+    view = row.hands[0]
+    before = view.frames_drawn
+    for degrees in range(10, 110, 10):
+        row.set_poses([flexed_pose(degrees), flexed_pose(degrees)])
+        row.paint_now()
+        qtbot.wait(30)  # the event loop runs between ticks, as in the window
+    assert view.frames_drawn - before == 10
