@@ -118,7 +118,7 @@ class MainWindow(QMainWindow):
         # both hands in one window under one camera (one buffer swap a frame: see gui.hand_view_3d)
         self.hand_row = hand_row([("live hand", LIVE_COLOUR), ("transferred hand", PASS_THROUGH_COLOUR)])
         one_glove = list(self.hand_row.hands)
-        if self.use_gl:  # both poses set in one pass at the end of each tick
+        if self.use_gl:  # both poses set in one pass in each tick, before the paint
             one_glove = [DeferredPose(hand) for hand in one_glove]
         self.live_view, self.output_view = one_glove
         self._hand_row = hand_row
@@ -710,12 +710,9 @@ class MainWindow(QMainWindow):
             self._second_emotion = emotion
             self.second_output_view.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
 
-    def _hand_rows(self) -> list[tuple[str, str, object, str]]:
-        rows = []
-        for hand, session in self.hands.sessions.items():
-            snap = session.snapshot(traces=False)
-            rows.append((hand, _state_text(snap.status), snap.device, snap.error))
-        return rows
+    @staticmethod
+    def _hand_rows(snaps: dict) -> list[tuple[str, str, object, str]]:
+        return [(hand, _state_text(snap.status), snap.device, snap.error) for hand, snap in snaps.items()]
 
     def _update_panels(self, snap) -> None:
         finished = snap.status == "finished"
@@ -725,18 +722,20 @@ class MainWindow(QMainWindow):
         if emotion != self._output_emotion:
             self._output_emotion = emotion
             self.output_view.set_colour(EMOTION_COLOURS.get(emotion, PASS_THROUGH_COLOUR))
-        if self.hands.two_hands:
-            self.device_picker.show_hands(self._hand_rows())
-            second = self._second_session()
-            if second is not None and self.second_output_view is not None:  # also when it sends nothing
-                self._colour_second_output(second.snapshot(traces=False))
+        # with two gloves, each glove's state once for the stats table, the gesture list and the colour
+        snaps = self.hands.snapshots(traces=False) if self.hands.two_hands else {}
+        if snaps:
+            self.device_picker.show_hands(self._hand_rows(snaps))
+            second = self._second_glove()
+            if second in snaps and self.second_output_view is not None:  # also when it sends nothing
+                self._colour_second_output(snaps[second])
         else:
             self.device_picker.show_stats(snap.device, _state_text(snap.status))
             if finished or self._no_data:
                 self.device_picker.stats_labels["frames_per_s"].setText("0.0")
             if snap.error:
                 self.device_picker.stats_labels["last_error"].setText(snap.error)
-        self._gestures = self._gesture_rows(snap)
+        self._gestures = self._gesture_rows(snap, snaps)
         two = self.hands.two_hands
         numbers: dict[str, int] = {}
         rows = []
@@ -750,13 +749,13 @@ class MainWindow(QMainWindow):
         self.status_label.setText(self._status_text(snap, playing))
         self.fps_label.setText(f"GUI {self.gui_fps:.0f} fps")
 
-    def _gesture_rows(self, snap) -> list[tuple[str, dict]]:
-        """Every glove's gestures, each glove's in its own order, the gloves' merged in the order their
-        gestures were first seen here (their clocks are their own, so their times do not compare)."""
-        if not self.hands.two_hands:
+    def _gesture_rows(self, snap, snaps: dict) -> list[tuple[str, dict]]:
+        """Every glove's gestures (``snaps``: each glove's snapshot, empty with one glove), each glove's in
+        its own order, the gloves' merged in the order their gestures were first seen here (their clocks
+        are their own, so their times do not compare)."""
+        if not snaps:
             return [(next(iter(self.hands.sessions)), g) for g in snap.gestures]
-        latest = {glove: {int(g["index"]): g for g in session.snapshot(traces=False).gestures}
-                  for glove, session in self.hands.sessions.items()}
+        latest = {glove: {int(g["index"]): g for g in s.gestures} for glove, s in snaps.items()}
         seen = {(glove, int(g["index"])) for glove, g in self._gestures}
         kept = [(glove, latest[glove][int(g["index"])]) for glove, g in self._gestures
                 if glove in latest and int(g["index"]) in latest[glove]]

@@ -107,8 +107,7 @@ class AnglePlots(QWidget):
             visible = int(np.searchsorted(relative, -self.window_s))
             for i, channel in enumerate(self._indices):
                 self.curves.set_curve(first + i, relative[visible:], values[visible:, channel])
-        bounds = self.curves.bounds()
-        if self.frames_drawn % Y_RANGE_EVERY_N_UPDATES == 0 and bounds is not None:
+        if self.frames_drawn % Y_RANGE_EVERY_N_UPDATES == 0 and (bounds := self.curves.bounds()) is not None:
             self._follow_y(bounds[2], bounds[3])
         self.frames_drawn += 1
 
